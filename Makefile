@@ -1,0 +1,36 @@
+# The two commands of the README: `make demo` and `make test`. Each builds .venv first.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+# Every ROS process started here stays on this machine, on its own domain, logging to /tmp.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
+export ROS_LOG_DIR ?= $(shell mktemp -d /tmp/ride_vibration_roslog.XXXXXX)
+export MPLBACKEND := Agg
+
+.PHONY: venv demo test lint bench clean
+venv: $(STAMP)
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade 'pip>=23'
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps -e .
+	touch $@
+
+demo: venv
+	$(PY) -m ride_vibration demo --out demo_output
+
+test: venv lint
+	$(PY) -m pytest -q
+
+lint: venv
+	$(PY) -m flake8 ride_vibration test setup.py
+
+bench: venv
+	$(PY) -m ride_vibration bench --json
+
+clean:
+	rm -rf $(VENV) build install log demo_output .pytest_cache
