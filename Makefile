@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 
 # Every ROS process started here stays on this machine, on its own domain, logging to /tmp.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
-export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
+export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export ROS_LOG_DIR ?= $(shell mktemp -d /tmp/ride_vibration_roslog.XXXXXX)
 export MPLBACKEND := Agg
 
