@@ -1,0 +1,31 @@
+"""Shared pytest fixtures: an isolated ROS 2 environment per test that starts processes."""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+
+import pytest
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+
+from ros_testing import ros_domain, ros_environment  # noqa: E402
+
+
+@pytest.fixture
+def ros_env(tmp_path):
+    """Environment (dict) for child ROS processes on a domain this test holds alone."""
+    with ros_domain() as domain:
+        yield ros_environment(domain, tmp_path / 'ros_log')
+
+
+@pytest.fixture
+def ros_context(ros_env, monkeypatch):
+    """An initialised rclpy context in this test process, on the test's own domain."""
+    rclpy = pytest.importorskip('rclpy')
+    for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
+        monkeypatch.setenv(key, ros_env[key])
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.shutdown(context=context)
