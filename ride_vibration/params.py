@@ -39,7 +39,6 @@ MAY_BE_ZERO = frozenset({'c_thc', 'c_xc', 'c_xb', 'c_zs', 'zeta_m', 'zeta_c', 'z
                          'c_zc', 'c_zb'})
 
 
-
 def config_dir() -> pathlib.Path:
     """The package's ``config/`` folder: in the source tree, or ``share/`` of an install.
 
@@ -140,8 +139,8 @@ class VehicleParams:
                 continue
             _check_value(field.name, getattr(self, field.name))
         if not self.two_a_c + self.two_a_b < 2 * self.L:
-            raise ParameterError('geometry: the axles must lie under the carbody '
-                                 f'(2a_c + 2a_b = {self.two_a_c + self.two_a_b} m, L = {self.L} m)')
+            raise ParameterError('geometry: the axles must lie under the carbody (2a_c + 2a_b '
+                                 f'= {self.two_a_c + self.two_a_b} m, L = {self.L} m)')
         if not self.two_a_b < self.two_a_c:
             raise ParameterError('geometry: the wheelbase 2a_b must be shorter than the '
                                  'bogie distance 2a_c')

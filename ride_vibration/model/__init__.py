@@ -1,0 +1,1 @@
+"""The paper's vehicle-track model: beam modes, assembly, modes, response, state space."""
