@@ -138,7 +138,7 @@ class VehicleParams:
             if field.name == 'name':
                 continue
             _check_value(field.name, getattr(self, field.name))
-        if not self.two_a_c + self.two_a_b < 2 * self.L:
+        if not self.two_a_c + self.two_a_b < self.L:
             raise ParameterError('geometry: the axles must lie under the carbody (2a_c + 2a_b '
                                  f'= {self.two_a_c + self.two_a_b} m, L = {self.L} m)')
         if not self.two_a_b < self.two_a_c:
