@@ -1,0 +1,1 @@
+"""ROS 2 shell of ride_vibration: the node, the telemetry simulator, conversions, bench."""

@@ -1,0 +1,174 @@
+"""Message <-> number conversions and QoS profiles of the node's topics (no physics here)."""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, PointStamped, TwistStamped
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import PointCloud2, PointField
+
+from ride_vibration.errors import RideVibrationError
+
+#: Reference points of the outputs, topic suffix -> frame_id of their AccelStamped messages.
+FRAMES = {'center': 'carbody_center', 'front': 'carbody_front', 'rear': 'carbody_rear'}
+
+#: Inputs: best effort (so reliable and best-effort publishers both connect, like sensor-data
+#: QoS) but with a deep history, because the profile arrives in bursts and ahead of the train.
+SPEED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       history=HistoryPolicy.KEEP_LAST)
+PROFILE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT,
+                         history=HistoryPolicy.KEEP_LAST)
+#: Outputs: reliable; one second of samples can be published in one burst after a stall.
+ACCEL_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
+STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        history=HistoryPolicy.KEEP_LAST)
+
+_FLOAT_TYPES = {PointField.FLOAT32: 'f4', PointField.FLOAT64: 'f8'}
+
+
+class MessageError(RideVibrationError):
+    """A message that cannot be read as the node's contract says (e.g. a cloud without x, z)."""
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """Convert a ``builtin_interfaces/Time`` to integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Convert integer nanoseconds to a ``builtin_interfaces/Time``."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def speed_from_twist(msg: TwistStamped) -> tuple[int, float]:
+    """Return (stamp ns, forward speed m/s) of a ``speed`` message."""
+    return stamp_to_ns(msg.header.stamp), float(msg.twist.linear.x)
+
+
+def twist_from_speed(stamp_ns: int, speed: float, frame_id: str = 'base_link') -> TwistStamped:
+    """Build a ``speed`` message: ``twist.linear.x`` is the forward speed in m/s."""
+    msg = TwistStamped()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.twist.linear.x = float(speed)
+    return msg
+
+
+def sample_from_point(msg: PointStamped) -> tuple[float, float]:
+    """Return (chainage m, irregularity m) of a ``track/vertical_irregularity`` message."""
+    return float(msg.point.x), float(msg.point.z)
+
+
+def point_from_sample(stamp_ns: int, chainage: float, eta: float,
+                      frame_id: str = 'track') -> PointStamped:
+    """Build a ``track/vertical_irregularity`` message (x chainage, z irregularity, m)."""
+    msg = PointStamped()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.point.x = float(chainage)
+    msg.point.z = float(eta)
+    return msg
+
+
+def profile_from_cloud(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
+    """Return (chainage m, irregularity m) arrays of a ``track/vertical_profile`` cloud.
+
+    The float fields ``x`` and ``z`` may be FLOAT32 or FLOAT64, in either byte order.
+    """
+    fields = {field.name: field for field in msg.fields}
+    missing = [name for name in ('x', 'z') if name not in fields]
+    if missing:
+        raise MessageError(f'PointCloud2 without field(s) {missing}')
+    count = int(msg.width) * int(msg.height)
+    step = int(msg.point_step)
+    data = bytes(msg.data) if not isinstance(msg.data, (bytes, bytearray, memoryview)) \
+        else msg.data
+    if count == 0:
+        return np.empty(0), np.empty(0)
+    if step <= 0 or len(data) < count * step:
+        raise MessageError(f'PointCloud2 data too short: {len(data)} bytes for {count} points '
+                           f'of {step} bytes')
+    order = '>' if msg.is_bigendian else '<'
+    columns = []
+    for name in ('x', 'z'):
+        field = fields[name]
+        kind = _FLOAT_TYPES.get(field.datatype)
+        if kind is None or field.count != 1:
+            raise MessageError(f'PointCloud2 field {name!r} must be one FLOAT32 or FLOAT64')
+        if field.offset + int(kind[1]) > step:
+            raise MessageError(f'PointCloud2 field {name!r} lies outside the point')
+        dtype = np.dtype({'names': [name], 'formats': [order + kind],
+                          'offsets': [field.offset], 'itemsize': step})
+        values = np.frombuffer(data, dtype=dtype, count=count)[name]
+        columns.append(values.astype(np.float64))
+    return columns[0], columns[1]
+
+
+def cloud_from_profile(stamp_ns: int, chainage: np.ndarray, eta: np.ndarray,
+                       frame_id: str = 'track') -> PointCloud2:
+    """Build a ``track/vertical_profile`` cloud with FLOAT64 fields x (chainage) and z (η)."""
+    chainage = np.asarray(chainage, dtype='<f8').ravel()
+    eta = np.asarray(eta, dtype='<f8').ravel()
+    if chainage.shape != eta.shape:
+        raise MessageError('chainage and irregularity must have the same length')
+    points = np.empty(chainage.size, dtype=[('x', '<f8'), ('z', '<f8')])
+    points['x'] = chainage
+    points['z'] = eta
+    msg = PointCloud2()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.height = 1
+    msg.width = int(chainage.size)
+    msg.fields = [PointField(name='x', offset=0, datatype=PointField.FLOAT64, count=1),
+                  PointField(name='z', offset=8, datatype=PointField.FLOAT64, count=1)]
+    msg.is_bigendian = False
+    msg.point_step = 16
+    msg.row_step = 16 * msg.width
+    msg.is_dense = bool(np.all(np.isfinite(points['x'])) and np.all(np.isfinite(points['z'])))
+    msg.data = points.tobytes()
+    return msg
+
+
+def accel_from_sample(stamp_ns: int, frame_id: str, accel_z: float) -> AccelStamped:
+    """Build an ``AccelStamped``: ``accel.linear.z`` the vertical acceleration in m/s²."""
+    msg = AccelStamped()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.accel.linear.z = float(accel_z)
+    return msg
+
+
+def key_values(values: dict) -> list[KeyValue]:
+    """Convert a mapping to diagnostic KeyValues (floats with 6 significant digits)."""
+    items = []
+    for key, value in values.items():
+        if isinstance(value, bool):
+            text = 'true' if value else 'false'
+        elif isinstance(value, float):
+            text = f'{value:.6g}'
+        else:
+            text = str(value)
+        items.append(KeyValue(key=str(key), value=text))
+    return items
+
+
+def diagnostic_status(name: str, level: int, message: str, values: dict,
+                      hardware_id: str = '') -> DiagnosticStatus:
+    """Build a ``DiagnosticStatus`` (level 0 OK, 1 WARN, 2 ERROR, 3 STALE)."""
+    return DiagnosticStatus(level=bytes([int(level)]), name=name, message=message,
+                            hardware_id=hardware_id, values=key_values(values))
+
+
+def values_of(status: DiagnosticStatus) -> dict[str, str]:
+    """Return a status's KeyValues as a dict (for subscribers and tests)."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+def level_of(status: DiagnosticStatus) -> int:
+    """Return a status's level as an int (rclpy gives the ``byte`` field as bytes)."""
+    level = status.level
+    return level[0] if isinstance(level, (bytes, bytearray)) else int(level)

@@ -1,0 +1,414 @@
+"""The node's logic without rclpy: input checks, chainage, exact model steps, comfort, health.
+
+The ROS node converts messages to numbers and calls :class:`Pipeline`; everything here runs
+(and is tested) without ROS. Time is integer nanoseconds of the node's clock. The model runs
+at ``model_rate`` on the grid t_k = t0 + k/model_rate from the model start t0 (the first clock
+reading after the first accepted speed); every ``model_rate // output_rate``-th step, starting
+with k = 0, is an output sample stamped t_k. Chainage of the carbody centre: s_0 = origin,
+s_{k+1} = s_k + v·dt with v the last accepted speed (zero-order hold). The vehicle physics is
+the core's (:class:`StreamingStepper`, :class:`ProfileBuffer`, the comfort monitor).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+from typing import Callable
+
+import numpy as np
+
+from ride_vibration.errors import RideVibrationError
+from ride_vibration.model.statespace import POINTS, StreamingStepper
+from ride_vibration.params import VehicleParams
+from ride_vibration.track.profile import ProfileBuffer, axle_offsets
+
+NS = 1_000_000_000
+#: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+#: Why a speed sample is rejected.
+SPEED_REASONS = ('non_finite', 'negative', 'above_max', 'duplicate_stamp', 'out_of_order')
+#: Why a profile sample is rejected (ProfileBuffer.add's counts).
+PROFILE_REASONS = ('non_finite', 'duplicate', 'behind')
+#: A clock that goes back by more than this restarts the model (bag loop); less: it waits.
+CLOCK_JUMP_BACK_NS = NS // 10
+#: Profile kept behind the rear axle, m.
+KEEP_BEHIND_M = 5.0
+
+
+@dataclasses.dataclass(frozen=True)
+class PipelineConfig:
+    """The node's numeric parameters (SI units; rates in Hz, times in s, lengths in m)."""
+
+    model_rate: int = 1000
+    output_rate: int = 200
+    chainage_origin: float = 0.0
+    max_speed: float = 100.0
+    speed_timeout: float = 0.5
+    max_catchup: float = 1.0
+    profile_max_gap: float = 1.0
+    profile_max_length: float = 20000.0
+    min_lookahead: float = 10.0
+    comfort_window: float = 5.0
+    comfort_period: float = 1.0
+    weighting: str = 'wb-en12299'
+
+    def __post_init__(self) -> None:
+        """Refuse rates the step grid cannot honour."""
+        if self.model_rate <= 0 or self.output_rate <= 0:
+            raise RideVibrationError('model_rate and output_rate must be positive')
+        if self.model_rate % self.output_rate:
+            raise RideVibrationError(f'output_rate ({self.output_rate} Hz) must divide '
+                                     f'model_rate ({self.model_rate} Hz)')
+
+    @property
+    def decimation(self) -> int:
+        """Model steps per output sample."""
+        return self.model_rate // self.output_rate
+
+
+@dataclasses.dataclass
+class Block:
+    """Output samples of one advance: stamps (ns), accelerations (n, 3) m/s², input covered."""
+
+    stamps: np.ndarray
+    accel: np.ndarray
+    covered: np.ndarray
+
+
+@dataclasses.dataclass
+class Health:
+    """One diagnostic status, ROS-free: name, level, message, key values."""
+
+    name: str
+    level: int
+    message: str
+    values: dict
+
+
+class Pipeline:
+    """Speed and profile in, exact model steps and comfort out, with counted rejections."""
+
+    def __init__(self, params: VehicleParams, config: PipelineConfig,
+                 comfort_factory: Callable[[], object] | None = None) -> None:
+        """Build the stepper at ``config.model_rate``; ``comfort_factory()`` makes a monitor."""
+        self.config = config
+        self._stepper = StreamingStepper(params, 1.0 / config.model_rate)
+        self._offsets = axle_offsets(params.a_c, params.a_b)
+        self._lead = float(self._offsets[0])
+        self._rear = float(self._offsets[-1])
+        self._comfort_factory = comfort_factory
+        self.counts: collections.Counter = collections.Counter()
+        self._reported: collections.Counter = collections.Counter()
+        self._last_now: int | None = None
+        self.last_reset = ''
+        self._restart()
+
+    # -- state ------------------------------------------------------------------------------
+    def _restart(self) -> None:
+        """Forget the session: model at rest, no speed, empty profile, fresh comfort."""
+        self._stepper.reset()
+        self._t0: int | None = None
+        self._k_next = 0
+        self._s_next = float(self.config.chainage_origin)
+        self._speed: float | None = None
+        self._speed_stamp: int | None = None
+        self._speed_arrival: int | None = None
+        self._buffer = ProfileBuffer(max_gap_m=self.config.profile_max_gap,
+                                     max_length_m=self.config.profile_max_length)
+        self._pending_x: list[np.ndarray] = []
+        self._pending_z: list[np.ndarray] = []
+        self._pending_n = 0
+        self._last_output_ns: int | None = None
+        self.lag_ns: int | None = None
+        self._lag_max_ns = 0
+        self.comfort = ({point: self._comfort_factory() for point in POINTS}
+                        if self._comfort_factory else {})
+
+    @property
+    def stepper(self) -> StreamingStepper:
+        """The streaming stepper (its params give the current damping)."""
+        return self._stepper
+
+    @property
+    def started(self) -> bool:
+        """Whether the model is running (a speed was accepted and the clock read)."""
+        return self._t0 is not None
+
+    @property
+    def chainage(self) -> float:
+        """Carbody-centre chainage of the next model step, m."""
+        return self._s_next
+
+    @property
+    def speed(self) -> float | None:
+        """The speed held, m/s (None before the first accepted one)."""
+        return self._speed
+
+    def model_time_ns(self) -> int | None:
+        """Time of the last computed model step, ns (None before the start)."""
+        if self._t0 is None or self._k_next == 0:
+            return None
+        return self._step_time(self._k_next - 1)
+
+    def _step_time(self, k: int | np.ndarray) -> int | np.ndarray:
+        return self._t0 + (k * NS) // self.config.model_rate
+
+    def set_damping(self, zeta_b: float, zeta_c: float) -> None:
+        """Re-discretise with new damping ratios, keeping the physical state (no jump)."""
+        self._stepper.set_damping(zeta_b=zeta_b, zeta_c=zeta_c)
+
+    def observe_clock(self, now_ns: int) -> bool:
+        """Note the clock; on a jump back (bag loop) restart the session. Return True if so."""
+        last = self._last_now
+        self._last_now = now_ns
+        if last is not None and now_ns < last - CLOCK_JUMP_BACK_NS:
+            self.counts['clock_jump_back'] += 1
+            self.last_reset = (f'clock jumped back by {(last - now_ns) / NS:.3f} s: model, '
+                               'speed, profile and comfort restarted')
+            self._restart()
+            return True
+        return False
+
+    # -- inputs -----------------------------------------------------------------------------
+    def offer_speed(self, stamp_ns: int, speed: float, now_ns: int) -> str | None:
+        """Take a speed sample (m/s); return None if accepted, else the rejection reason."""
+        self.observe_clock(now_ns)
+        self.counts['speed_received'] += 1
+        reason = None
+        if not math.isfinite(speed):
+            reason = 'non_finite'
+        elif speed < 0.0:
+            reason = 'negative'
+        elif speed > self.config.max_speed:
+            reason = 'above_max'
+        elif self._speed_stamp is not None and stamp_ns <= self._speed_stamp:
+            if self.speed_stale(now_ns):
+                # The source restarted its stamps (e.g. a replayed bag without /clock): after
+                # the hold has gone stale, re-anchor on the new sequence instead of refusing.
+                self.counts['speed_stamp_restart'] += 1
+            else:
+                reason = 'duplicate_stamp' if stamp_ns == self._speed_stamp else 'out_of_order'
+        if reason is not None:
+            self.counts['speed_rejected_' + reason] += 1
+            return reason
+        self.counts['speed_accepted'] += 1
+        self._speed = float(speed)
+        self._speed_stamp = int(stamp_ns)
+        self._speed_arrival = int(now_ns)
+        return None
+
+    def speed_stale(self, now_ns: int) -> bool:
+        """Whether no speed was accepted within ``speed_timeout``."""
+        if self._speed_arrival is None:
+            return True
+        return now_ns - self._speed_arrival > self.config.speed_timeout * NS
+
+    def offer_profile(self, chainage: np.ndarray, eta: np.ndarray, now_ns: int) -> None:
+        """Queue profile samples (m, m); they reach the buffer at the next advance."""
+        self.observe_clock(now_ns)
+        chainage = np.asarray(chainage, dtype=float).ravel()
+        eta = np.asarray(eta, dtype=float).ravel()
+        if chainage.shape != eta.shape:
+            self.counts['profile_received'] += max(chainage.size, eta.size)
+            self.counts['profile_rejected_malformed'] += max(chainage.size, eta.size)
+            return
+        self._pending_x.append(chainage)
+        self._pending_z.append(eta)
+        self._pending_n += chainage.size
+        if self._pending_n >= 20000:
+            self.flush_profile()
+
+    def reject_profile_message(self, count: int = 1) -> None:
+        """Count a profile message that could not be read at all."""
+        self.counts['profile_received'] += count
+        self.counts['profile_rejected_malformed'] += count
+
+    def flush_profile(self) -> None:
+        """Move the queued profile samples into the buffer, counting what it refused."""
+        if not self._pending_n:
+            return
+        x = np.concatenate(self._pending_x)
+        z = np.concatenate(self._pending_z)
+        self._pending_x, self._pending_z, self._pending_n = [], [], 0
+        result = self._buffer.add(x, z)
+        self.counts['profile_received'] += result.received
+        self.counts['profile_accepted'] += result.accepted
+        self.counts['profile_replaced'] += result.replaced
+        self.counts['profile_dropped'] += result.dropped
+        for reason in PROFILE_REASONS:
+            self.counts['profile_rejected_' + reason] += getattr(result, reason)
+
+    # -- model ------------------------------------------------------------------------------
+    def advance(self, now_ns: int) -> Block | None:
+        """Run every model step whose time is <= ``now_ns``; return the output samples."""
+        self.observe_clock(now_ns)
+        self.flush_profile()
+        if now_ns <= 0 or self._speed is None:
+            return None
+        rate = self.config.model_rate
+        if self._t0 is None:
+            self._t0 = now_ns
+            self._k_next = 0
+        k_last = ((now_ns - self._t0) * rate) // NS
+        n = k_last - self._k_next + 1
+        if n <= 0:
+            return None
+        if n > max(1, int(self.config.max_catchup * rate)):
+            # The clock leapt ahead (a stall or a sim-time jump): do not compute minutes of
+            # steps; move the train on with the held speed and restart the model from rest.
+            gap_s = (now_ns - self._step_time(self._k_next)) / NS
+            self.counts['clock_jump_forward'] += 1
+            self.last_reset = (f'clock jumped ahead by {gap_s:.3f} s (> max_catchup): '
+                               'model restarted from rest')
+            self._s_next += self._speed * gap_s
+            self._stepper.reset()
+            self._t0, self._k_next, n = now_ns, 0, 1
+        k = np.arange(self._k_next, self._k_next + n)
+        ds = self._speed / rate
+        s = self._s_next + ds * np.arange(n)
+        self._s_next = float(s[-1] + ds)
+        self._k_next += n
+        eta, covered = self._buffer.axle_inputs(s, self._offsets)
+        all_covered = covered.all(axis=1)
+        self.counts['steps'] += n
+        uncovered = ~covered
+        if uncovered.any():
+            self.counts['steps_uncovered'] += int(np.count_nonzero(~all_covered))
+            for axle in range(4):
+                self.counts[f'steps_uncovered_axle{axle + 1}'] += int(
+                    np.count_nonzero(uncovered[:, axle]))
+        y = self._stepper.step_block(eta)
+        pick = (k % self.config.decimation) == 0
+        if not pick.any():
+            return None
+        stamps = np.asarray(self._step_time(k[pick]), dtype=np.int64)
+        block = Block(stamps=stamps, accel=y[pick], covered=all_covered[pick])
+        for i, point in enumerate(POINTS):
+            monitor = self.comfort.get(point)
+            if monitor is not None:
+                monitor.update(block.accel[:, i])
+        self.counts['outputs'] += int(stamps.size)
+        self._last_output_ns = int(stamps[-1])
+        self._buffer.discard_before(float(s[-1]) + self._rear - KEEP_BEHIND_M)
+        return block
+
+    def note_lag(self, now_ns: int) -> None:
+        """Record the lag from the clock to the last published sample (call after publishing)."""
+        if self._last_output_ns is not None:
+            self.lag_ns = now_ns - self._last_output_ns
+            self._lag_max_ns = max(self._lag_max_ns, self.lag_ns)
+
+    # -- health -----------------------------------------------------------------------------
+    def _delta(self, key: str) -> int:
+        return self.counts[key] - self._reported[key]
+
+    def health(self, now_ns: int) -> list[Health]:
+        """Return the statuses of speed, profile and model since the last call."""
+        statuses = [self._speed_health(now_ns), self._profile_health(),
+                    self._model_health(now_ns)]
+        self._reported = collections.Counter(self.counts)
+        self._lag_max_ns = 0
+        return statuses
+
+    def _rejections(self, prefix: str, reasons: tuple[str, ...]) -> tuple[dict, list[str]]:
+        values, recent = {}, []
+        for reason in reasons:
+            key = f'{prefix}_rejected_{reason}'
+            values[f'rejected_{reason}'] = self.counts[key]
+            if self._delta(key):
+                recent.append(f'{reason} x{self._delta(key)}')
+        return values, recent
+
+    def _speed_health(self, now_ns: int) -> Health:
+        values = {'received': self.counts['speed_received'],
+                  'accepted': self.counts['speed_accepted']}
+        rejected, recent = self._rejections('speed', SPEED_REASONS)
+        values.update(rejected)
+        values['stamp_restarts'] = self.counts['speed_stamp_restart']
+        values['speed_mps'] = self._speed if self._speed is not None else float('nan')
+        age = (now_ns - self._speed_arrival) / NS if self._speed_arrival is not None else None
+        values['age_s'] = age if age is not None else float('nan')
+        values['stale'] = self.speed_stale(now_ns)
+        problems = []
+        level = OK
+        if self._speed is None:
+            level, message = ERROR, 'no speed received: model not started'
+        elif self.speed_stale(now_ns):
+            level = ERROR
+            message = f'speed stale ({age:.1f} s old): holding {self._speed:.2f} m/s'
+        else:
+            message = f'{self._speed:.2f} m/s'
+        if recent:
+            level = max(level, WARN)
+            problems.append('rejected ' + ', '.join(recent))
+        if problems:
+            message += '; ' + '; '.join(problems)
+        return Health('speed input', level, message, values)
+
+    def _profile_health(self) -> Health:
+        coverage = self._buffer.coverage()
+        lead = self._s_next + self._lead
+        ahead = self._buffer.ahead_of(lead) if coverage else 0.0
+        values = {'received': self.counts['profile_received'],
+                  'accepted': self.counts['profile_accepted'],
+                  'replaced': self.counts['profile_replaced']}
+        rejected, recent = self._rejections('profile', PROFILE_REASONS + ('malformed',))
+        values.update(rejected)
+        values['dropped_over_max_length'] = self.counts['profile_dropped']
+        values['stored_samples'] = len(self._buffer)
+        values['coverage_start_m'] = coverage[0] if coverage else float('nan')
+        values['coverage_end_m'] = coverage[1] if coverage else float('nan')
+        values['leading_axle_chainage_m'] = lead
+        values['coverage_ahead_of_leading_axle_m'] = ahead
+        values['steps_uncovered'] = self.counts['steps_uncovered']
+        gap_axles = [str(a) for a in range(1, 5) if self._delta(f'steps_uncovered_axle{a}')]
+        level, parts = OK, []
+        if self.counts['profile_accepted'] == 0 and not coverage:
+            level = ERROR
+            parts.append('no profile received: zero excitation assumed')
+        elif gap_axles:
+            level = ERROR
+            parts.append(f'profile gap or no coverage under axle(s) {",".join(gap_axles)} '
+                         f'({self._delta("steps_uncovered")} steps): zero excitation there')
+        elif ahead < self.config.min_lookahead:
+            level = WARN
+            parts.append(f'only {ahead:.1f} m of profile ahead of the leading axle '
+                         f'(< min_lookahead {self.config.min_lookahead:g} m)')
+        if recent:
+            level = max(level, WARN)
+            parts.append('rejected ' + ', '.join(recent))
+        message = '; '.join(parts) if parts else f'{ahead:.1f} m ahead of the leading axle'
+        return Health('track profile input', level, message, values)
+
+    def _model_health(self, now_ns: int) -> Health:
+        model_time = self.model_time_ns()
+        values = {'model_rate_hz': self.config.model_rate,
+                  'output_rate_hz': self.config.output_rate,
+                  'zeta_b': self._stepper.params.zeta_b, 'zeta_c': self._stepper.params.zeta_c,
+                  'steps': self.counts['steps'], 'outputs': self.counts['outputs'],
+                  'chainage_m': self._s_next,
+                  'lag_ms': self.lag_ns / 1e6 if self.lag_ns is not None else float('nan'),
+                  'lag_max_ms': self._lag_max_ns / 1e6,
+                  'clock_jumps_back': self.counts['clock_jump_back'],
+                  'clock_jumps_forward': self.counts['clock_jump_forward'],
+                  'last_reset': self.last_reset or 'none'}
+        level, parts = OK, []
+        if now_ns <= 0:
+            level = ERROR
+            parts.append('clock not running (use_sim_time without /clock?)')
+        elif model_time is None:
+            level = WARN
+            parts.append('waiting for speed to start the model')
+        if self._delta('clock_jump_back'):
+            level = max(level, WARN)
+            parts.append(f'clock jump back x{self._delta("clock_jump_back")}: restarted')
+        if self._delta('clock_jump_forward'):
+            level = max(level, WARN)
+            parts.append(f'clock jump forward x{self._delta("clock_jump_forward")}: restarted')
+        if self._lag_max_ns > 0.1 * NS:
+            level = max(level, WARN)
+            parts.append(f'real-time lag up to {self._lag_max_ns / 1e6:.0f} ms')
+        if not parts:
+            parts.append(f'running, lag {values["lag_ms"]:.1f} ms')
+        return Health('model and clock', level, '; '.join(parts), values)
