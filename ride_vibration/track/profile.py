@@ -153,8 +153,8 @@ class ProfileBuffer:
     """A chainage-indexed store of (chainage, η) samples that answers η under each axle.
 
     Samples may arrive in blocks of any size, in any order, and ahead of the train; they are
-    kept as sorted numpy arrays (no per-sample Python loops: add() costs O(n + m) for n stored
-    and m new samples, so batch single samples before adding them). Rules:
+    kept as sorted numpy arrays (no per-sample Python loops: add() sorts only the new block and
+    the stored samples it overlaps, then copies the n stored ones, O(m log m + n)). Rules:
 
     - η between two samples is linearly interpolated, if they are at most max_gap_m apart.
     - A point outside the stored span, or inside a wider gap, gets η = 0 and covered = False:
@@ -194,7 +194,7 @@ class ProfileBuffer:
         self._x = np.empty(0)
         self._z = np.empty(0)
         self._floor = -math.inf
-        self._index()
+        self._gaps: tuple[np.ndarray, np.ndarray] | None = None
 
     def add(self, chainage: ArrayLike, eta: ArrayLike) -> AddResult:
         """Store a block of samples (chainage m, η m) and return what was accepted and why not.
@@ -210,31 +210,35 @@ class ProfileBuffer:
                 f'and {z.shape}')
         finite = np.isfinite(x) & np.isfinite(z)
         fresh = finite & (x >= self._floor)
-        n_old = self._x.size
-        all_x = np.concatenate((self._x, x[fresh]))
-        all_z = np.concatenate((self._z, z[fresh]))
-        n_new = all_x.size - n_old
-        # Sort (two sorted runs: the stable sort merges them in linear time); points closer
-        # than SAME_CHAINAGE_M form a group, and the latest arrival (highest index) wins.
-        order = np.argsort(all_x, kind='stable')
-        starts = np.flatnonzero(np.r_[True, np.diff(all_x[order]) > SAME_CHAINAGE_M])
-        if order.size:
+        new_x, new_z = x[fresh], z[fresh]
+        accepted = replaced = 0
+        if new_x.size:
+            # Only stored samples within SAME_CHAINAGE_M of the block's span can merge with
+            # it (stored ones are further apart than that), so the rest is only copied.
+            i0 = int(np.searchsorted(self._x, new_x.min() - SAME_CHAINAGE_M, 'left'))
+            i1 = int(np.searchsorted(self._x, new_x.max() + SAME_CHAINAGE_M, 'right'))
+            n_old = i1 - i0
+            seg_x = np.concatenate((self._x[i0:i1], new_x))
+            seg_z = np.concatenate((self._z[i0:i1], new_z))
+            # Points closer than SAME_CHAINAGE_M form a group; the latest arrival (the
+            # highest index: stored first, then the block in order) wins.
+            order = np.argsort(seg_x, kind='stable')
+            starts = np.flatnonzero(np.r_[True, np.diff(seg_x[order]) > SAME_CHAINAGE_M])
             winner = np.maximum.reduceat(order, starts)
-            had_old = np.minimum.reduceat(order, starts) < n_old
-        else:
-            winner = had_old = order
-        new_winner = winner >= n_old
-        self._x, self._z = all_x[winner], all_z[winner]
+            new_winner = winner >= n_old
+            accepted = int(np.count_nonzero(new_winner))
+            replaced = int(np.count_nonzero(
+                new_winner & (np.minimum.reduceat(order, starts) < n_old)))
+            self._x = np.concatenate((self._x[:i0], seg_x[winner], self._x[i1:]))
+            self._z = np.concatenate((self._z[:i0], seg_z[winner], self._z[i1:]))
         dropped = 0
         if self._max_length is not None and self._x.size:
             dropped = int(np.searchsorted(self._x, self._x[-1] - self._max_length, 'left'))
             self._x, self._z = self._x[dropped:], self._z[dropped:]
-        self._index()
-        accepted = int(np.count_nonzero(new_winner))
+        self._gaps = None
         return AddResult(
-            received=int(x.size), accepted=accepted,
-            replaced=int(np.count_nonzero(new_winner & had_old)),
-            non_finite=int(np.count_nonzero(~finite)), duplicate=n_new - accepted,
+            received=int(x.size), accepted=accepted, replaced=replaced,
+            non_finite=int(np.count_nonzero(~finite)), duplicate=int(new_x.size) - accepted,
             behind=int(np.count_nonzero(finite & ~fresh)), dropped=dropped)
 
     def sample(self, chainage: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -249,7 +253,8 @@ class ProfileBuffer:
         left = np.searchsorted(self._x, flat, 'right') - 1
         safe = np.clip(left, 0, self._x.size - 1)
         in_span = (left >= 0) & (flat <= self._x[-1])
-        covered = in_span & ((self._x[safe] == flat) | self._right_ok[safe])
+        right_ok, _ = self._gap_index()
+        covered = in_span & ((self._x[safe] == flat) | right_ok[safe])
         eta = np.where(covered, np.interp(flat, self._x, self._z), 0.0)
         return eta.reshape(q.shape)[()], covered.reshape(q.shape)[()]
 
@@ -278,7 +283,8 @@ class ProfileBuffer:
         if not self.sample(c)[1]:
             return 0.0
         i = int(np.searchsorted(self._x, c, 'right')) - 1
-        end = self._breaks[np.searchsorted(self._breaks, i, 'left')]
+        _, breaks = self._gap_index()
+        end = breaks[np.searchsorted(breaks, i, 'left')]
         return float(self._x[end] - c)
 
     def discard_before(self, chainage: float) -> int:
@@ -294,13 +300,18 @@ class ProfileBuffer:
         self._floor = c
         cut = max(0, int(np.searchsorted(self._x, c, 'right')) - 1)
         self._x, self._z = self._x[cut:], self._z[cut:]
-        self._index()
+        self._gaps = None
         return cut
 
-    def _index(self) -> None:
-        """Recompute which neighbours are close enough to interpolate between, and the breaks."""
-        self._right_ok = np.r_[np.diff(self._x) <= self._max_gap, False]
-        self._breaks = np.flatnonzero(~self._right_ok)
+    def _gap_index(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (right_ok, breaks): may sample i be interpolated to i + 1, and where not.
+
+        Computed on the first query after a change, so bursts of small adds stay cheap.
+        """
+        if self._gaps is None:
+            right_ok = np.append(np.diff(self._x) <= self._max_gap, False)
+            self._gaps = right_ok, np.flatnonzero(~right_ok)
+        return self._gaps
 
 
 def _positive(value: float, what: str) -> float:
