@@ -161,7 +161,8 @@ class ProfileBuffer:
       zero excitation, flagged (DESIGN.md). A query exactly at a stored sample is covered.
     - Re-sent overlapping segments: a sample within SAME_CHAINAGE_M (1 µm) of a stored one
       replaces its value (the newer wins; counted as replaced). Within one block, of samples
-      that close the last in the array wins; the others count as duplicate.
+      that close the last in the array wins; the others count as duplicate. A re-sent
+      segment sampled at other chainages interleaves with the stored samples instead.
     - Non-finite samples and samples behind the discard_before() limit are rejected and
       counted; add() never raises for bad telemetry.
     - With max_length_m, samples more than max_length_m behind the foremost one are dropped
@@ -234,7 +235,7 @@ class ProfileBuffer:
         dropped = 0
         if self._max_length is not None and self._x.size:
             dropped = int(np.searchsorted(self._x, self._x[-1] - self._max_length, 'left'))
-            self._x, self._z = self._x[dropped:], self._z[dropped:]
+            self._x, self._z = self._x[dropped:].copy(), self._z[dropped:].copy()
         self._gaps = None
         return AddResult(
             received=int(x.size), accepted=accepted, replaced=replaced,
@@ -299,8 +300,9 @@ class ProfileBuffer:
             raise RideVibrationError(f'discard_before needs a finite chainage, got {chainage!r}')
         self._floor = c
         cut = max(0, int(np.searchsorted(self._x, c, 'right')) - 1)
-        self._x, self._z = self._x[cut:], self._z[cut:]
-        self._gaps = None
+        if cut:  # copies, so that the memory behind is freed
+            self._x, self._z = self._x[cut:].copy(), self._z[cut:].copy()
+            self._gaps = None
         return cut
 
     def _gap_index(self) -> tuple[np.ndarray, np.ndarray]:
