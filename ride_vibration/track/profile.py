@@ -85,7 +85,7 @@ def harmonic_lines(spectrum: TrackSpectrum, length_m: float, spacing_m: float, s
     k, cell_lo, cell_hi = k[keep], cell_lo[keep], cell_hi[keep]
     amplitude = np.sqrt(2.0 * spectrum.variance(cell_lo, cell_hi))
     phase = rng.uniform(0.0, 2.0 * math.pi, size=k.size)
-    return HarmonicLines(k, np.atleast_1d(amplitude), phase, n_grid, spacing)
+    return HarmonicLines(k, amplitude, phase, n_grid, spacing)
 
 
 def synthesize_profile(spectrum: TrackSpectrum, length_m: float, spacing_m: float, seed: int,
@@ -235,7 +235,8 @@ class ProfileBuffer:
         dropped = 0
         if self._max_length is not None and self._x.size:
             dropped = int(np.searchsorted(self._x, self._x[-1] - self._max_length, 'left'))
-            self._x, self._z = self._x[dropped:].copy(), self._z[dropped:].copy()
+            if dropped:
+                self._x, self._z = self._x[dropped:].copy(), self._z[dropped:].copy()
         self._gaps = None
         return AddResult(
             received=int(x.size), accepted=accepted, replaced=replaced,
