@@ -8,11 +8,11 @@ to the analog complex response times a pure delay of D samples, relative error, 
 0.1 Hz … min(150 Hz, 0.4·fs). D is searched over 0, ¼, …, 5 samples and the value with the
 smallest magnitude error over the evaluation band 0.5 Hz … min(80 Hz, 0.4·fs) is kept.
 
-Why not the bilinear transform: with pre-warping it is exact at one frequency only and, at
-fs = 200 Hz, several per cent off at 30–80 Hz (frequency warping of the 16 Hz and 100 Hz
-corners); the fixed-pole design is within 1e-5 at 1 kHz and about 0.5 % up to 80 Hz at
-200 Hz (``ride-vibration weighting --fs`` prints the error). Filtering is causal (sosfilt),
-never zero-phase filtfilt, which would square |W|.
+Why not the bilinear transform: at fs = 200 Hz it is more than 1 % off at 16 and 40 Hz
+(frequency warping of the 16 Hz and 100 Hz corners; pre-warping corrects one frequency
+only). The fixed-pole design is within 1e-7 of the analog magnitude over 0.5–80 Hz at 1 kHz
+and within 0.25 % at 200 Hz (``ride-vibration weighting --fs`` prints the error). Filtering
+is causal (sosfilt), never zero-phase filtfilt, which would square |W|.
 """
 
 from __future__ import annotations
@@ -89,25 +89,26 @@ def fit_digital(response: Callable[[np.ndarray], np.ndarray], poles: np.ndarray,
     f_eval = np.geomspace(*band, 400)
     target_fit = response(f_fit)
     target_eval = np.abs(response(f_eval))
-    zinv = np.exp(-2j * np.pi * f_fit / fs)
-    denominator = np.prod(1.0 - z_poles[:, None] * zinv[None, :], axis=0)
-    dc_zeros = np.poly(np.ones(n_dc_zeros))
-    base = np.polyval(dc_zeros[::-1], zinv) / denominator
     n_taps = len(poles) - n_dc_zeros + _EXTRA_TAPS + 1
-    powers = zinv[:, None] ** np.arange(n_taps)
+
+    def fixed_part(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        zinv = np.exp(-2j * np.pi * f / fs)
+        poles_part = np.prod(1.0 - z_poles[:, None] * zinv[None, :], axis=0)
+        return (1.0 - zinv) ** n_dc_zeros / poles_part, zinv[:, None] ** np.arange(n_taps)
+
+    base_fit, powers_fit = fixed_part(f_fit)
+    base_eval, powers_eval = fixed_part(f_eval)
+    rhs = np.concatenate([np.ones(len(f_fit)), np.zeros(len(f_fit))])
     best = None
     for delay in _DELAYS:
-        rows = base[:, None] * powers / (target_fit * zinv ** delay)[:, None]
-        lhs = np.vstack([rows.real, rows.imag])
-        rhs = np.concatenate([np.ones(len(f_fit)), np.zeros(len(f_fit))])
-        taps = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
-        numerator = np.polymul(dc_zeros, taps)
-        sos = signal.zpk2sos(np.roots(numerator), z_poles, numerator[0])
-        _, h = signal.sosfreqz(sos, worN=f_eval, fs=fs)
-        error = float(np.max(np.abs(np.abs(h) / target_eval - 1.0)))
+        delayed = target_fit * np.exp(-2j * np.pi * f_fit * delay / fs)
+        rows = powers_fit * (base_fit / delayed)[:, None]
+        taps = np.linalg.lstsq(np.vstack([rows.real, rows.imag]), rhs, rcond=None)[0]
+        error = float(np.max(np.abs(np.abs(base_eval * (powers_eval @ taps)) / target_eval - 1.0)))
         if best is None or error < best[0]:
-            best = (error, float(delay), sos)
-    error, delay, sos = best
+            best = (error, float(delay), taps)
+    error, delay, taps = best
+    sos = signal.zpk2sos(np.concatenate([np.ones(n_dc_zeros), np.roots(taps)]), z_poles, taps[0])
     return DigitalDesign(sos=sos, fs=fs, delay_samples=delay, max_magnitude_error=error,
                          eval_band_hz=band, slowest_decay_per_s=float(-poles.real.max()))
 
@@ -125,6 +126,8 @@ class CausalFilter:
 
     def process(self, x: np.ndarray) -> np.ndarray:
         """Filter the next block ``x`` (1-D) and return the filtered block."""
+        if len(x) == 0:
+            return np.zeros(0)
         y, self._zi = signal.sosfilt(self.design.sos, x, zi=self._zi)
         return y
 
