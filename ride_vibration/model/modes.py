@@ -85,6 +85,7 @@ def natural_modes(params: VehicleParams) -> list[Mode]:
     modes = system_modes(symmetric_system(undamped)) + system_modes(
         antisymmetric_system(undamped))
     eq34 = decoupled_system(undamped)
-    modes.append(Mode('decoupled', 'wheelsets of a bogie against each other (eq 34)',
-                      eq34.frequency_hz, np.zeros(0), {'longitudinal': 1.0}))
+    modes += [Mode('decoupled', f'{bogie} bogie wheelsets against each other (eq 34)',
+                   eq34.frequency_hz, np.zeros(0), {'longitudinal': 1.0})
+              for bogie in ('front', 'rear')]
     return sorted(modes, key=lambda mode: mode.frequency_hz)

@@ -19,11 +19,20 @@ from ride_vibration.params import VehicleParams
 
 
 def _carbody_response(system: Subsystem, omega: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-    """Solve (K − ω²M + iωC) p = E u(ω) for every ω; return p₁, p₂, shaped (n, 2)."""
-    dynamic = (system.K[None] - omega[:, None, None] ** 2 * system.M[None]
-               + 1j * omega[:, None, None] * system.C[None])
-    forcing = inputs @ system.E.T
-    return np.linalg.solve(dynamic, forcing[..., None])[:, :2, 0]
+    """Return p₁, p₂ of (K − ω²M + iωC) p = E u(ω) for every ω, shaped (n, 2).
+
+    Solved through the eigenvectors of the first-order form [[0, I], [−M⁻¹K, −M⁻¹C]], once
+    per call, so each frequency costs a diagonal scaling instead of a 10×10 solve.
+    """
+    n = system.size
+    minv = np.linalg.inv(system.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ system.K, -minv @ system.C]])
+    eigenvalues, vectors = np.linalg.eig(A)
+    modal_input = np.linalg.solve(vectors, np.vstack([np.zeros((n, 2)), minv @ system.E]))
+    modal_forcing = inputs @ modal_input.T                     # (n_freq, 2n)
+    with np.errstate(divide='ignore', invalid='ignore'):        # ω on an undamped pole: inf
+        modal = modal_forcing / (1j * omega[:, None] - eigenvalues[None, :])
+    return modal @ vectors[:2].T
 
 
 def _check(speed: float, f_hz: np.ndarray) -> np.ndarray:

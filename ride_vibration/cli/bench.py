@@ -1,0 +1,40 @@
+"""``ride-vibration bench``: the project's performance figures, as a table or JSON.
+
+A benchmark, not a timed test: these machines are shared and noisy, so each figure comes with
+the peer it should be compared against, measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+from ride_vibration.cli.common import add_command, print_json
+
+#: name -> 'module:function' returning a dict of figures.
+BENCHES = {
+    'model': 'ride_vibration.model.bench:bench_model',
+}
+
+
+def add_parser(subparsers) -> None:
+    """Register the subcommand."""
+    parser = add_command(subparsers, 'bench', run, 'performance figures of the fast paths')
+    parser.add_argument('--only', nargs='+', choices=sorted(BENCHES), metavar='GROUP',
+                        help=f'run only these groups ({", ".join(BENCHES)})')
+    parser.add_argument('--json', action='store_true', help='print JSON on stdout')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the selected benchmarks and print their figures."""
+    figures: dict[str, object] = {}
+    for name in args.only or BENCHES:
+        module, function = BENCHES[name].split(':')
+        figures.update(getattr(importlib.import_module(module), function)())
+    if args.json:
+        print_json(figures)
+    else:
+        for key, value in figures.items():
+            print(f'{key:<28} {value:.4g}' if isinstance(value, float) else
+                  f'{key:<28} {value}')
+    return 0
