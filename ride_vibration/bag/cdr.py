@@ -1,0 +1,280 @@
+"""CDR (little-endian XCDR1, as ROS 2 serializes) without rclpy: generic and vectorized paths.
+
+- ``serialize(msgtype, value)`` turns plain Python values (nested dicts, numbers, strings,
+  lists, numpy arrays) into CDR bytes through rosbags' Jazzy typestore; ``deserialize`` is the
+  inverse (rosbags message objects, attribute access).
+- ``encode_rows(msgtype, stamps_ns, values)`` packs many messages of a fixed-layout type
+  (every field a scalar: AccelStamped, TwistStamped, PointStamped, Clock, ...) with numpy, one
+  message per row; the bytes equal the typestore's, padding zeroed.
+- ``decode_columns(buf, starts, msgtype, fields)`` is the inverse for chosen fields: it walks
+  the CDR layout with one offset per message, so frame ids of any length and sequences of
+  scalars before the wanted field are fine.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from rosbags.typesys.store import Typestore
+
+from ride_vibration.bag.msgdefs import jazzy_typestore
+from ride_vibration.errors import RideVibrationError
+
+ENCAPSULATION_LE = b'\x00\x01\x00\x00'
+_BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
+SCALARS = {
+    'bool': '<u1', 'byte': '<u1', 'char': '<u1', 'int8': '<i1', 'uint8': '<u1',
+    'int16': '<i2', 'uint16': '<u2', 'int32': '<i4', 'uint32': '<u4', 'int64': '<i8',
+    'uint64': '<u8', 'float32': '<f4', 'float64': '<f8',
+}
+TIME_TYPES = ('builtin_interfaces/msg/Time', 'builtin_interfaces/msg/Duration')
+
+
+def _fields(store: Typestore, msgtype: str) -> list[tuple[str, tuple[int, Any]]]:
+    try:
+        return store.fielddefs[msgtype][1]
+    except KeyError:
+        raise RideVibrationError(f'unknown message type {msgtype!r}') from None
+
+
+def _default(store: Typestore, desc: tuple[int, Any]) -> Any:
+    kind, spec = desc
+    if kind == _BASE:
+        name = spec[0]
+        if name == 'string':
+            return ''
+        if name == 'bool':
+            return False
+        return 0.0 if name.startswith('float') else 0
+    if kind == _NAME:
+        return build(spec, {}, store)
+    sub, length = spec
+    if sub[0] == _BASE and sub[1][0] in SCALARS:
+        return np.zeros(length if kind == _ARRAY else 0, SCALARS[sub[1][0]])
+    return [_default(store, sub) for _ in range(length)] if kind == _ARRAY else []
+
+
+def _convert(store: Typestore, desc: tuple[int, Any], value: Any, path: str) -> Any:
+    kind, spec = desc
+    if kind == _NAME:
+        return build(spec, value, store, path)
+    if kind == _BASE:
+        name = spec[0]
+        if name == 'string':
+            return str(value)
+        if name == 'bool':
+            return bool(value)
+        return float(value) if name.startswith('float') else int(value)
+    sub, length = spec
+    if sub[0] == _BASE and sub[1][0] in SCALARS:
+        array = np.asarray(value, SCALARS[sub[1][0]])
+        if kind == _ARRAY and array.shape != (length,):
+            raise RideVibrationError(f'{path}: expected {length} values, got {array.size}')
+        return array
+    items = [_convert(store, sub, item, f'{path}[{i}]') for i, item in enumerate(value)]
+    if kind == _ARRAY and len(items) != length:
+        raise RideVibrationError(f'{path}: expected {length} items, got {len(items)}')
+    return items
+
+
+def build(msgtype: str, value: Mapping[str, Any] | Any, store: Typestore | None = None,
+          path: str = '') -> Any:
+    """Return a typestore message of ``msgtype`` from nested dicts; missing fields default.
+
+    A ``builtin_interfaces/msg/Time`` or ``Duration`` may also be given as integer ns.
+    """
+    store = store or jazzy_typestore()
+    cls = store.types.get(msgtype)
+    if cls is None:
+        raise RideVibrationError(f'unknown message type {msgtype!r}')
+    if isinstance(value, cls):
+        return value
+    if msgtype in TIME_TYPES and isinstance(value, (int, np.integer)):
+        sec, nanosec = divmod(int(value), 1_000_000_000)
+        return cls(sec=sec, nanosec=nanosec)
+    if not isinstance(value, Mapping):
+        raise RideVibrationError(f'{path or msgtype}: expected a mapping of fields, got '
+                                 f'{type(value).__name__}')
+    fields = _fields(store, msgtype)
+    names = {name for name, _ in fields}
+    unknown = set(value) - names
+    if unknown:
+        raise RideVibrationError(f'{path or msgtype}: unknown field(s) {sorted(unknown)}')
+    kwargs = {}
+    for name, desc in fields:
+        sub = f'{path}.{name}' if path else name
+        kwargs[name] = (_convert(store, desc, value[name], sub) if name in value
+                        else _default(store, desc))
+    return cls(**kwargs)
+
+
+def serialize(msgtype: str, value: Mapping[str, Any] | Any,
+              store: Typestore | None = None) -> bytes:
+    """Return the CDR bytes of a message given as nested dicts (or a typestore message)."""
+    store = store or jazzy_typestore()
+    return bytes(store.serialize_cdr(build(msgtype, value, store), msgtype))
+
+
+def deserialize(msgtype: str, data: bytes | memoryview, store: Typestore | None = None) -> Any:
+    """Return the typestore message that CDR ``data`` of ``msgtype`` holds."""
+    store = store or jazzy_typestore()
+    return store.deserialize_cdr(data, msgtype)
+
+
+# -- fixed layouts, vectorized -----------------------------------------------------------------
+
+
+def _align(offset: Any, size: int) -> Any:
+    """Align a payload offset (from the end of the encapsulation header) to ``size``."""
+    return offset + (-offset) % size
+
+
+def fixed_layout(msgtype: str, frame_id: str = '',
+                 store: Typestore | None = None) -> tuple[int, list[tuple[str, str, int]]]:
+    """Return (payload size, [(field path, dtype, offset)]) of a type made of scalars.
+
+    Every string field holds ``frame_id`` (a stamped type has one: ``header.frame_id``).
+    Offsets count from the start of the message bytes (encapsulation header included).
+    """
+    store = store or jazzy_typestore()
+    leaves: list[tuple[str, str, int]] = []
+    text = frame_id.encode('utf-8') + b'\x00'
+
+    def walk(name: str, prefix: str, offset: int) -> int:
+        for field, (kind, spec) in _fields(store, name):
+            path = f'{prefix}{field}'
+            if kind == _NAME:
+                offset = walk(spec, path + '.', offset)
+            elif kind == _BASE and spec[0] in SCALARS:
+                dtype = SCALARS[spec[0]]
+                size = np.dtype(dtype).itemsize
+                offset = _align(offset, size)
+                leaves.append((path, dtype, 4 + offset))
+                offset += size
+            elif kind == _BASE and spec[0] == 'string':
+                offset = _align(offset, 4)
+                leaves.append((path, 'string', 4 + offset))
+                offset += 4 + len(text)
+            else:
+                raise RideVibrationError(f'{msgtype} has a sequence or array ({path}): not a '
+                                         'fixed layout')
+        return offset
+
+    return 4 + walk(msgtype, '', 0), leaves
+
+
+def encode_rows(msgtype: str, stamps_ns: Sequence[int] | np.ndarray,
+                values: Mapping[str, Sequence[float] | np.ndarray | float],
+                frame_id: str = '', store: Typestore | None = None) -> np.ndarray:
+    """Return N messages of a fixed-layout type as an (N, size) uint8 array of CDR bytes.
+
+    ``stamps_ns`` fills the type's header stamp (or, for rosgraph_msgs/Clock, ``clock``);
+    ``values`` maps field paths (``'accel.linear.z'``) to arrays or scalars; other fields are 0.
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    size, leaves = fixed_layout(msgtype, frame_id, store)
+    paths = {path for path, _, _ in leaves}
+    unknown = set(values) - paths
+    if unknown:
+        raise RideVibrationError(f'{msgtype} has no field(s) {sorted(unknown)}')
+    stamp = 'clock' if 'clock.sec' in paths else 'header.stamp'
+    if f'{stamp}.sec' not in paths:
+        raise RideVibrationError(f'{msgtype} has no header stamp')
+    rows = np.zeros((stamps.size, size), np.uint8)
+    rows[:, :4] = np.frombuffer(ENCAPSULATION_LE, np.uint8)
+    sec, nanosec = np.divmod(stamps, 1_000_000_000)
+    columns: dict[str, Any] = dict(values)
+    columns[f'{stamp}.sec'] = sec
+    columns[f'{stamp}.nanosec'] = nanosec
+    text = np.frombuffer(frame_id.encode('utf-8') + b'\x00', np.uint8)
+    for path, dtype, offset in leaves:
+        if dtype == 'string':
+            rows[:, offset:offset + 4].view('<u4')[:, 0] = text.size
+            rows[:, offset + 4:offset + 4 + text.size] = text
+            continue
+        if path in columns:
+            width = np.dtype(dtype).itemsize
+            rows[:, offset:offset + width].view(dtype)[:, 0] = columns[path]
+    return rows
+
+
+def _take(buf: np.ndarray, offsets: np.ndarray, dtype: str) -> np.ndarray:
+    width = np.dtype(dtype).itemsize
+    if width == 1:
+        return buf[offsets].view(dtype)
+    index = offsets[:, None] + np.arange(width)
+    return np.ascontiguousarray(buf[index]).view(dtype)[:, 0]
+
+
+def decode_columns(buf: np.ndarray, starts: np.ndarray, msgtype: str, fields: Sequence[str],
+                   store: Typestore | None = None) -> dict[str, np.ndarray]:
+    """Return the chosen fields of the messages at ``starts`` (byte offsets into ``buf``).
+
+    A field is a dotted path to a scalar, or to a Time/Duration (returned as int64 ns). The
+    messages must be little-endian CDR; a field after a sequence of non-scalars, or a string
+    field, is refused (read those with the per-message path).
+    """
+    store = store or jazzy_typestore()
+    wanted = set(fields)
+    found: dict[str, np.ndarray] = {}
+    base = starts.astype(np.int64) + 4
+    offset = np.zeros(starts.size, np.int64)
+
+    def done() -> bool:
+        return wanted.issubset(found)
+
+    def walk(name: str, prefix: str) -> None:
+        nonlocal offset
+        for field, (kind, spec) in _fields(store, name):
+            if done():
+                return
+            path = f'{prefix}{field}'
+            if kind == _NAME:
+                walk(spec, path + '.')
+                if spec in TIME_TYPES and path in wanted:
+                    sec, nanosec = f'{path}.sec', f'{path}.nanosec'
+                    found[path] = found[sec].astype(np.int64) * 1_000_000_000 + found[nanosec]
+                    for part in (sec, nanosec):
+                        if part not in wanted:
+                            del found[part]
+                continue
+            if kind == _BASE and spec[0] in SCALARS:
+                dtype = SCALARS[spec[0]]
+                size = np.dtype(dtype).itemsize
+                offset = _align(offset, size)
+                if path in wanted or _time_part(path, wanted):
+                    found[path] = _take(buf, base + offset, dtype)
+                offset = offset + size
+            elif kind == _BASE and spec[0] == 'string':
+                if path in wanted:
+                    raise RideVibrationError(f'{path} is a string: read it with messages()')
+                offset = _align(offset, 4)
+                offset = offset + 4 + _take(buf, base + offset, '<u4').astype(np.int64)
+            elif kind in (_SEQUENCE, _ARRAY) and spec[0][0] == _BASE \
+                    and spec[0][1][0] in SCALARS:
+                size = np.dtype(SCALARS[spec[0][1][0]]).itemsize
+                if kind == _SEQUENCE:
+                    offset = _align(offset, 4)
+                    count = _take(buf, base + offset, '<u4').astype(np.int64)
+                    offset = offset + 4
+                else:
+                    count = spec[1]
+                if path in wanted:
+                    raise RideVibrationError(f'{path} is an array: read it with messages()')
+                offset = _align(offset, size) + count * size if size > 1 else offset + count
+            else:
+                raise RideVibrationError(f'{path} ({msgtype}) holds messages of varying '
+                                         'layout: fields after it cannot be read as columns; '
+                                         'use messages()')
+
+    walk(msgtype, '')
+    missing = wanted - set(found)
+    if missing:
+        raise RideVibrationError(f'{msgtype} has no scalar field(s) {sorted(missing)}')
+    return {path: found[path] for path in fields}
+
+
+def _time_part(path: str, wanted: set[str]) -> bool:
+    head, _, tail = path.rpartition('.')
+    return tail in ('sec', 'nanosec') and head in wanted

@@ -1,0 +1,464 @@
+"""Read rosbag2 MCAP bags (any metadata version, split or not, complete or cut short).
+
+``open_bag(path)`` takes a bag directory (or one ``.mcap`` file) and returns a ``BagReader``:
+``topics`` (name -> TopicInfo: type, count, QoS), ``start_ns``/``end_ns``/``duration``,
+``messages()`` (time-ordered, decoded) and ``read_arrays()`` (chosen scalar fields of a topic
+as numpy columns, vectorized). Problems with the bag raise ``RideVibrationError`` with one line
+that names the file and what is wrong.
+
+A bag whose writer was killed (no ``metadata.yaml``, files without MCAP footer) is read by a
+streaming scan of its files: every chunk that reached the disk whole is read, and a
+``BagRecoveryWarning`` says so. ``recover_bag`` (ride_vibration.bag.recovery) repairs such a
+bag in place for other tools.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import os
+import pathlib
+import re
+import warnings
+from types import TracebackType
+from typing import Any, BinaryIO, Iterable, Iterator, Sequence
+
+import numpy as np
+from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from ride_vibration.bag import cdr, mcapfile, metadata
+from ride_vibration.bag.metadata import BagMetadata, TopicInfo
+from ride_vibration.bag.qos import parse_qos
+from ride_vibration.errors import RideVibrationError
+
+
+class BagRecoveryWarning(UserWarning):
+    """A bag was incomplete (its writer died) and was read by a streaming scan."""
+
+
+@dataclasses.dataclass
+class ReadReport:
+    """What reading a bag found beyond its messages: recoveries, skipped topics, mismatches."""
+
+    recovered_files: list[str] = dataclasses.field(default_factory=list)
+    skipped_topics: dict[str, str] = dataclasses.field(default_factory=dict)
+    problems: list[str] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class _File:
+    path: pathlib.Path
+    handle: BinaryIO
+    schemas: dict[int, mcapfile.Schema]
+    channels: dict[int, mcapfile.Channel]
+    chunks: list[mcapfile.ChunkRef]
+    loose: list[tuple[int, int, int, int]]
+    counts: dict[int, int]
+    metadata: dict[str, str]
+    complete: bool
+    problem: str = ''
+
+
+def _natural_key(path: pathlib.Path) -> tuple[Any, ...]:
+    return tuple(int(part) if part.isdigit() else part for part in re.split(r'(\d+)', path.name))
+
+
+def _open_file(path: pathlib.Path, recover: bool, report: ReadReport) -> _File:
+    try:
+        handle = open(path, 'rb')
+        size = os.fstat(handle.fileno()).st_size
+    except FileNotFoundError:
+        raise RideVibrationError(f'{path}: storage file listed in metadata.yaml is missing') \
+            from None
+    except OSError as err:
+        raise RideVibrationError(f'{path}: cannot open ({err.strerror})') from None
+    try:
+        try:
+            profile, _ = mcapfile.read_header(handle)
+        except mcapfile.McapFormatError as err:
+            raise RideVibrationError(f'{path}: not an MCAP file ({err})') from None
+        if profile != 'ros2':
+            raise RideVibrationError(f'{path}: MCAP profile is {profile!r}, not ros2')
+        try:
+            summary = mcapfile.read_summary(handle, size)
+            problem = ''
+        except mcapfile.McapFormatError as err:
+            summary, problem = None, str(err)
+            if not recover:
+                raise RideVibrationError(f'{path}: {err}') from None
+        if summary is not None and summary.channel_counts is not None and (
+                summary.chunks or summary.message_count == 0):
+            meta = {}
+            for offset, _ in summary.metadata_offsets:
+                name, values = mcapfile.read_metadata_record(handle, offset)
+                if name == 'rosbag2':
+                    meta = values
+            return _File(path, handle, summary.schemas, summary.channels, summary.chunks, [],
+                         summary.channel_counts, meta, True)
+        handle.seek(0)
+        found = mcapfile.scan(handle, size)
+        if problem or not found.complete:
+            problem = problem or found.problem
+            if found.problem and found.problem != problem:
+                problem = f'{problem}; {found.problem}'
+            report.recovered_files.append(path.name)
+            warnings.warn(f'{path}: {problem}; read {len(found.chunks)} complete chunk(s) by a '
+                          'streaming scan (ride_vibration.bag.recover_bag repairs the bag)',
+                          BagRecoveryWarning, stacklevel=3)
+        meta = {}
+        for name, values in found.metadata:
+            if name == 'rosbag2':
+                meta = values
+        return _File(path, handle, found.schemas, found.channels, found.chunks, found.loose,
+                     found.counts, meta, found.complete, problem)
+    except mcapfile.McapFormatError as err:
+        handle.close()
+        raise RideVibrationError(f'{path}: {err}') from None
+    except BaseException:
+        handle.close()
+        raise
+
+
+class BagReader:
+    """A rosbag2 MCAP bag opened for reading; use ``open_bag`` to make one."""
+
+    def __init__(self, path: pathlib.Path, files: list[_File], meta: BagMetadata | None,
+                 report: ReadReport) -> None:
+        """Index the opened files (use ``open_bag``)."""
+        self.path = path
+        self.metadata = meta
+        self.report = report
+        self._files = files
+        self.typestore: Typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._stores: dict[str, Typestore | None] = {}
+        self._channel_topic: dict[tuple[int, int], str] = {}
+        self.topics: dict[str, TopicInfo] = {}
+        described = {t.name: t for t in meta.topics} if meta else {}
+        for index, f in enumerate(files):
+            for channel in f.channels.values():
+                schema = f.schemas.get(channel.schema_id)
+                msgtype = schema.name if schema else ''
+                self._channel_topic[(index, channel.id)] = channel.topic
+                info = self.topics.get(channel.topic)
+                if info is None:
+                    known = described.get(channel.topic)
+                    qos = known.qos if known else self._channel_qos(channel)
+                    info = self.topics[channel.topic] = TopicInfo(
+                        channel.topic, msgtype or (known.msgtype if known else ''), 0, qos,
+                        channel.message_encoding,
+                        channel.metadata.get('topic_type_hash', '')
+                        or (known.type_hash if known else ''))
+                info.count += f.counts.get(channel.id, 0)
+                if schema is not None and msgtype not in self._stores:
+                    self._stores[msgtype] = self._store_for(schema, channel)
+        for name, known in described.items():
+            if name not in self.topics:
+                self.topics[name] = dataclasses.replace(known, count=0)
+            elif not report.recovered_files and known.count != self.topics[name].count:
+                report.problems.append(f'{name}: metadata.yaml says {known.count} messages, '
+                                       f'the files hold {self.topics[name].count}')
+        for name, info in self.topics.items():
+            if info.serialization_format != 'cdr':
+                report.skipped_topics[name] = (f'serialization {info.serialization_format!r} '
+                                               'is not cdr')
+            elif self._stores.get(info.msgtype) is None:
+                report.skipped_topics.setdefault(
+                    name, f'type {info.msgtype or "?"} is unknown and its schema gives no '
+                    'usable definition')
+        times = [(c.start_time, c.end_time) for f in files for c in f.chunks]
+        times += [(t, t) for f in files for t, *_ in f.loose]
+        self.message_count = sum(info.count for info in self.topics.values())
+        if times:
+            self.start_ns = min(t for t, _ in times)
+            self.end_ns = max(t for _, t in times)
+        elif meta is not None:
+            self.start_ns, self.end_ns = meta.start_ns, meta.start_ns + meta.duration_ns
+        else:
+            self.start_ns = self.end_ns = 0
+
+    @staticmethod
+    def _channel_qos(channel: mcapfile.Channel) -> list:
+        try:
+            return parse_qos(channel.metadata.get('offered_qos_profiles', ''))
+        except RideVibrationError:
+            return []
+
+    def _store_for(self, schema: mcapfile.Schema, channel: mcapfile.Channel) -> Typestore | None:
+        name = schema.name
+        digest = channel.metadata.get('topic_type_hash', '')
+        if name in self.typestore.types:
+            if not digest or digest == self.typestore.hash_rihs01(name) or not schema.data:
+                return self.typestore
+            store = get_typestore(Stores.EMPTY)  # another definition than Jazzy's
+        else:
+            store = self.typestore
+        try:
+            text = schema.data.decode('utf-8')
+            if schema.encoding == 'ros2msg':
+                types = get_types_from_msg(text, name)
+            elif schema.encoding == 'ros2idl':
+                types = get_types_from_idl(text)
+            else:
+                return None
+            store.register(types)
+        except Exception:  # rosbags raises several kinds for a definition it cannot parse
+            return None
+        return store if name in store.types else None
+
+    # -- time ------------------------------------------------------------------------------
+
+    @property
+    def duration_ns(self) -> int:
+        """Return the time from the first to the last message, ns."""
+        return self.end_ns - self.start_ns
+
+    @property
+    def duration(self) -> float:
+        """Return the time from the first to the last message, s."""
+        return self.duration_ns / 1e9
+
+    # -- messages --------------------------------------------------------------------------
+
+    def _wanted(self, topics: Iterable[str] | None) -> set[str]:
+        if topics is None:
+            return {t for t in self.topics if t not in self.report.skipped_topics}
+        wanted = set(topics)
+        missing = wanted - set(self.topics)
+        if missing:
+            raise RideVibrationError(f'{self.path}: no topic(s) {sorted(missing)} in the bag '
+                                     f'(it has {sorted(self.topics)})')
+        return wanted
+
+    def _chunk(self, f: _File, ref: mcapfile.ChunkRef) -> bytes:
+        try:
+            return mcapfile.read_chunk(f.handle, ref)
+        except mcapfile.McapFormatError as err:
+            raise RideVibrationError(f'{f.path}: chunk at byte {ref.offset}: {err}') from None
+
+    def raw_messages(self, topics: Iterable[str] | None = None
+                     ) -> Iterator[tuple[str, int, bytes]]:
+        """Yield (topic, log time ns, CDR bytes) of the chosen topics in log-time order."""
+        wanted = self._wanted(topics)
+        blocks = []
+        for index, f in enumerate(self._files):
+            ids = {cid for (i, cid), name in self._channel_topic.items()
+                   if i == index and name in wanted}
+            if not ids:
+                continue
+            for ref in f.chunks:
+                if ref.message_index_offsets is None or ids & set(ref.message_index_offsets):
+                    blocks.append((ref.start_time, index, ref, ids))
+            if f.loose:
+                blocks.append((min(t for t, *_ in f.loose), index, None, ids))
+        blocks.sort(key=lambda b: (b[0], b[1]))
+        heap: list[tuple[int, int, str, bytes]] = []
+        serial = 0
+        for start, index, ref, ids in blocks:
+            while heap and heap[0][0] < start:
+                t, _, topic, data = heapq.heappop(heap)
+                yield topic, t, data
+            f = self._files[index]
+            if ref is None:
+                for t, cid, pos, length in f.loose:
+                    if cid in ids:
+                        f.handle.seek(pos)
+                        heapq.heappush(heap, (t, serial, self._channel_topic[(index, cid)],
+                                              f.handle.read(length)))
+                        serial += 1
+                continue
+            raw = self._chunk(f, ref)
+            try:
+                table = mcapfile.chunk_message_table(raw)
+            except mcapfile.McapFormatError as err:
+                raise RideVibrationError(f'{f.path}: chunk at byte {ref.offset}: {err}') \
+                    from None
+            for cid, t, pos, length in table.tolist():
+                if cid in ids:
+                    heapq.heappush(heap, (t, serial, self._channel_topic[(index, cid)],
+                                          raw[pos:pos + length]))
+                    serial += 1
+        while heap:
+            t, _, topic, data = heapq.heappop(heap)
+            yield topic, t, data
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
+        """Yield (topic, log time ns, decoded message) in log-time order.
+
+        Messages are rosbags typestore objects (``msg.accel.linear.z``). Topics whose type
+        cannot be decoded are left out (``report.skipped_topics`` says why); naming one in
+        ``topics`` raises.
+        """
+        chosen = self._wanted(topics)
+        for name in chosen:
+            if name in self.report.skipped_topics:
+                raise RideVibrationError(f'{self.path}: topic {name} cannot be decoded: '
+                                         f'{self.report.skipped_topics[name]}')
+        decoders = {name: (self._stores[self.topics[name].msgtype], self.topics[name].msgtype)
+                    for name in chosen}
+        for topic, t, data in self.raw_messages(chosen):
+            store, msgtype = decoders[topic]
+            try:
+                yield topic, t, store.deserialize_cdr(data, msgtype)
+            except Exception as err:  # rosbags raises several kinds for bad bytes
+                raise RideVibrationError(f'{self.path}: a {msgtype} message on {topic} at '
+                                         f'{t} ns does not decode ({err})') from None
+
+    def read_arrays(self, topic: str, fields: Sequence[str]) -> dict[str, np.ndarray]:
+        """Return the log times (key ``'timestamp'``, int64 ns) and chosen fields of a topic.
+
+        Fields are dotted paths to scalars (``'accel.linear.z'``) or to a Time
+        (``'header.stamp'``, int64 ns). Arrays are in log-time order. Vectorized: an hour
+        of 1 kHz AccelStamped at three points reads in seconds.
+        """
+        self._wanted([topic])
+        if topic in self.report.skipped_topics:
+            raise RideVibrationError(f'{self.path}: topic {topic} cannot be decoded: '
+                                     f'{self.report.skipped_topics[topic]}')
+        msgtype = self.topics[topic].msgtype
+        store = self._stores[msgtype]
+        times: list[np.ndarray] = []
+        columns: dict[str, list[np.ndarray]] = {name: [] for name in fields}
+        for index, f in enumerate(self._files):
+            ids = [cid for (i, cid), name in self._channel_topic.items()
+                   if i == index and name == topic]
+            for ref in f.chunks:
+                index_offsets = ref.message_index_offsets
+                if index_offsets is not None and not any(c in index_offsets for c in ids):
+                    continue
+                buf = np.frombuffer(self._chunk(f, ref), np.uint8)
+                if index_offsets is not None:
+                    pairs = [self._message_index(f, index_offsets[c]) for c in ids
+                             if c in index_offsets]
+                    entries = np.concatenate(pairs) if len(pairs) > 1 else pairs[0]
+                    stamps = entries[:, 0].astype(np.int64)
+                    starts = entries[:, 1].astype(np.int64) + mcapfile.MESSAGE_HEADER
+                else:
+                    table = mcapfile.chunk_message_table(bytes(buf))
+                    table = table[np.isin(table[:, 0], ids)]
+                    stamps, starts = table[:, 1], table[:, 2]
+                self._add_columns(f, buf, starts, stamps, msgtype, store, fields, times,
+                                  columns)
+            loose = [(t, pos, n) for t, cid, pos, n in f.loose if cid in ids]
+            if loose:
+                data = bytearray()
+                offsets = []
+                for _, pos, length in loose:
+                    f.handle.seek(pos)
+                    offsets.append(len(data))
+                    data += f.handle.read(length)
+                self._add_columns(f, np.frombuffer(bytes(data), np.uint8),
+                                  np.array(offsets, np.int64),
+                                  np.array([t for t, _, _ in loose], np.int64), msgtype, store,
+                                  fields, times, columns)
+        if not times:
+            result = {'timestamp': np.zeros(0, np.int64)}
+            empty = cdr.decode_columns(np.zeros(0, np.uint8), np.zeros(0, np.int64), msgtype,
+                                       fields, store)
+            result.update(empty)
+            return result
+        stamp = np.concatenate(times)
+        order = np.argsort(stamp, kind='stable') if np.any(np.diff(stamp) < 0) else None
+        result = {'timestamp': stamp if order is None else stamp[order]}
+        for name in fields:
+            column = np.concatenate(columns[name])
+            result[name] = column if order is None else column[order]
+        return result
+
+    def _message_index(self, f: _File, offset: int) -> np.ndarray:
+        try:
+            return mcapfile.read_message_index(f.handle, offset)
+        except mcapfile.McapFormatError as err:
+            raise RideVibrationError(f'{f.path}: {err}') from None
+
+    def _add_columns(self, f: _File, buf: np.ndarray, starts: np.ndarray, stamps: np.ndarray,
+                     msgtype: str, store: Typestore, fields: Sequence[str],
+                     times: list[np.ndarray], columns: dict[str, list[np.ndarray]]) -> None:
+        if starts.size == 0:
+            return
+        if starts.max() + 4 > buf.size or starts.min() < 0:
+            raise RideVibrationError(f'{f.path}: a message index points outside its chunk')
+        if np.any(buf[starts + 1] != 1):
+            raise RideVibrationError(f'{f.path}: {msgtype} messages are not little-endian CDR; '
+                                     'read them with messages()')
+        try:
+            values = cdr.decode_columns(buf, starts, msgtype, fields, store)
+        except IndexError:
+            raise RideVibrationError(f'{f.path}: a {msgtype} message is shorter than its '
+                                     'layout') from None
+        times.append(stamps)
+        for name in fields:
+            columns[name].append(values[name])
+
+    # -- life cycle ------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Close the bag's files."""
+        for f in self._files:
+            f.handle.close()
+
+    def __enter__(self) -> BagReader:
+        """Return the reader."""
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        """Close the bag's files."""
+        self.close()
+
+
+def bag_files(path: pathlib.Path) -> tuple[list[pathlib.Path], BagMetadata | None]:
+    """Return a bag's storage files and its metadata (None if it has no metadata.yaml)."""
+    if path.is_file():
+        if path.name == metadata.FILE_NAME:
+            path = path.parent
+        else:
+            return [path], None
+    meta_path = path / metadata.FILE_NAME
+    if not meta_path.exists():
+        files = sorted(path.glob('*.mcap'), key=_natural_key)
+        if not files:
+            raise RideVibrationError(f'{path}: not a bag (no metadata.yaml and no .mcap file)')
+        return files, None
+    try:
+        text = meta_path.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as err:
+        raise RideVibrationError(f'{meta_path}: cannot read ({err})') from None
+    meta = metadata.parse(text, str(meta_path))
+    if meta.storage_identifier != 'mcap':
+        raise RideVibrationError(f'{meta_path}: storage is {meta.storage_identifier!r}; only mcap '
+                                 'bags are read (ros2 bag convert makes one)')
+    if meta.compression_mode:
+        raise RideVibrationError(f'{meta_path}: {meta.compression_mode}-compressed bags are not '
+                                 'read (ros2 bag decompress, or record with chunk compression)')
+    files = []
+    for name in meta.relative_file_paths:
+        candidate = path / name
+        if not candidate.exists() and (path / pathlib.Path(name).name).exists():
+            candidate = path / pathlib.Path(name).name  # very old bags: paths with the folder
+        files.append(candidate)
+    if not files:
+        raise RideVibrationError(f'{meta_path}: lists no storage files')
+    return files, meta
+
+
+def open_bag(path: os.PathLike | str, recover: bool = True) -> BagReader:
+    """Open a bag directory (or a single .mcap file) for reading.
+
+    An incomplete bag (writer killed: no metadata.yaml or no MCAP footer) is read by a
+    streaming scan with a ``BagRecoveryWarning``; with ``recover=False`` it raises instead.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise RideVibrationError(f'{path}: no such bag')
+    files, meta = bag_files(path)
+    report = ReadReport()
+    opened: list[_File] = []
+    try:
+        for file_path in files:
+            opened.append(_open_file(file_path, recover, report))
+        return BagReader(path, opened, meta, report)
+    except BaseException:
+        for f in opened:
+            f.handle.close()
+        raise
