@@ -48,6 +48,7 @@ VERTICAL_WEIGHTINGS = ('wb-en12299', 'wb-iso')
 NMV_WINDOW_S = 5.0
 NMV_WINDOWS_PER_BLOCK = 60
 NMV_PERCENTILE = 95.0
+_QUEUE_S = 0.25  # update() queues this much before filtering (sosfilt costs ~0.2 ms a call)
 
 
 @dataclass(frozen=True)
@@ -114,16 +115,37 @@ class ComfortMonitor:
         self._block_values: list[float] = []
         self._nmv_last: float | None = None
         self._nmv_blocks = 0
+        self._queue: list[np.ndarray] = []
+        self._queued = 0
+        self._queue_n = max(1, round(_QUEUE_S * self.fs))
 
     def update(self, samples: np.ndarray) -> None:
-        """Add vertical acceleration samples (m/s², any block length, including 1)."""
-        self.process(samples)
+        """Add vertical acceleration samples (m/s², any block length, including 1).
+
+        Small blocks are queued and processed together once ``_QUEUE_S`` of samples is
+        waiting (or at the next :meth:`snapshot` / :meth:`process`): the values are those of
+        processing every block at once, and the per-call cost of the filters is shared.
+        """
+        self._queue.append(_checked(samples))
+        self._queued += len(self._queue[-1])
+        if self._queued >= self._queue_n:
+            self._advance(self._flush())
 
     def process(self, samples: np.ndarray) -> ComfortUpdate:
-        """Add samples like :meth:`update`; return the Cc_z and N_MV,z values they completed."""
-        a = np.asarray(samples, dtype=float).reshape(-1)
-        if not np.all(np.isfinite(a)):
-            raise RideVibrationError('acceleration samples must be finite (NaN or inf given)')
+        """Add samples; return the Cc_z and N_MV,z values completed by them.
+
+        Values completed inside earlier :meth:`update` calls are not returned again (they
+        are in :meth:`snapshot`); a caller that wants every value uses process only.
+        """
+        self._queue.append(_checked(samples))
+        return self._advance(self._flush())
+
+    def _flush(self) -> np.ndarray:
+        a = np.concatenate(self._queue) if len(self._queue) != 1 else self._queue[0]
+        self._queue, self._queued = [], 0
+        return a
+
+    def _advance(self, a: np.ndarray) -> ComfortUpdate:
         weighted = self._filter.process(a)
         self._sperling.push(a)
         sums = self._squares.push(weighted)
@@ -145,7 +167,9 @@ class ComfortMonitor:
         return ComfortUpdate(cc_z_t=cc_t, cc_z=cc, n_mv_z=tuple(completed))
 
     def snapshot(self) -> ComfortSnapshot:
-        """Return the current estimates."""
+        """Return the current estimates (after processing any queued samples)."""
+        if self._queue:
+            self._advance(self._flush())
         duration = self._squares.samples / self.fs
         partial = _n_mv_z(self._block_values) if self._block_values else None
         if self._nmv_last is not None:
@@ -184,6 +208,13 @@ def _samples(name: str, seconds: float, fs: float) -> int:
         raise RideVibrationError(f'{name} must be at least one sample at {fs:g} Hz, '
                                  f'got {seconds} s')
     return n
+
+
+def _checked(samples: np.ndarray) -> np.ndarray:
+    a = np.array(samples, dtype=float).reshape(-1)
+    if not np.all(np.isfinite(a)):
+        raise RideVibrationError('acceleration samples must be finite (NaN or inf given)')
+    return a
 
 
 def _n_mv_z(rms_values: list[float]) -> float:
