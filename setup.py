@@ -1,10 +1,22 @@
 """ament_python package setup: installs the library, config, sample bags and executables."""
 
 import glob
+import os
 
 from setuptools import find_packages, setup
 
 PACKAGE = 'ride_vibration'
+
+
+def tree(folder):
+    """Return data_files entries that install ``folder`` under share/, keeping subfolders."""
+    entries = {}
+    for path in glob.glob(os.path.join(folder, '**', '*'), recursive=True):
+        if os.path.isfile(path):
+            entries.setdefault(os.path.join('share', PACKAGE, os.path.dirname(path)),
+                               []).append(path)
+    return sorted(entries.items())
+
 
 setup(
     name=PACKAGE,
@@ -13,8 +25,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/config', glob.glob('config/*.yaml')),
-        ('share/' + PACKAGE + '/bags', glob.glob('bags/**/*', recursive=True)),
+        *tree('config'),
+        *tree('bags'),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

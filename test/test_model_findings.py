@@ -79,7 +79,7 @@ def test_bending_response_has_an_optimum_zeta_c_at_200_but_not_100_kmh(params):
 
 
 def test_doubled_damping(params):
-    """0.44/0.24 against 0.22/0.12: bounce down, > 15 Hz up, bending peak up at 100, down at 200."""
+    """0.44/0.24 vs 0.22/0.12: bounce down, > 15 Hz up, bending peak up at 100, down at 200."""
     doubled = params.with_damping(zeta_b=0.44, zeta_c=0.24)
     bounce, bending, high = (F >= 0.8) & (F <= 1.6), (F >= 7) & (F <= 9.5), F >= 15
     for kmh in (100, 200):
