@@ -1,0 +1,1 @@
+"""Studies built on the model: the paper's figures and findings, damping optimisation."""
