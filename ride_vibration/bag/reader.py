@@ -202,6 +202,7 @@ class BagReader:
             else:
                 return None
             store.register(types)
+            store.hash_rihs01(name)  # resolves every field type: fails on an undefined one
         except Exception:  # rosbags raises several kinds for a definition it cannot parse
             return None
         return store if name in store.types else None

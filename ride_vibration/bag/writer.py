@@ -136,6 +136,11 @@ class BagWriter:
         self._close_file()
         self._open_file()
 
+    def flush(self) -> None:
+        """Write the pending chunk to the file now (what a SIGKILL then cannot lose)."""
+        if self._file is not None:
+            self._file.flush_chunk()
+
     def close(self) -> None:
         """Write the last chunk, the file's summary and footer, and metadata.yaml."""
         if self._file is None:
@@ -257,9 +262,11 @@ class BagWriter:
                 if late.size:
                     stop = done + max(1, int(late[0]))
             if self.split_size is not None:
-                room = self.split_size - mcap.flushed_bytes
+                room = self.split_size - mcap.flushed_bytes - mcap.pending_bytes
+                if room <= 0:  # fill the pending chunk: once written, the file splits
+                    room = self.chunk_size - mcap.pending_bytes
                 per = rows.shape[1] + 31
-                stop = min(stop, done + max(1, (room + self.chunk_size) // per))
+                stop = min(stop, done + max(1, -(-room // per)))
             block = times[done:stop]
             mcap.write_batch(channel, block, rows[done:stop])
             self._times(int(block.min()), int(block.max()))

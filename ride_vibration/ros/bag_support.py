@@ -1,0 +1,103 @@
+"""What ``record`` and ``replay`` share: message classes, QoS conversions, stop signals."""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+from typing import Any
+
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+from ride_vibration.bag.qos import QosProfile
+from ride_vibration.errors import RideVibrationError
+
+_INFINITE_NS = 9223372036854775807
+
+
+def message_class(msgtype: str) -> Any:
+    """Import the message class of ``pkg/msg/Name`` (rosidl_runtime_py is not on PyPI)."""
+    try:
+        package, kind, name = msgtype.split('/')
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError):
+        raise RideVibrationError(f'message type {msgtype!r} is not installed') from None
+
+
+def _pair(duration: Duration) -> tuple[int, int]:
+    ns = duration.nanoseconds
+    if ns >= _INFINITE_NS or ns < 0:
+        ns = _INFINITE_NS
+    return divmod(ns, 1_000_000_000)
+
+
+def bag_qos(profile: QoSProfile) -> QosProfile:
+    """Return an rclpy QoS profile (a publisher's offer) as the bag records it."""
+    return QosProfile(
+        history=profile.history.name.lower(), depth=int(profile.depth),
+        reliability=profile.reliability.name.lower(),
+        durability=profile.durability.name.lower(), deadline=_pair(profile.deadline),
+        lifespan=_pair(profile.lifespan), liveliness=profile.liveliness.name.lower(),
+        liveliness_lease_duration=_pair(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def _duration(pair: tuple[int, int]) -> Duration:
+    sec, nsec = pair
+    if (sec, nsec) == divmod(_INFINITE_NS, 1_000_000_000) or (sec, nsec) == (0, 0):
+        return Duration()  # unspecified: what a default publisher offers
+    return Duration(seconds=sec, nanoseconds=nsec)
+
+
+def rclpy_qos(recorded: list[QosProfile], depth: int) -> QoSProfile:
+    """Return the QoS to offer when replaying a topic recorded with these offers.
+
+    Like ``ros2 bag play``: the recorded reliability and durability if all publishers agreed
+    (else reliable, volatile), keep-last ``depth``; deadline, lifespan and liveliness as
+    recorded when the offers agree.
+    """
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+    if not recorded:
+        return qos
+    first = recorded[0]
+    same = all((p.reliability, p.durability, p.deadline, p.liveliness,
+                p.liveliness_lease_duration) == (first.reliability, first.durability,
+                                                 first.deadline, first.liveliness,
+                                                 first.liveliness_lease_duration)
+               for p in recorded)
+    if not same:
+        return qos
+    if first.reliability == 'best_effort':
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    if first.durability == 'transient_local':
+        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    qos.deadline = _duration(first.deadline)
+    qos.lifespan = _duration(first.lifespan)
+    if first.liveliness == 'manual_by_topic':
+        qos.liveliness = LivelinessPolicy.MANUAL_BY_TOPIC
+    qos.liveliness_lease_duration = _duration(first.liveliness_lease_duration)
+    return qos
+
+
+class StopSignals:
+    """Turn SIGINT and SIGTERM into a flag that the main loop polls (no traceback)."""
+
+    def __init__(self) -> None:
+        """Install the handlers."""
+        self.received: int | None = None
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.received is not None and signum == signal.SIGINT:
+            sys.stderr.write('second SIGINT: stopping now\n')
+            raise SystemExit(130)
+        self.received = signum
+
+    def __bool__(self) -> bool:
+        """Return whether a stop signal arrived."""
+        return self.received is not None

@@ -1,0 +1,190 @@
+"""``record``: write topics to a rosbag2 MCAP bag until SIGINT or SIGTERM.
+
+By default it records the node's inputs and outputs (and /clock when someone publishes it).
+Topics are found in the ROS graph with their types and keep being looked for while recording,
+so a publisher that starts later is recorded from its first message. Subscriptions are raw
+(CDR bytes, no deserialization), with a QoS that connects to every publisher: reliable when
+all publishers offer it, otherwise best effort; transient local when all offer it. Messages
+are written from the subscription callbacks; on SIGINT or SIGTERM the recorder keeps taking
+what the middleware already received until the queues are empty, then closes the bag
+(metadata.yaml included) and exits 0. Chunks reach the disk at least once a second, so a
+SIGKILL loses at most about a second; ``ride_vibration.bag.recover_bag`` repairs such a bag.
+
+Usage: ``record [--out DIR] [--topics T ...] [--compression zstd] [--split-size MB]
+[--split-duration S] [--ros-args ...]``; a status line (messages per topic, size) goes to
+stderr about once a second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Sequence
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from ride_vibration.bag import BagWriter, default_bag_name
+from ride_vibration.errors import RideVibrationError
+from ride_vibration.ros.bag_support import StopSignals, bag_qos, message_class
+
+NODE_NAME = 'ride_vibration_recorder'
+DEFAULT_TOPICS = ('speed', 'track/vertical_irregularity', 'track/vertical_profile',
+                  'carbody/accel/center', 'carbody/accel/front', 'carbody/accel/rear',
+                  'ride_comfort', '/diagnostics', '/clock')
+#: Subscription queue: 10 s of a 1 kHz stream, so that a slow moment in Python loses nothing.
+QUEUE_DEPTH = 10000
+#: Chunk size of the recorder's bag; chunks are also written at least once a second.
+CHUNK_SIZE = 256 * 1024
+DISCOVERY_PERIOD_S = 0.25
+STATUS_PERIOD_S = 1.0
+#: On a stop signal, keep draining until no message came for this long (at most DRAIN_MAX_S).
+DRAIN_QUIET_S = 0.3
+DRAIN_MAX_S = 5.0
+
+
+def subscription_qos(offers: Sequence[QoSProfile]) -> QoSProfile:
+    """Return the QoS that receives from all these publishers and loses nothing it can keep."""
+    reliable = bool(offers) and all(
+        o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    transient = bool(offers) and all(
+        o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient
+                    else DurabilityPolicy.VOLATILE))
+
+
+class Recorder(Node):
+    """Subscribe to the chosen topics as they appear and write every message to a bag."""
+
+    def __init__(self, bag: BagWriter, topics: Sequence[str]) -> None:
+        """Prepare the recorder; call ``discover()`` to subscribe to what exists."""
+        super().__init__(NODE_NAME)
+        self.bag = bag
+        self.wanted = list(dict.fromkeys(self.resolve_topic_name(t) for t in topics))
+        self.received = 0
+        self._recording: dict[str, object] = {}
+        self._refused: set[str] = set()
+
+    def discover(self) -> None:
+        """Subscribe to each wanted topic that has appeared in the graph since last time."""
+        types = dict(self.get_topic_names_and_types())
+        for topic in self.wanted:
+            if topic in self._recording or topic in self._refused or topic not in types:
+                continue
+            offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            if not offers:
+                continue  # only subscribers so far: wait for a publisher's offer
+            msgtype = types[topic][0]
+            if len(types[topic]) > 1:
+                self.get_logger().warning(f'{topic} has several types {types[topic]}; '
+                                          f'recording {msgtype}')
+            try:
+                cls = message_class(msgtype)
+            except RideVibrationError as err:
+                self.get_logger().warning(f'{topic}: {err}; not recorded')
+                self._refused.add(topic)
+                continue
+            self.bag.add_topic(topic, msgtype, [bag_qos(o) for o in offers])
+            self._recording[topic] = self.create_subscription(
+                cls, topic, self._writer(topic), subscription_qos(offers), raw=True)
+            self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def _writer(self, topic: str):
+        bag = self.bag
+        clock = self.get_clock()
+
+        def write(data: bytes) -> None:
+            bag.write(topic, clock.now().nanoseconds, data)
+            self.received += 1
+        return write
+
+    def status(self) -> str:
+        """Return a one-line status: messages per topic and bytes written."""
+        counts = self.bag.counts()
+        parts = ' '.join(f'{t}={n}' for t, n in counts.items())
+        return (f'recording {self.bag.path}: {sum(counts.values())} msgs, '
+                f'{self.bag.size_bytes / 2 ** 20:.1f} MiB [{parts or "waiting for topics"}]')
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    """Parse the command line (ROS arguments already removed)."""
+    parser = argparse.ArgumentParser(prog='record', description=__doc__.splitlines()[0])
+    parser.add_argument('--out', '-o', help='bag directory to create (default: '
+                        'rosbag2_YYYY_MM_DD-HH_MM_SS)')
+    parser.add_argument('--topics', nargs='+', default=list(DEFAULT_TOPICS), metavar='T',
+                        help='topics to record (default: the node\'s inputs and outputs)')
+    parser.add_argument('--compression', choices=('zstd', 'none'), default='none',
+                        help='MCAP chunk compression')
+    parser.add_argument('--split-size', type=float, metavar='MB',
+                        help='start a new file after this many MB (10^6 bytes)')
+    parser.add_argument('--split-duration', type=float, metavar='S',
+                        help='start a new file after this many seconds of messages')
+    return parser.parse_args(argv)
+
+
+def _status(line: str, final: bool = False) -> None:
+    if sys.stderr.isatty():
+        sys.stderr.write('\r\x1b[K' + line + ('\n' if final else ''))
+    else:
+        sys.stderr.write(line + '\n')
+    sys.stderr.flush()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Record until SIGINT or SIGTERM; return the exit code (0 on a clean stop)."""
+    argv = list(sys.argv if args is None else ['record', *args])
+    options = parse_args(remove_ros_args(argv)[1:])
+    stop = StopSignals()
+    try:
+        bag = BagWriter(
+            options.out or default_bag_name(), compression=options.compression,
+            split_size_bytes=None if options.split_size is None else int(
+                options.split_size * 1e6),
+            split_duration_s=options.split_duration, chunk_size=CHUNK_SIZE,
+            custom_data={'recorded_by': 'ride_vibration record'}).open()
+    except RideVibrationError as err:
+        sys.stderr.write(f'record: error: {err}\n')
+        return 2
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = Recorder(bag, options.topics)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        next_discovery = next_status = time.monotonic()
+        while not stop:
+            now = time.monotonic()
+            if now >= next_discovery:
+                node.discover()
+                next_discovery = now + DISCOVERY_PERIOD_S
+            if now >= next_status:
+                bag.flush()
+                _status(node.status())
+                next_status = now + STATUS_PERIOD_S
+            executor.spin_once(timeout_sec=0.05)
+        deadline = time.monotonic() + DRAIN_MAX_S
+        quiet_since, seen = time.monotonic(), node.received
+        while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S:
+            executor.spin_once(timeout_sec=0.02)
+            if node.received != seen:
+                quiet_since, seen = time.monotonic(), node.received
+    finally:
+        bag.close()
+        _status(node.status(), final=True)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    sys.stderr.write(f'record: wrote {bag.path} ({bag.message_count} messages, '
+                     f'{bag.file_count} file(s))\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,300 @@
+"""Bag I/O: exact round trips, what other readers see, rosbag2's own bags, splitting."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pytest
+import yaml
+
+from ride_vibration.bag import BagWriter, SENSOR_DATA, encode_rows, open_bag, serialize
+from ride_vibration.bag.msgdefs import jazzy_typestore
+from ride_vibration.errors import RideVibrationError
+
+SHARED = pathlib.Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'rosbag2'
+T0 = 1_700_000_000_123_456_789
+
+MESSAGES = {
+    '/carbody/accel/center': ('geometry_msgs/msg/AccelStamped', {
+        'header': {'stamp': T0, 'frame_id': 'carbody_center'},
+        'accel': {'linear': {'x': 0.1, 'y': -0.2, 'z': 0.3}, 'angular': {'z': 1e-9}}}),
+    '/speed': ('geometry_msgs/msg/TwistStamped', {
+        'header': {'stamp': T0, 'frame_id': 'base_link'}, 'twist': {'linear': {'x': 44.4}}}),
+    '/track/vertical_irregularity': ('geometry_msgs/msg/PointStamped', {
+        'header': {'stamp': T0, 'frame_id': 'track'}, 'point': {'x': 1234.5, 'z': -0.002}}),
+    '/track/vertical_profile': ('sensor_msgs/msg/PointCloud2', {
+        'header': {'stamp': T0, 'frame_id': 'track'}, 'height': 1, 'width': 2,
+        'fields': [{'name': 'x', 'offset': 0, 'datatype': 8, 'count': 1},
+                   {'name': 'z', 'offset': 8, 'datatype': 8, 'count': 1}],
+        'point_step': 16, 'row_step': 32,
+        'data': np.arange(32, dtype=np.uint8), 'is_dense': True}),
+    '/ride_comfort': ('diagnostic_msgs/msg/DiagnosticArray', {
+        'header': {'stamp': T0}, 'status': [
+            {'level': 1, 'name': 'center', 'message': 'class 2', 'hardware_id': 'carbody',
+             'values': [{'key': 'Cc_z', 'value': '0.31'}, {'key': 'Wz', 'value': '2.1'}]}]}),
+    '/clock': ('rosgraph_msgs/msg/Clock', {'clock': T0}),
+    '/note': ('std_msgs/msg/String', {'data': 'unicode: ζ_b — ok'}),
+}
+
+
+def write_all(path: pathlib.Path, **options) -> dict[str, list[bytes]]:
+    """Write every message type three times; return the CDR bytes written per topic."""
+    written: dict[str, list[bytes]] = {}
+    with BagWriter(path, **options) as bag:
+        for topic, (msgtype, value) in MESSAGES.items():
+            bag.add_topic(topic, msgtype, SENSOR_DATA)
+        for i in range(3):
+            for topic, (msgtype, value) in MESSAGES.items():
+                data = serialize(msgtype, value)
+                bag.write(topic, T0 + i * 1_000_000 + len(written.get(topic, [])), data)
+                written.setdefault(topic, []).append(data)
+    return written
+
+
+@pytest.mark.parametrize('compression', [None, 'zstd'])
+def test_round_trip_of_every_type_is_exact(tmp_path, compression):
+    written = write_all(tmp_path / 'bag', compression=compression)
+    store = jazzy_typestore()
+    with open_bag(tmp_path / 'bag') as bag:
+        assert bag.report.problems == [] and bag.report.skipped_topics == {}
+        assert {t: i.msgtype for t, i in bag.topics.items()} == {
+            t: m for t, (m, _) in MESSAGES.items()}
+        read: dict[str, list[bytes]] = {}
+        last = 0
+        for topic, stamp, msg in bag.messages():
+            assert stamp >= last
+            last = stamp
+            read.setdefault(topic, []).append(bytes(store.serialize_cdr(
+                msg, bag.topics[topic].msgtype)))
+    assert read == written
+    with open_bag(tmp_path / 'bag') as bag:
+        comfort = [m for _, _, m in bag.messages(['/ride_comfort'])][0]
+    assert comfort.status[0].values[1].value == '2.1'
+
+
+def test_fast_rows_equal_the_typestore_byte_for_byte():
+    stamps = np.array([0, 1, 999_999_999, T0, 2 ** 31 * 1_000_000_000 - 1], np.int64)
+    cases = {
+        'geometry_msgs/msg/AccelStamped': 'accel.linear.z',
+        'geometry_msgs/msg/TwistStamped': 'twist.linear.x',
+        'geometry_msgs/msg/PointStamped': 'point.z',
+    }
+    values = np.array([0.0, -1.5, 1e-300, np.pi, -np.inf])
+    for msgtype, field in cases.items():
+        for frame_id in ('', 'a', 'abc', 'abcd', 'carbody_center', 'z' * 9):
+            rows = encode_rows(msgtype, stamps, {field: values}, frame_id=frame_id)
+            for i, stamp in enumerate(stamps):
+                parts = field.split('.')
+                value: dict = {parts[-1]: values[i]}
+                for part in reversed(parts[:-1]):
+                    value = {part: value}
+                value['header'] = {'stamp': int(stamp), 'frame_id': frame_id}
+                assert rows[i].tobytes() == serialize(msgtype, value), (msgtype, frame_id, i)
+    rows = encode_rows('rosgraph_msgs/msg/Clock', stamps, {})
+    assert [r.tobytes() for r in rows] == [serialize('rosgraph_msgs/msg/Clock', {'clock': int(s)})
+                                           for s in stamps]
+
+
+def test_unknown_fields_and_types_are_refused():
+    with pytest.raises(RideVibrationError, match='no field'):
+        encode_rows('geometry_msgs/msg/AccelStamped', [0], {'accel.linear.w': [1.0]})
+    with pytest.raises(RideVibrationError, match='not a fixed layout'):
+        encode_rows('sensor_msgs/msg/PointCloud2', [0], {})
+    with pytest.raises(RideVibrationError, match='unknown field'):
+        serialize('geometry_msgs/msg/TwistStamped', {'twist': {'linear': {'q': 1}}})
+
+
+def test_read_arrays_of_many_messages(tmp_path):
+    count = 50_000
+    stamps = T0 + np.arange(count, dtype=np.int64) * 1_000_000
+    z = np.random.default_rng(1).normal(size=count)
+    with BagWriter(tmp_path / 'bag', compression='zstd', chunk_size=64 * 1024) as bag:
+        bag.add_topic('/a', 'geometry_msgs/msg/AccelStamped')
+        bag.add_topic('/v', 'geometry_msgs/msg/TwistStamped')
+        bag.write_rows('/a', stamps, encode_rows('geometry_msgs/msg/AccelStamped', stamps,
+                                                 {'accel.linear.z': z}, 'carbody_center'))
+        for i in range(0, count, 1000):  # another topic, different frame ids, one by one
+            bag.write_message('/v', int(stamps[i]), {'header': {'stamp': int(stamps[i]),
+                                                                'frame_id': 'f' * (i % 7)},
+                                                     'twist': {'linear': {'x': i}}})
+    with open_bag(tmp_path / 'bag') as bag:
+        assert bag.topics['/a'].count == count
+        a = bag.read_arrays('/a', ['header.stamp', 'accel.linear.z', 'header.stamp.sec'])
+        v = bag.read_arrays('/v', ['twist.linear.x'])
+        assert bag.duration == pytest.approx((count - 1) * 1e-3)
+        with pytest.raises(RideVibrationError, match='string'):
+            bag.read_arrays('/a', ['header.frame_id'])
+        with pytest.raises(RideVibrationError, match='no topic'):
+            bag.read_arrays('/nope', ['x'])
+    np.testing.assert_array_equal(a['timestamp'], stamps)
+    np.testing.assert_array_equal(a['header.stamp'], stamps)
+    np.testing.assert_array_equal(a['header.stamp.sec'], stamps // 1_000_000_000)
+    np.testing.assert_array_equal(a['accel.linear.z'], z)
+    np.testing.assert_array_equal(v['twist.linear.x'], np.arange(0, count, 1000))
+
+
+@pytest.mark.parametrize('compression', [None, 'zstd'])
+def test_mcap_library_reads_our_bag(tmp_path, compression):
+    pytest.importorskip('zstandard')
+    from mcap.reader import make_reader
+    written = write_all(tmp_path / 'bag', compression=compression)
+    with open(tmp_path / 'bag' / 'bag_0.mcap', 'rb') as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+        assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+        assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
+        channel = next(c for c in summary.channels.values()
+                       if c.topic == '/carbody/accel/center')
+        assert channel.metadata['topic_type_hash'] == jazzy_typestore().hash_rihs01(
+            'geometry_msgs/msg/AccelStamped')
+        assert yaml.safe_load(channel.metadata['offered_qos_profiles'])[0]['reliability'] \
+            == 'best_effort'
+        schema = summary.schemas[channel.schema_id]
+        assert schema.name == 'geometry_msgs/msg/AccelStamped'
+        assert b'\nMSG: std_msgs/Header\n' in schema.data
+        assert summary.statistics.message_count == 3 * len(MESSAGES)
+        assert 'rosbag2' in {m.name for m in summary.metadata_indexes}
+        read: dict[str, list[bytes]] = {}
+        for _, ch, message in reader.iter_messages(log_time_order=True):
+            read.setdefault(ch.topic, []).append(message.data)
+    assert read == written
+
+
+def test_rosbags_reader_reads_our_bag(tmp_path):
+    from rosbags.rosbag2 import Reader
+    written = write_all(tmp_path / 'bag', compression='zstd', split_size_bytes=1024,
+                        chunk_size=512)
+    store = jazzy_typestore()
+    with Reader(tmp_path / 'bag') as reader:
+        assert reader.message_count == 3 * len(MESSAGES)
+        assert len(list((tmp_path / 'bag').glob('*.mcap'))) > 1
+        read: dict[str, list[bytes]] = {}
+        for connection, _, data in reader.messages():
+            msg = store.deserialize_cdr(data, connection.msgtype)
+            read.setdefault(connection.topic, []).append(
+                bytes(store.serialize_cdr(msg, connection.msgtype)))
+    assert read == written
+
+
+def test_metadata_is_jazzy_version_9(tmp_path):
+    write_all(tmp_path / 'bag')
+    doc = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())
+    info = doc['rosbag2_bagfile_information']
+    assert list(info) == ['version', 'storage_identifier', 'duration', 'starting_time',
+                          'message_count', 'topics_with_message_count', 'compression_format',
+                          'compression_mode', 'relative_file_paths', 'files', 'custom_data',
+                          'ros_distro']
+    assert (info['version'], info['storage_identifier'], info['ros_distro']) == (
+        9, 'mcap', 'jazzy')
+    assert info['starting_time'] == {'nanoseconds_since_epoch': T0}
+    assert info['duration'] == {'nanoseconds': 2_000_000 + 2}
+    assert info['message_count'] == 3 * len(MESSAGES)
+    assert info['relative_file_paths'] == ['bag_0.mcap']
+    assert info['files'][0]['message_count'] == 3 * len(MESSAGES)
+    topic = info['topics_with_message_count'][0]
+    assert topic['message_count'] == 3
+    assert list(topic['topic_metadata']) == ['name', 'type', 'serialization_format',
+                                             'offered_qos_profiles', 'type_description_hash']
+    qos = topic['topic_metadata']['offered_qos_profiles'][0]
+    assert qos['history'] == 'keep_last' and qos['reliability'] == 'best_effort'
+    assert qos['deadline'] == {'sec': 9223372036, 'nsec': 854775807}
+    assert topic['topic_metadata']['type_description_hash'].startswith('RIHS01_')
+
+
+def test_split_by_size_and_by_duration(tmp_path):
+    stamps = T0 + np.arange(20_000, dtype=np.int64) * 1_000_000  # 20 s at 1 kHz
+    rows = encode_rows('geometry_msgs/msg/AccelStamped', stamps,
+                       {'accel.linear.z': np.arange(20_000.0)})
+    for name, options in {'size': {'split_size_bytes': 500_000, 'chunk_size': 100_000},
+                          'duration': {'split_duration_s': 4.0}}.items():
+        path = tmp_path / name
+        with BagWriter(path, **options) as bag:
+            bag.add_topic('/a', 'geometry_msgs/msg/AccelStamped')
+            bag.write_rows('/a', stamps[:10_000], rows[:10_000])
+            for i in range(10_000, 20_000):
+                bag.write('/a', int(stamps[i]), rows[i].tobytes())
+        info = yaml.safe_load((path / 'metadata.yaml').read_text())[
+            'rosbag2_bagfile_information']
+        files = info['files']
+        assert len(files) == len(info['relative_file_paths']) >= 4, name
+        assert sum(f['message_count'] for f in files) == 20_000
+        if name == 'duration':
+            assert len(files) == 5
+            assert all(f['duration']['nanoseconds'] <= 4e9 for f in files)
+        else:
+            sizes = [(path / f['path']).stat().st_size for f in files]
+            assert max(sizes[:-1]) < 500_000 + 100_000 + 16 * 6_000 + 10_000  # + chunk, indexes
+        with open_bag(path) as bag:
+            z = bag.read_arrays('/a', ['accel.linear.z'])['accel.linear.z']
+            assert [t for _, t, _ in bag.messages()] == stamps.tolist()
+        np.testing.assert_array_equal(z, np.arange(20_000.0))
+
+
+def test_writer_refuses_an_existing_bag_and_unknown_topics(tmp_path):
+    (tmp_path / 'bag').mkdir()
+    with pytest.raises(RideVibrationError, match='exists already'):
+        BagWriter(tmp_path / 'bag').open()
+    with BagWriter(tmp_path / 'new') as bag:
+        with pytest.raises(RideVibrationError, match='not added'):
+            bag.write('/x', 0, b'')
+        with pytest.raises(RideVibrationError, match='unknown message type'):
+            bag.add_topic('/y', 'nope_msgs/msg/Nothing')
+
+
+def test_unknown_types_decode_from_the_schema_or_are_reported(tmp_path):
+    definition = 'float64 level\nstring label\n'
+    with BagWriter(tmp_path / 'bag') as bag:
+        bag.add_topic('/custom', 'my_pkg/msg/Gauge', msgdef=('ros2msg', definition), rihs01='')
+        bag.add_topic('/broken', 'my_pkg/msg/Broken', msgdef=('ros2msg', 'flot64 x y z ['),
+                      rihs01='')
+        data = b'\x00\x01\x00\x00' + np.float64(2.5).tobytes() + b'\x03\x00\x00\x00ok\x00'
+        bag.write('/custom', 5, data)
+        bag.write('/broken', 6, b'\x00\x01\x00\x00')
+    with open_bag(tmp_path / 'bag') as bag:
+        assert '/broken' in bag.report.skipped_topics
+        messages = list(bag.messages())
+        assert [(t, s) for t, s, _ in messages] == [('/custom', 5)]
+        assert (messages[0][2].level, messages[0][2].label) == (2.5, 'ok')
+        assert bag.read_arrays('/custom', ['level'])['level'].tolist() == [2.5]
+        with pytest.raises(RideVibrationError, match='cannot be decoded'):
+            list(bag.messages(['/broken']))
+        assert [t for t, _, _ in bag.raw_messages(['/broken'])] == ['/broken']
+
+
+def shared_bag(name: str) -> pathlib.Path:
+    path = SHARED / name
+    if not (path / 'metadata.yaml').exists():
+        pytest.skip(f'shared rosbag2 test bag {path} is absent')
+    return path
+
+
+@pytest.mark.parametrize('name', ['talker', 'wbag'])
+def test_bags_written_by_rosbag2_read(name):
+    path = shared_bag(name)
+    meta = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    expected = {t['topic_metadata']['name']: t['message_count']
+                for t in meta['topics_with_message_count']}
+    with open_bag(path) as bag:
+        assert {t: i.count for t, i in bag.topics.items()} == expected
+        assert bag.report.problems == [] and bag.report.recovered_files == []
+        assert len(bag._files) == len(meta['relative_file_paths'])
+        messages = list(bag.messages())
+        assert len(messages) == meta['message_count']
+        stamps = [t for _, t, _ in messages]
+        assert stamps == sorted(stamps)
+        counts: dict[str, int] = {}
+        for topic, _, _ in messages:
+            counts[topic] = counts.get(topic, 0) + 1
+        assert counts == {t: n for t, n in expected.items() if n}
+        if name == 'talker':
+            assert bag.topics['/rosout'].qos[0].durability == 'transient_local'
+            assert bag.topics['/rosout'].qos[0].lifespan == (10, 0)
+            texts = [m.data for t, _, m in messages if t == '/topic']
+            assert texts[0].startswith('Hello, world!')
+            logs = [m for t, _, m in messages if t == '/rosout']
+            assert logs[0].msg and logs[0].name
+        else:
+            stamps = bag.read_arrays('AAA', [])['timestamp']
+            assert stamps.size == expected['AAA'] and np.all(np.diff(stamps) >= 0)
