@@ -20,6 +20,8 @@ SUBCOMMANDS = (
     'modes',
     'response',
     'psd',
+    'weighting',
+    'comfort',
     'bench',
 )
 
