@@ -76,7 +76,7 @@ def read_acceleration_csv(path: str, fs: float | None) -> tuple[float, float, np
     except OSError as exc:
         raise RideVibrationError(f'cannot read {path}: {exc.strerror or exc}') from None
     except ValueError as exc:
-        raise RideVibrationError(f'{path}: {exc}') from None
+        raise RideVibrationError(f'{path}: {exc} (row 0: the line after the header)') from None
     bad = np.flatnonzero(~np.all(np.isfinite(data), axis=1))
     if len(bad):
         raise RideVibrationError(f'{path}: line {bad[0] + 2} holds a NaN or infinite value')
