@@ -92,7 +92,8 @@ class Player(Node):
         """Replay the bag once; return False if a stop signal ended it early."""
         origin = self.bag.start_ns + int(round(start_offset_s * 1e9))
         wall0 = time.monotonic_ns()
-        clock_step = int(1e9 / self.clock_hz) if self.clock_publisher else None
+        # Clock ticks at clock_hz of wall time: that many bag ns apart.
+        clock_step = int(rate * 1e9 / self.clock_hz) if self.clock_publisher else None
         next_clock = origin
 
         def wall_of(bag_ns: int) -> int:
@@ -148,7 +149,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument('--start-offset', type=float, default=0.0, metavar='S',
                         help='start this many seconds into the bag')
     parser.add_argument('--clock', nargs='?', type=float, const=100.0, metavar='HZ',
-                        help='publish /clock following the bag time (default 100 Hz)')
+                        help='publish /clock following the bag time, HZ times a second of wall '
+                        'time (default 100)')
     parser.add_argument('--delay', '-d', type=float, default=0.0, metavar='S',
                         help='sleep this long after creating the publishers')
     parser.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
