@@ -38,6 +38,8 @@ setup(
     entry_points={
         'console_scripts': [
             'ride-vibration = ride_vibration.cli:main',
+            'record = ride_vibration.ros.recorder:main',
+            'replay = ride_vibration.ros.player:main',
         ],
     },
 )
