@@ -362,6 +362,8 @@ class Pipeline:
         values['leading_axle_chainage_m'] = lead
         values['coverage_ahead_of_leading_axle_m'] = ahead
         values['steps_uncovered'] = self.counts['steps_uncovered']
+        for axle in range(1, 5):
+            values[f'steps_uncovered_axle{axle}'] = self.counts[f'steps_uncovered_axle{axle}']
         gap_axles = [str(a) for a in range(1, 5) if self._delta(f'steps_uncovered_axle{a}')]
         level, parts = OK, []
         if self.counts['profile_accepted'] == 0 and not coverage:

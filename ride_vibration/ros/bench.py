@@ -1,0 +1,203 @@
+"""Bench of the live node: CPU, lag and dropped inputs with real processes over DDS.
+
+``bench_node()`` starts ``ride_vibration_node`` (model 1 kHz, output 200 Hz) and
+``telemetry_sim`` (speed at 50 Hz, one PointStamped profile sample per 0.111 m at 200 km/h,
+i.e. 500 Hz) as separate processes on a private ROS domain (localhost only, temporary log
+folder), subscribes to ``carbody/accel/center`` and ``/diagnostics`` itself, and measures over
+a steady window:
+
+- ``node_cpu_percent``: the node's user + system CPU time over the window, % of one core;
+- ``lag_median_ms``, ``lag_p99_ms``: for each sample received, the clock at reception minus
+  its stamp (model time), i.e. how far the newest prediction trails the clock, transport
+  included;
+- ``inputs_dropped``: speed and profile messages the simulator sent that the node never
+  counted as received (read from the node's /diagnostics after the simulator stopped).
+
+Run it as ``python -m ride_vibration.ros.bench`` (prints JSON) or ``ride-vibration bench``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Sequence
+
+import numpy as np
+
+SPEED = 200.0 / 3.6
+PROFILE_RATE_HZ = 500.0
+TARGETS = {'node_cpu_percent': 25.0, 'lag_p99_ms': 20.0, 'inputs_dropped': 0}
+
+
+def ros_environment(domain: int, log_dir: str) -> dict[str, str]:
+    """Return an environment for child ROS processes: localhost only, ``domain``, logs."""
+    env = dict(os.environ)
+    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    env.pop('LD_LIBRARY_PATH', None)
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain),
+               ROS_LOG_DIR=log_dir, PYTHONUNBUFFERED='1')
+    return env
+
+
+def pick_domain() -> int:
+    """Return ROS_DOMAIN_ID if set to 10..99, else one derived from the process id."""
+    try:
+        domain = int(os.environ.get('ROS_DOMAIN_ID', ''))
+    except ValueError:
+        domain = -1
+    return domain if 10 <= domain <= 99 else 10 + os.getpid() % 90
+
+
+def start(module: str, args: Sequence[str], env: dict[str, str]) -> subprocess.Popen:
+    """Start ``python -m module args`` in its own process group."""
+    return subprocess.Popen([sys.executable, '-m', module, *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def stop(proc: subprocess.Popen, timeout: float = 10.0) -> tuple[int, str, str]:
+    """SIGINT the process, wait; kill its group if it hangs. Return (code, out, err)."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        return -9, out, err
+    return proc.returncode, out, err
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process, s (Linux /proc)."""
+    with open(f'/proc/{pid}/stat') as handle:
+        fields = handle.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
+               tick_rate: float = 100.0) -> dict:
+    """Run the node against the simulator and return the figures (see the module doc)."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import AccelStamped
+
+    from ride_vibration.ros.conversions import ACCEL_QOS, stamp_to_ns, values_of
+
+    with tempfile.TemporaryDirectory(prefix='ride_vibration_bench_') as log_dir:
+        env = ros_environment(pick_domain(), log_dir)
+        for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
+            os.environ[key] = env[key]
+        node = start('ride_vibration.ros.node', [
+            '--ros-args', '-p', 'model_rate:=1000', '-p', 'output_rate:=200',
+            '-p', f'tick_rate:={tick_rate}'], env)
+        sim = start('ride_vibration.ros.telemetry_sim', [
+            '--ros-args', '-p', f'speed:={SPEED}', '-p', 'speed_rate:=50.0',
+            '-p', 'profile_form:=samples', '-p', f'profile_spacing:={SPEED / PROFILE_RATE_HZ}',
+            '-p', 'profile_length:=5000.0'], env)
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        probe = rclpy.create_node('ride_vibration_bench', context=context)
+        lags: list[float] = []
+        diagnostics: list[dict[str, dict[str, str]]] = []
+        measuring = [False]
+
+        def on_accel(msg: AccelStamped) -> None:
+            if measuring[0]:
+                now = probe.get_clock().now().nanoseconds
+                lags.append((now - stamp_to_ns(msg.header.stamp)) / 1e6)
+
+        def on_diag(msg: DiagnosticArray) -> None:
+            diagnostics.append({s.name.split(': ', 1)[-1]: values_of(s) for s in msg.status})
+
+        probe.create_subscription(AccelStamped, 'carbody/accel/center', on_accel, ACCEL_QOS)
+        probe.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+        result: dict = {}
+        try:
+            deadline = time.monotonic() + 60.0
+            first = None
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+                if node.poll() is not None or sim.poll() is not None:
+                    raise RuntimeError('a bench process exited early')
+                if diagnostics and diagnostics[-1].get('model and clock', {}).get(
+                        'outputs', '0') != '0':
+                    first = first or time.monotonic()
+                    if time.monotonic() - first >= warmup_s:
+                        break
+            else:
+                raise RuntimeError('the node produced no output within 60 s')
+            cpu0, t0 = cpu_seconds(node.pid), time.monotonic()
+            measuring[0] = True
+            while time.monotonic() - t0 < duration_s:
+                executor.spin_once(timeout_sec=0.05)
+            cpu1, t1 = cpu_seconds(node.pid), time.monotonic()
+            measuring[0] = False
+            _, sim_out, _ = stop(sim)
+            sent = {}
+            for line in sim_out.splitlines():
+                if line.startswith('{'):
+                    sent = json.loads(line).get('telemetry_sim_sent', {})
+            # The node's counts one diagnostics period after the simulator stopped.
+            n_diag = len(diagnostics)
+            wait_until = time.monotonic() + 5.0
+            while len(diagnostics) < n_diag + 2 and time.monotonic() < wait_until:
+                executor.spin_once(timeout_sec=0.05)
+            last = diagnostics[-1]
+            received_speed = int(last['speed input']['received'])
+            received_profile = int(last['track profile input']['received'])
+            dropped = (sent.get('speed', 0) - received_speed
+                       + sent.get('profile_samples', 0) - received_profile)
+            lag = np.asarray(lags)
+            result = {
+                'node_cpu_percent': round(100.0 * (cpu1 - cpu0) / (t1 - t0), 1),
+                'lag_median_ms': round(float(np.median(lag)), 2) if lag.size else None,
+                'lag_p99_ms': round(float(np.percentile(lag, 99)), 2) if lag.size else None,
+                'inputs_dropped': int(dropped),
+                'samples_received': int(lag.size),
+                'node_lag_ms': float(last['model and clock']['lag_ms']),
+                'sent': sent,
+                'received': {'speed': received_speed, 'profile_samples': received_profile},
+                'steps_uncovered': int(last['track profile input']['steps_uncovered']),
+                'config': {'model_rate_hz': 1000, 'output_rate_hz': 200,
+                           'tick_rate_hz': tick_rate, 'speed_rate_hz': 50,
+                           'profile_rate_hz': PROFILE_RATE_HZ, 'duration_s': duration_s},
+                'targets': TARGETS,
+                'load_average_1min': round(os.getloadavg()[0], 2),
+                'cpu_count': os.cpu_count(),
+            }
+            result['meets_targets'] = bool(
+                result['node_cpu_percent'] <= TARGETS['node_cpu_percent']
+                and result['lag_p99_ms'] is not None
+                and result['lag_p99_ms'] <= TARGETS['lag_p99_ms'] and dropped <= 0)
+        finally:
+            stop(sim)
+            stop(node)
+            executor.shutdown()
+            probe.destroy_node()
+            rclpy.try_shutdown(context=context)
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print the bench figures as JSON."""
+    import argparse
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=20.0, help='measured seconds')
+    parser.add_argument('--tick-rate', type=float, default=100.0, help='node tick rate, Hz')
+    args = parser.parse_args(argv)
+    json.dump(bench_node(args.duration, tick_rate=args.tick_rate), sys.stdout, indent=1)
+    sys.stdout.write('\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

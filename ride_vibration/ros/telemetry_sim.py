@@ -1,0 +1,231 @@
+"""``telemetry_sim``: publishes a train's speed and the track profile ahead of it.
+
+Speed (``speed``, geometry_msgs/TwistStamped) is constant, a ramp, or an acceleration to a
+target then a cruise; the profile is a seeded synthetic one from a track spectrum, published
+ahead of the leading axle (``lookahead``) as single samples (``track/vertical_irregularity``,
+geometry_msgs/PointStamped) or segments (``track/vertical_profile``, sensor_msgs/PointCloud2
+with FLOAT64 x and z). Chainage uses the node's origin: at the start the carbody centre is at
+``chainage_origin`` and the first segment already covers from behind the rear axle.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Sequence
+
+import numpy as np
+from geometry_msgs.msg import PointStamped, TwistStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import PointCloud2
+
+from ride_vibration.errors import RideVibrationError
+from ride_vibration.params import load_params
+from ride_vibration.ros import conversions as conv
+from ride_vibration.ros import print_json_line, run_node
+from ride_vibration.track.profile import axle_offsets, synthesize_profile
+from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+
+NODE_NAME = 'telemetry_sim'
+SPEED_MODES = ('constant', 'ramp', 'cruise')
+PROFILE_FORMS = ('segments', 'samples')
+#: Profile published behind the rear axle at the start, m.
+BEHIND_M = 10.0
+#: Highest rate of single-sample messages, Hz (while catching up, e.g. the first look-ahead).
+MAX_SAMPLE_RATE = 2500.0
+_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _float(text: str, lo: float, hi: float) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, read_only=True, floating_point_range=[
+        FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)])
+
+
+PARAMETERS = {
+    'speed_mode': ('constant', ParameterDescriptor(
+        description='constant: speed; ramp: initial_speed + acceleration*t (>= 0); '
+                    'cruise: from initial_speed towards speed at |acceleration|, then hold',
+        read_only=True)),
+    'speed': (200.0 / 3.6, _float('constant or target speed [m/s]', 0.0, 150.0)),
+    'initial_speed': (0.0, _float('speed at the start (ramp, cruise) [m/s]', 0.0, 150.0)),
+    'acceleration': (0.5, _float('ramp slope / cruise acceleration [m/s^2]', -10.0, 10.0)),
+    'speed_rate': (50.0, _float('speed messages per second [Hz]', 1.0, 1000.0)),
+    'track': ('ore-good', ParameterDescriptor(
+        description=f'track spectrum: one of {", ".join(TRACK_NAMES)}', read_only=True)),
+    'seed': (1, ParameterDescriptor(description='seed of the synthetic profile',
+                                    read_only=True, integer_range=[
+                                        IntegerRange(from_value=0, to_value=2**31 - 1,
+                                                     step=1)])),
+    'profile_spacing': (0.25, _float('chainage spacing of profile samples [m]', 0.01, 10.0)),
+    'profile_length': (20000.0, _float('length of the synthetic profile [m]', 100.0, 1e6)),
+    'lookahead': (100.0, _float('profile published ahead of the leading axle [m]',
+                                0.0, 10000.0)),
+    'profile_form': ('segments', ParameterDescriptor(
+        description='segments: PointCloud2 on track/vertical_profile; samples: one '
+                    'PointStamped per sample on track/vertical_irregularity', read_only=True)),
+    'segment_period': (0.5, _float('period of profile segments [s]', 0.01, 60.0)),
+    'chainage_origin': (0.0, _float('carbody-centre chainage at the start [m]', -1e9, 1e9)),
+    'vehicle_params_file': ('', ParameterDescriptor(
+        description='vehicle parameter file for the axle positions; empty: the packaged '
+                    'reference vehicle', read_only=True)),
+    'profile_preload': (1.0, _float('time between the first profile (behind the rear axle to '
+                                    'the look-ahead) and the first speed message [s]',
+                                    0.0, 60.0)),
+    'wait_for_subscriber': (True, ParameterDescriptor(
+        description='start the run only once speed and the profile topic have a subscriber',
+        read_only=True)),
+}
+
+
+class SpeedProfile:
+    """Speed and carbody-centre chainage of the simulated train against time since start."""
+
+    def __init__(self, mode: str, speed: float, initial_speed: float,
+                 acceleration: float) -> None:
+        """Check the mode; speeds in m/s, acceleration in m/s²."""
+        if mode not in SPEED_MODES:
+            raise RideVibrationError(f'speed_mode must be one of {SPEED_MODES}, got {mode!r}')
+        self.mode, self.target, self.v0, self.a = mode, speed, initial_speed, acceleration
+
+    def speed(self, t: float) -> float:
+        """Speed at ``t`` s after the start, m/s."""
+        if self.mode == 'constant':
+            return self.target
+        if self.mode == 'ramp':
+            return max(0.0, self.v0 + self.a * t)
+        step = abs(self.a) * t
+        if self.target >= self.v0:
+            return min(self.target, self.v0 + step)
+        return max(self.target, self.v0 - step)
+
+    def distance(self, t: float) -> float:
+        """Distance run in ``t`` s, m (exact for these piecewise-linear speeds)."""
+        if self.mode == 'constant':
+            return self.target * t
+        if self.mode == 'ramp':
+            if self.a >= 0 or self.v0 + self.a * t >= 0:
+                return self.v0 * t + 0.5 * self.a * t * t
+            t_stop = -self.v0 / self.a
+            return self.v0 * t_stop + 0.5 * self.a * t_stop ** 2
+        rate = abs(self.a)
+        if rate == 0 or self.target == self.v0:
+            return self.v0 * t
+        t_end = abs(self.target - self.v0) / rate
+        sign = 1.0 if self.target > self.v0 else -1.0
+        tau = min(t, t_end)
+        return self.v0 * tau + 0.5 * sign * rate * tau * tau + self.target * max(0.0, t - t_end)
+
+
+class TelemetrySim(Node):
+    """Publish speed and the profile ahead of the train on the node's chainage origin."""
+
+    def __init__(self) -> None:
+        """Declare parameters, synthesise the profile, create publishers and timers."""
+        super().__init__(NODE_NAME)
+        for name, (default, descriptor) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor)
+        get = self._param
+        self.motion = SpeedProfile(get('speed_mode'), get('speed'), get('initial_speed'),
+                                   get('acceleration'))
+        form = get('profile_form')
+        if form not in PROFILE_FORMS:
+            raise RideVibrationError(f'profile_form must be one of {PROFILE_FORMS}, '
+                                     f'got {form!r}')
+        self.form = form
+        params = load_params(get('vehicle_params_file') or None)
+        offsets = axle_offsets(params.a_c, params.a_b)
+        self.lead = float(offsets[0]) + get('lookahead')
+        self.origin = get('chainage_origin')
+        start = self.origin + float(offsets[-1]) - BEHIND_M
+        self.chainage, self.eta = synthesize_profile(
+            track_spectrum(get('track')), get('profile_length'), get('profile_spacing'),
+            get('seed'), start_m=start)
+        self.next_index = 0
+        self.t_start: int | None = None
+        self.t_preload: int | None = None
+        self.preload_ns = int(get('profile_preload') * 1e9)
+        self.preloaded = 0
+        # Single samples go out at most at MAX_SAMPLE_RATE: a best-effort reader (shared
+        # memory) loses a burst of many hundred messages.
+        self.max_per_tick = max(1, int(MAX_SAMPLE_RATE / get('speed_rate')))
+        self.sent = {'speed': 0, 'profile_samples': 0, 'profile_messages': 0}
+        self.speed_pub = self.create_publisher(TwistStamped, 'speed', _QOS)
+        if form == 'samples':
+            self.profile_pub = self.create_publisher(PointStamped,
+                                                     'track/vertical_irregularity', _QOS)
+        else:
+            self.profile_pub = self.create_publisher(PointCloud2, 'track/vertical_profile',
+                                                     _QOS)
+            self.create_timer(get('segment_period'), self._publish_profile)
+        self.wait = bool(get('wait_for_subscriber'))
+        self.create_timer(1.0 / get('speed_rate'), self._tick)
+        self.get_logger().info(
+            f'{get("track")} seed {get("seed")}: {self.chainage.size} samples from '
+            f'{self.chainage[0]:.2f} m every {get("profile_spacing"):g} m, {form}; speed '
+            f'{self.motion.mode} {self.motion.target:.3f} m/s')
+
+    def _param(self, name: str):
+        return self.get_parameter(name).value
+
+    def _elapsed(self, now: int) -> float | None:
+        """Seconds since the train started; None while waiting or preloading the profile."""
+        if self.t_preload is None:
+            ready = (self.speed_pub.get_subscription_count() > 0
+                     and self.profile_pub.get_subscription_count() > 0)
+            if self.wait and not ready:
+                return None
+            self.t_preload = now
+            front = self.origin + self.lead
+            self.preloaded = int(np.searchsorted(self.chainage, front, 'right'))
+            self._publish_profile()
+        if self.t_start is None:
+            if self.form == 'samples':
+                self._publish_profile()
+            if self.next_index < self.preloaded or now - self.t_preload < self.preload_ns:
+                return None
+            self.t_start = now
+            self.get_logger().info('run started')
+        return (now - self.t_start) / 1e9
+
+    def _tick(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        t = self._elapsed(now)
+        if t is None:
+            return
+        self.speed_pub.publish(conv.twist_from_speed(now, self.motion.speed(t)))
+        self.sent['speed'] += 1
+        if self.form == 'samples':
+            self._publish_profile()
+
+    def _publish_profile(self) -> None:
+        if self.t_preload is None:
+            return
+        now = self.get_clock().now().nanoseconds
+        run = 0.0 if self.t_start is None else self.motion.distance((now - self.t_start) / 1e9)
+        front = self.origin + run + self.lead
+        end = int(np.searchsorted(self.chainage, front, 'right'))
+        if self.form == 'samples':
+            end = min(end, self.next_index + self.max_per_tick)
+        if end <= self.next_index:
+            return
+        x, z = self.chainage[self.next_index:end], self.eta[self.next_index:end]
+        if self.form == 'samples':
+            for chainage, eta in zip(x.tolist(), z.tolist()):
+                self.profile_pub.publish(conv.point_from_sample(now, chainage, eta))
+            self.sent['profile_messages'] += int(x.size)
+        else:
+            self.profile_pub.publish(conv.cloud_from_profile(now, x, z))
+            self.sent['profile_messages'] += 1
+        self.sent['profile_samples'] += int(x.size)
+        self.next_index = end
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the simulator until SIGINT or SIGTERM; print what it sent as one JSON line."""
+    return run_node(TelemetrySim, NODE_NAME, args,
+                    on_exit=lambda node: print_json_line({'telemetry_sim_sent': node.sent}))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
