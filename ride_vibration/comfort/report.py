@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ride_vibration.comfort.classes import en12299_class
 from ride_vibration.comfort.monitor import ComfortMonitor
 from ride_vibration.errors import RideVibrationError
 
@@ -20,7 +21,12 @@ _CHUNK = 1 << 18  # samples per monitor call: bounded temporaries for long recor
 
 @dataclass(frozen=True, eq=False)
 class ComfortReport:
-    """Comfort indices of one record; times in s from its first sample, accelerations m/s²."""
+    """Comfort indices of one record; times in s from its first sample, accelerations m/s².
+
+    ``en12299_class`` is the class of the last complete block's N_MV,z (or of the partial
+    value when no block is complete; ``class_source`` says which); every block's class is in
+    :meth:`to_dict`.
+    """
 
     weighting: str
     fs_hz: float
@@ -54,6 +60,7 @@ class ComfortReport:
                      'warmup': self.cc_z_warmup.tolist(),
                      'window_s': self.window_s, 'step_s': self.step_s},
             'n_mv_z': list(self.n_mv_z),
+            'n_mv_z_classes': [en12299_class(n) for n in self.n_mv_z],
             'n_mv_z_warmup': list(self.n_mv_z_warmup),
             'n_mv_z_block_s': self.n_mv_z_block_s,
             'n_mv_z_partial': self.n_mv_z_partial,
