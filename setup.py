@@ -40,6 +40,8 @@ setup(
             'ride-vibration = ride_vibration.cli:main',
             'record = ride_vibration.ros.recorder:main',
             'replay = ride_vibration.ros.player:main',
+            'ride_vibration_node = ride_vibration.ros.node:main',
+            'telemetry_sim = ride_vibration.ros.telemetry_sim:main',
         ],
     },
 )

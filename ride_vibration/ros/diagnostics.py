@@ -26,12 +26,9 @@ FIELDS = (('cc_z', 'Cc_z'), ('n_mv_z', 'N_MV_z'), ('n_mv_z_partial', 'N_MV_z_par
           ('en12299_class', 'en12299_class'), ('sperling_class', 'sperling_class'))
 
 
-def comfort_factory(config: PipelineConfig) -> Callable[[], object] | None:
+def comfort_factory(config: PipelineConfig) -> Callable[[], object]:
     """Return a function that makes one comfort monitor at the output rate."""
-    try:
-        from ride_vibration.comfort import ComfortMonitor
-    except ImportError:  # TODO(issue 4): remove once the comfort monitor has landed
-        return None
+    from ride_vibration.comfort import ComfortMonitor
 
     def make() -> object:
         return ComfortMonitor(fs=float(config.output_rate), weighting=config.weighting,

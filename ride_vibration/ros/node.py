@@ -92,8 +92,8 @@ PARAMETERS = {
                                    1.0, 600.0, unit='s')),
     'comfort_period': (1.0, _float('period of ride_comfort messages (and comfort updates)',
                                    0.1, 60.0, unit='s')),
-    'weighting': ('wb-en12299', _text('vertical comfort weighting variant of the comfort '
-                                      'estimators (e.g. wb-en12299)')),
+    'weighting': ('wb-en12299', _text('vertical comfort weighting of the comfort estimators: '
+                                      'wb-en12299 or wb-iso')),
     'diagnostics_period': (1.0, _float('period of /diagnostics messages', 0.1, 60.0,
                                        unit='s')),
 }
@@ -303,11 +303,12 @@ class RideVibrationNode(Node):
                 return SetParametersResult(
                     successful=False, reason=f'{name} must be in {DAMPING_RANGE}, got {value}')
         try:
-            self.pipeline.set_damping(zeta_b, zeta_c)
+            since = self.pipeline.set_damping(zeta_b, zeta_c)
         except RideVibrationError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        when = f'from model time {since / NS:.6f} s' if since is not None else 'from the start'
         self.get_logger().info(f'damping changed: zeta_b {zeta_b:.4g}, zeta_c {zeta_c:.4g} '
-                               '(re-discretised, state kept)')
+                               f'{when} (re-discretised, state kept)')
         return SetParametersResult(successful=True)
 
     # -- status -----------------------------------------------------------------------------

@@ -102,6 +102,7 @@ class Pipeline:
         self._reported: collections.Counter = collections.Counter()
         self._last_now: int | None = None
         self.last_reset = ''
+        self.damping_changed_ns: int | None = None
         self._restart()
 
     # -- state ------------------------------------------------------------------------------
@@ -154,9 +155,16 @@ class Pipeline:
     def _step_time(self, k: int | np.ndarray) -> int | np.ndarray:
         return self._t0 + (k * NS) // self.config.model_rate
 
-    def set_damping(self, zeta_b: float, zeta_c: float) -> None:
-        """Re-discretise with new damping ratios, keeping the physical state (no jump)."""
+    def set_damping(self, zeta_b: float, zeta_c: float) -> int | None:
+        """Re-discretise with new damping ratios, keeping the physical state (no jump).
+
+        Return the model time (ns) of the first step computed with them (None if the model
+        has not started yet).
+        """
         self._stepper.set_damping(zeta_b=zeta_b, zeta_c=zeta_c)
+        self.damping_changed_ns = self._step_time(self._k_next) if self._t0 is not None \
+            else None
+        return self.damping_changed_ns
 
     def observe_clock(self, now_ns: int) -> bool:
         """Note the clock; on a jump back (bag loop) restart the session. Return True if so."""
@@ -394,7 +402,10 @@ class Pipeline:
                   'lag_max_ms': self._lag_max_ns / 1e6,
                   'clock_jumps_back': self.counts['clock_jump_back'],
                   'clock_jumps_forward': self.counts['clock_jump_forward'],
-                  'last_reset': self.last_reset or 'none'}
+                  'last_reset': self.last_reset or 'none',
+                  'damping_changed_at_s': (self.damping_changed_ns / NS
+                                           if self.damping_changed_ns is not None
+                                           else 'never')}
         level, parts = OK, []
         if now_ns <= 0:
             level = ERROR

@@ -1,0 +1,24 @@
+# Parameters of ride_vibration_node (ROS 2 params-file format), used by `make demo`:
+#   ros2 run ride_vibration ride_vibration_node --ros-args --params-file config/ride_vibration.yaml
+# Units are SI; the README documents each parameter (meaning, unit, default, range).
+# Only zeta_b and zeta_c can be changed while the node runs (ros2 param set ...).
+ride_vibration_node:
+  ros__parameters:
+    vehicle_params_file: ''     # '' = the packaged reference vehicle (reference_vehicle.yaml)
+    zeta_b: 0.22                # primary vertical damping ratio, eq 46 [1], 0..2
+    zeta_c: 0.12                # secondary vertical damping ratio, eq 46 [1], 0..2
+    model_rate: 1000            # exact discrete model steps per second [Hz], 100..10000
+    output_rate: 200            # carbody/accel/* samples per second [Hz]; divides model_rate
+    tick_rate: 100.0            # timer rate that catches the model up with the clock [Hz]
+    chainage_origin: 0.0        # carbody-centre chainage at the model start [m]
+    max_speed: 100.0            # speeds above are rejected as absurd [m/s] (360 km/h)
+    speed_timeout: 0.5          # speed older than this is stale: held, flagged ERROR [s]
+    max_catchup: 1.0            # a clock leap longer than this restarts the model [s]
+    profile_max_gap: 1.0        # widest sample spacing still interpolated [m]
+    profile_max_length: 20000.0 # longest profile span kept [m]
+    min_lookahead: 10.0         # WARN below this much profile ahead of the leading axle [m]
+    comfort_window: 5.0         # Cc_z / Sperling window [s]
+    comfort_period: 1.0         # ride_comfort period [s]
+    weighting: wb-en12299       # comfort weighting variant
+    diagnostics_period: 1.0     # /diagnostics period [s]
+    use_sim_time: false         # true: follow /clock (e.g. a replayed bag)
