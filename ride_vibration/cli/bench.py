@@ -14,6 +14,7 @@ from ride_vibration.cli.common import add_command, print_json
 #: name -> 'module:function' returning a dict of figures.
 BENCHES = {
     'model': 'ride_vibration.model.bench:bench_model',
+    'comfort': 'ride_vibration.comfort.bench:bench_comfort',
 }
 
 
