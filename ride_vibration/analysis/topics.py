@@ -1,0 +1,127 @@
+"""The node's topics as a bag holds them, ROS-free: names, types, frames, comfort key values.
+
+A mirror of what ``telemetry_sim`` and ``ride_vibration_node`` publish (DESIGN.md, "The node's
+contract"), for the offline tools that must not import rclpy: ``simulate`` writes these and
+``analyze`` reads them, from a simulated bag and a live recording alike. The ROS modules
+(``ros/conversions.py``, ``ros/diagnostics.py``) stay the reference; a test checks that the two
+agree. Names are as ``ros2 bag record`` stores them (absolute); lookups also accept a
+namespaced node (``/train1/carbody/accel/center``) when the match is unique.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+from ride_vibration.bag.qos import QosProfile
+from ride_vibration.errors import RideVibrationError
+from ride_vibration.model.points import POINTS
+
+ACCEL_TYPE = 'geometry_msgs/msg/AccelStamped'
+TWIST_TYPE = 'geometry_msgs/msg/TwistStamped'
+POINT_TYPE = 'geometry_msgs/msg/PointStamped'
+CLOUD_TYPE = 'sensor_msgs/msg/PointCloud2'
+DIAGNOSTIC_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+
+SPEED = '/speed'
+PROFILE_SAMPLES = '/track/vertical_irregularity'
+PROFILE_SEGMENTS = '/track/vertical_profile'
+ACCEL = {point: f'/carbody/accel/{point}' for point in POINTS}
+RIDE_COMFORT = '/ride_comfort'
+DIAGNOSTICS = '/diagnostics'
+
+#: topic -> message type, every topic of a session.
+TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD_TYPE,
+         **{topic: ACCEL_TYPE for topic in ACCEL.values()},
+         RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE}
+
+#: Frame ids (ros/conversions.py): speed, profile, and the AccelStamped of each point.
+SPEED_FRAME = 'base_link'
+TRACK_FRAME = 'track'
+FRAMES = {'center': 'carbody_center', 'front': 'carbody_front', 'rear': 'carbody_rear'}
+
+#: QoS the publishers offer (telemetry_sim: reliable 5000; node: accel 500, status 10).
+INPUT_QOS = QosProfile(depth=5000)
+ACCEL_QOS = QosProfile(depth=500)
+STATUS_QOS = QosProfile(depth=10)
+
+#: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+#: ComfortSnapshot field -> ride_comfort KeyValue key (ros/diagnostics.py FIELDS).
+COMFORT_FIELDS = (('cc_z', 'Cc_z'), ('n_mv_z', 'N_MV_z'), ('n_mv_z_partial', 'N_MV_z_partial'),
+                  ('sperling_wz', 'Sperling_Wz'), ('weighted_rms', 'rms_weighted'),
+                  ('duration_s', 'duration_s'), ('warming_up', 'warming_up'),
+                  ('en12299_class', 'en12299_class'), ('sperling_class', 'sperling_class'))
+#: EN 12299 class -> diagnostic level of a ride_comfort status.
+CLASS_LEVELS = {'very comfortable': OK, 'comfortable': OK, 'medium': WARN,
+                'uncomfortable': ERROR, 'very uncomfortable': ERROR}
+#: Name and hardware id of the node's model status on /diagnostics (keys zeta_b, zeta_c, ...).
+NODE_NAME = 'ride_vibration_node'
+MODEL_STATUS = f'{NODE_NAME}: model and clock'
+MODEL_HARDWARE = 'carbody'
+
+
+def key_value_text(value: object) -> str:
+    """Format a KeyValue value as the node does (floats to 6 digits, true/false, none, nan)."""
+    if value is None:
+        return 'none'
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return 'nan' if math.isnan(value) else f'{value:.6g}'
+    return str(value)
+
+
+def status(name: str, level: int, message: str, values: dict, hardware_id: str) -> dict:
+    """Return a DiagnosticStatus as the nested dict the bag writer serializes."""
+    return {'level': int(level), 'name': name, 'message': message, 'hardware_id': hardware_id,
+            'values': [{'key': str(k), 'value': key_value_text(v)} for k, v in values.items()]}
+
+
+def comfort_status(point: str, snapshot: object) -> dict:
+    """Return the ride_comfort status of one point from a ComfortSnapshot, as the node does."""
+    frame = FRAMES[point]
+    values = {key: getattr(snapshot, field) for field, key in COMFORT_FIELDS}
+    cls = snapshot.en12299_class
+    parts = [cls if cls else 'no comfort class yet']
+    if not math.isnan(snapshot.cc_z):
+        parts.append(f'Cc_z {snapshot.cc_z:.3f} m/s^2')
+    if not math.isnan(snapshot.sperling_wz):
+        parts.append(f'Wz {snapshot.sperling_wz:.2f}')
+    if snapshot.warming_up:
+        parts.append('warming up')
+    return status(f'ride comfort: {frame}', CLASS_LEVELS.get(cls, OK), ', '.join(parts), values,
+                  frame)
+
+
+def find_topic(names: Iterable[str], wanted: str) -> str | None:
+    """Return the bag topic that is ``wanted``: exact, without the slash, or a unique suffix."""
+    names = list(names)
+    bare = wanted.lstrip('/')
+    for name in names:
+        if name.lstrip('/') == bare:
+            return name
+    suffix = [name for name in names if name.endswith('/' + bare)]
+    return suffix[0] if len(suffix) == 1 else None
+
+
+def require_topics(topics: dict[str, str], wanted: dict[str, str], path: object) -> dict[str, str]:
+    """Map each wanted topic (name -> type) to the bag's name; raise naming what is missing.
+
+    ``topics`` is the bag's name -> type. The error is one line: what is missing (or has the
+    wrong type) and what the bag holds.
+    """
+    found, problems = {}, []
+    for name, msgtype in wanted.items():
+        actual = find_topic(topics, name)
+        if actual is None:
+            problems.append(f'{name} ({msgtype.replace("/msg/", "/")})')
+        elif topics[actual] != msgtype:
+            problems.append(f'{name} as {msgtype} (it is {topics[actual]})')
+        else:
+            found[name] = actual
+    if problems:
+        held = ', '.join(f'{n} ({t.replace("/msg/", "/")})' for n, t in sorted(topics.items()))
+        raise RideVibrationError(f'{path}: missing topic(s) {", ".join(problems)}; the bag has '
+                                 f'{held or "no topics"}')
+    return found
