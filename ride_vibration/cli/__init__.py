@@ -23,6 +23,8 @@ SUBCOMMANDS = (
     'weighting',
     'comfort',
     'bench',
+    'paper', 'optimize_damping',
+    'demo',
 )
 
 
