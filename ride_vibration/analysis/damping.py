@@ -253,7 +253,7 @@ def _refine_1d(params: VehicleParams, speed: float, objective: Objective, grid: 
     best_x, best_f = (result.x, result.fun) if result.fun <= column[k] else (grid[k], column[k])
     interior = (interior_minimum(column) is not None
                 and _inside(best_x, grid[0], grid[-1], 2 * xatol))
-    return DampingOptimum(speed, zeta_b, float(best_x), float(best_f), interior)
+    return DampingOptimum(float(speed), zeta_b, float(best_x), float(best_f), bool(interior))
 
 
 def _refine_2d(params: VehicleParams, speed: float, objective: Objective, zb: np.ndarray,
@@ -274,7 +274,8 @@ def _refine_2d(params: VehicleParams, speed: float, objective: Objective, zb: np
     interior = (0 < i < len(zb) - 1 and 0 < j < len(zc) - 1
                 and _inside(best_b, zb[0], zb[-1], 2 * xatol)
                 and _inside(best_c, zc[0], zc[-1], 2 * xatol))
-    return DampingOptimum(speed, float(best_b), float(best_c), float(best_f), interior)
+    return DampingOptimum(float(speed), float(best_b), float(best_c), float(best_f),
+                          bool(interior))
 
 
 def _grid(bounds: tuple[float, float], count: int, name: str) -> np.ndarray:
@@ -319,9 +320,11 @@ def plot_damping_map(study: DampingStudy, path: str) -> None:
     kmh = study.speeds_mps * 3.6
     objective = study.objective
     fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
-    mesh = ax.pcolormesh(kmh, study.zeta_c, values, shading='nearest', cmap='viridis')
-    unit = '' if objective.unit == '1' else f' ({objective.unit})'
-    fig.colorbar(mesh, ax=ax, label=f'{objective.kind} at {objective.point}{unit}')
+    # Speed dominates the level; relative to each speed's minimum the ζ_c structure shows.
+    mesh = ax.pcolormesh(kmh, study.zeta_c, values / values.min(axis=0), shading='nearest',
+                         cmap='viridis', vmin=1.0, vmax=1.5)
+    fig.colorbar(mesh, ax=ax, label=f'{objective.kind} at {objective.point} / minimum at that '
+                                    'speed')
     inside = [o for o in study.optima if o.interior]
     ends = [o for o in study.optima if not o.interior]
     ax.plot([o.speed_mps * 3.6 for o in study.optima], [o.zeta_c for o in study.optima],

@@ -25,6 +25,7 @@ SUBCOMMANDS = (
     'bench',
     'paper', 'optimize_damping',
     'demo',
+    'simulate', 'analyze',
 )
 
 
