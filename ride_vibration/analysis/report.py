@@ -1,0 +1,243 @@
+"""Offline analysis of a session bag: PSD against the model, comfort over time, a summary.
+
+Reads the carbody accelerations and the speed (columnar fast path), computes per point the
+Welch PSD, its third-octave band powers against eq 45 at the session's mean speed on an
+assumed track spectrum, the comfort indices of :func:`comfort_report` (Cc_z over time, N_MV,z
+per complete 5-min block and the partial one, Sperling Wz per block and overall) and, with a
+re-simulation, the same for the model re-run on the recorded inputs with other damping.
+The theory overlay assumes the chosen spectrum and vehicle: it is a reference, not a fit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import numpy as np
+
+from ride_vibration.analysis import psd as psdmod
+from ride_vibration.analysis.resimulate import Resimulation, resimulate
+from ride_vibration.analysis.session_bag import (model_settings, read_outputs, read_speed,
+                                                 simulated_settings)
+from ride_vibration.bag import open_bag
+from ride_vibration.comfort import ComfortReport, comfort_report
+from ride_vibration.comfort.sperling import sperling_estimator
+from ride_vibration.model.points import POINTS
+from ride_vibration.model.response import acceleration_psd
+from ride_vibration.params import load_params
+from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+
+DEFAULT_TRACK = 'ore-good'
+#: Relative speed spread ((max − min)/mean) above which the overlay is flagged approximate.
+SPEED_SPREAD_WARN = 0.10
+
+Progress = Callable[[float, str], None]
+
+
+@dataclasses.dataclass(frozen=True)
+class AnalysisOptions:
+    """What ``analyze`` was asked for (None: from the bag, else the defaults)."""
+
+    track: str | None = None
+    weighting: str = 'wb-en12299'
+    segment_s: float = 20.0
+    config: str | None = None
+    resimulate: bool = False
+    zeta_b: float | None = None
+    zeta_c: float | None = None
+
+
+@dataclasses.dataclass
+class Analysis:
+    """Everything ``analyze`` computed: the summary and the arrays behind the files."""
+
+    summary: dict
+    welch: psdmod.WelchPSD
+    theory_psd: np.ndarray | None
+    resim_welch: psdmod.WelchPSD | None
+    comfort: dict[str, ComfortReport]
+    resim_comfort: dict[str, ComfortReport]
+    bands: tuple[np.ndarray, np.ndarray, np.ndarray]
+    band_powers: dict[str, np.ndarray]
+    blocks: list[dict]
+    t0_ns: int
+
+
+def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
+                progress: Progress | None = None) -> Analysis:
+    """Analyse the session bag at ``path`` (see the module docstring)."""
+    def report(fraction: float, stage: str) -> None:
+        if progress:
+            progress(fraction, stage)
+
+    warnings: list[str] = []
+    with open_bag(path) as reader:
+        report(0.0, 'reading accelerations')
+        outputs = read_outputs(reader, lambda f: report(0.45 * f, 'reading accelerations'))
+        speed_ns, speed = read_speed(reader)
+        settings = model_settings(reader)
+        described = simulated_settings(reader)
+        warnings += outputs.notes
+        params = load_params(options.config).with_damping(
+            zeta_b=settings.get('zeta_b'), zeta_c=settings.get('zeta_c'))
+        resim = None
+        if options.resimulate:
+            report(0.5, 're-simulating')
+            what_if = params.with_damping(zeta_b=options.zeta_b, zeta_c=options.zeta_c)
+            rate = settings.get('model_rate_hz')
+            resim = resimulate(reader, outputs, what_if, int(rate) if rate else None)
+            warnings += resim.notes
+    fs, a = outputs.rate_hz, outputs.accel
+    track = options.track or described.get('track') or DEFAULT_TRACK
+    if track not in TRACK_NAMES:
+        track = DEFAULT_TRACK
+    held = speed[np.clip(np.searchsorted(speed_ns, outputs.stamps_ns, 'right') - 1, 0, None)] \
+        if speed.size else np.zeros(0)
+    speed_info = _speed_summary(held, warnings)
+    report(0.6, 'PSD')
+    welch = psdmod.welch_psd(a, fs, options.segment_s)
+    centres, lo, hi = psdmod.third_octave_bands(*psdmod.COMPARISON_BAND_HZ)
+    band_lo, band_hi = np.array([psdmod.COMPARISON_BAND_HZ[0]]), np.array(
+        [min(psdmod.COMPARISON_BAND_HZ[1], fs / 2)])
+    powers = {'measured': psdmod.measured_band_power(welch, lo, hi)}
+    totals = {'measured': psdmod.measured_band_power(welch, band_lo, band_hi)[:, 0]}
+    mean_speed = speed_info['mean_mps']
+    theory_psd = None
+    if mean_speed > 0:
+        spectrum = track_spectrum(track)
+        positive = welch.f_hz > 0
+        theory_psd = np.full_like(welch.psd, np.nan)
+        theory_psd[:, positive] = acceleration_psd(params, mean_speed, welch.f_hz[positive],
+                                                   spectrum)
+        powers['theory'] = psdmod.theory_band_power(params, mean_speed, spectrum, lo, hi)
+        totals['theory'] = psdmod.theory_band_power(params, mean_speed, spectrum, band_lo,
+                                                    band_hi, per_band=4000)[:, 0]
+    else:
+        warnings.append('the train did not move: no theoretical PSD')
+    resim_welch = None
+    if resim is not None:
+        resim_welch = psdmod.welch_psd(resim.accel, fs, options.segment_s)
+        powers['resimulated'] = psdmod.measured_band_power(resim_welch, lo, hi)
+        totals['resimulated'] = psdmod.measured_band_power(resim_welch, band_lo, band_hi)[:, 0]
+    report(0.75, 'comfort')
+    comfort, blocks = _comfort(a, fs, options.weighting, warnings)
+    resim_comfort = _comfort(resim.accel, fs, options.weighting, [])[0] if resim else {}
+    summary = {
+        'bag': str(path), 'duration_s': (outputs.stamps_ns[-1] - outputs.stamps_ns[0]) / 1e9,
+        'samples': int(a.shape[0]), 'output_rate_hz': fs,
+        'speed': speed_info,
+        'theory': _theory_summary(params, options, track, described, settings, mean_speed),
+        'psd': welch.settings(),
+        'band_hz': [float(band_lo[0]), float(band_hi[0])],
+        'points': {point: _point_summary(i, a, powers, totals, comfort.get(point))
+                   for i, point in enumerate(POINTS)},
+        'comfort_blocks': blocks,
+        'third_octave': {'centre_hz': centres.tolist(), 'lower_hz': lo.tolist(),
+                         'upper_hz': hi.tolist(),
+                         **{point: {key: value[i].tolist() for key, value in powers.items()}
+                            for i, point in enumerate(POINTS)}},
+        'resimulation': _resim_summary(resim, a, totals, resim_comfort) if resim else None,
+        'warnings': warnings,
+    }
+    report(0.85, 'writing')
+    return Analysis(summary, welch, theory_psd, resim_welch, comfort, resim_comfort,
+                    (centres, lo, hi), powers, blocks, int(outputs.stamps_ns[0]))
+
+
+def _speed_summary(held: np.ndarray, warnings: list[str]) -> dict:
+    """Return mean/min/max speed over the output samples (speed held as the node holds it)."""
+    if held.size == 0:
+        return {'mean_mps': 0.0, 'mean_kmh': 0.0, 'min_kmh': 0.0, 'max_kmh': 0.0,
+                'spread': 0.0}
+    mean = float(held.mean())
+    spread = float((held.max() - held.min()) / mean) if mean > 0 else 0.0
+    if spread > SPEED_SPREAD_WARN:
+        warnings.append(f'speed varies by {100 * spread:.0f} % of its mean '
+                        f'({3.6 * held.min():.0f}-{3.6 * held.max():.0f} km/h): the theory '
+                        f'overlay at the mean speed ({3.6 * mean:.0f} km/h) is approximate')
+    return {'mean_mps': mean, 'mean_kmh': 3.6 * mean, 'min_kmh': 3.6 * float(held.min()),
+            'max_kmh': 3.6 * float(held.max()), 'spread': spread}
+
+
+def _theory_summary(params, options: AnalysisOptions, track: str, described: dict,
+                    settings: dict, mean_speed: float) -> dict:
+    source = ('recorded (/diagnostics model status)' if 'zeta_b' in settings
+              else 'the vehicle file (not recorded in the bag)')
+    track_source = ('--track' if options.track else
+                    'the simulated session' if described.get('track') == track else 'default')
+    vehicle = options.config or 'the packaged reference vehicle'
+    return {'track': track, 'track_source': track_source, 'vehicle': params.name,
+            'config': options.config, 'zeta_b': params.zeta_b, 'zeta_c': params.zeta_c,
+            'damping_source': source, 'speed_mps': mean_speed,
+            'assumption': f'eq 45 at the mean speed on the {track} spectrum for {vehicle}; '
+                          'the measured PSD matches it only if the track really has that '
+                          'spectrum'}
+
+
+def _point_summary(i: int, a: np.ndarray, powers: dict, totals: dict,
+                   comfort: ComfortReport | None) -> dict:
+    out = {'rms_mps2': float(np.sqrt(np.mean((a[:, i] - a[:, i].mean()) ** 2))),
+           'band_rms_measured_mps2': float(math.sqrt(totals['measured'][i]))}
+    if 'theory' in totals:
+        out['band_rms_theory_mps2'] = float(math.sqrt(totals['theory'][i]))
+        out['band_rms_db'] = float(psdmod.decibels(totals['measured'][i] / totals['theory'][i]))
+        db = psdmod.decibels(powers['measured'][i] / powers['theory'][i])
+        out['third_octave_max_abs_db'] = float(np.max(np.abs(db)))
+    out['comfort'] = _comfort_summary(comfort) if comfort else None
+    return out
+
+
+def _comfort_summary(rep: ComfortReport) -> dict:
+    settled = rep.cc_z[~rep.cc_z_warmup]
+    return {'weighting': rep.weighting, 'weighted_rms_mps2': rep.weighted_rms,
+            'cc_z_max_mps2': float(settled.max()) if settled.size else None,
+            'cc_z_mean_mps2': float(settled.mean()) if settled.size else None,
+            'n_mv_z': list(rep.n_mv_z), 'n_mv_z_partial': rep.n_mv_z_partial,
+            'n_mv_z_partial_windows': rep.n_mv_z_partial_windows,
+            'en12299_class': rep.en12299_class, 'class_source': rep.class_source,
+            'sperling_wz': rep.sperling_wz, 'sperling_method': rep.sperling_method,
+            'sperling_class': rep.sperling_class, 'warmup_s': rep.warmup_s}
+
+
+def _comfort(a: np.ndarray, fs: float, weighting: str,
+             warnings: list[str]) -> tuple[dict[str, ComfortReport], list[dict]]:
+    """Return the comfort report per point and the per-block table (N_MV,z, Wz)."""
+    try:
+        reports = {point: comfort_report(a[:, i], fs, weighting) for i, point in enumerate(POINTS)}
+    except ValueError as err:
+        warnings.append(f'no comfort indices: {err}')
+        return {}, []
+    first = reports[POINTS[0]]
+    block_n = int(round(first.n_mv_z_block_s * fs))
+    blocks = []
+    for start in range(0, a.shape[0], block_n):
+        stop = min(start + block_n, a.shape[0])
+        index = start // block_n
+        complete = index < len(first.n_mv_z)
+        row = {'block': index, 'start_s': start / fs, 'end_s': stop / fs, 'complete': complete}
+        for i, point in enumerate(POINTS):
+            rep = reports[point]
+            row[f'{point}_n_mv_z'] = rep.n_mv_z[index] if complete else rep.n_mv_z_partial
+            est = sperling_estimator(rep.sperling_method, fs)
+            est.push(a[start:stop, i])
+            row[f'{point}_sperling_wz'] = est.wz()
+        blocks.append(row)
+    return reports, blocks
+
+
+def _resim_summary(resim: Resimulation, a: np.ndarray, totals: dict,
+                   comfort: dict[str, ComfortReport]) -> dict:
+    points = {}
+    for i, point in enumerate(POINTS):
+        recorded = float(np.sqrt(np.mean(a[:, i] ** 2)))
+        diff = float(np.sqrt(np.mean((resim.accel[:, i] - a[:, i]) ** 2)))
+        points[point] = {
+            'rms_mps2': float(np.sqrt(np.mean(resim.accel[:, i] ** 2))),
+            'band_rms_mps2': float(math.sqrt(totals['resimulated'][i])),
+            'band_rms_db_vs_recorded': float(psdmod.decibels(totals['resimulated'][i]
+                                                             / totals['measured'][i])),
+            'rms_difference_to_recorded_pct': 100.0 * diff / recorded if recorded else None,
+            'comfort': _comfort_summary(comfort[point]) if point in comfort else None}
+    return {'zeta_b': resim.zeta_b, 'zeta_c': resim.zeta_c, 'model_rate_hz': resim.model_rate_hz,
+            'chainage_origin_m': resim.chainage_origin_m, 'points': points}

@@ -1,0 +1,97 @@
+"""``ride-vibration simulate``: a synthetic session written straight to a bag, no ROS needed.
+
+The bag holds what recording telemetry_sim and the node would give (see
+:mod:`ride_vibration.analysis.session`): speed, the track profile, the three carbody
+accelerations at the output rate, ride_comfort about once a second and the node's model
+status on /diagnostics, far faster than real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from ride_vibration.analysis.session import (PROFILE_FORMS, SessionOptions, SpeedProfile,
+                                             generate_session)
+from ride_vibration.analysis.session_bag import write_session
+from ride_vibration.cli.common import add_command, positive_float, print_json
+from ride_vibration.cli.model_options import add_vehicle_arguments, vehicle
+from ride_vibration.track.spectra import TRACK_NAMES
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f'must be > 0, got {text!r}')
+    return value
+
+
+def add_parser(subparsers) -> None:
+    """Register the subcommand."""
+    parser = add_command(subparsers, 'simulate', run,
+                         'write a synthetic session (inputs, accelerations, comfort) to a bag',
+                         'Simulate a session offline and write it as a rosbag2 MCAP bag with '
+                         'the topics, types and frames of telemetry_sim and the node. Speed '
+                         'profile CSV: a header naming t (s) and speed_kmh or speed_mps; t '
+                         'strictly increasing; speed linear between rows, held beyond them.')
+    speed = parser.add_mutually_exclusive_group(required=True)
+    speed.add_argument('--speed-kmh', type=positive_float, help='constant train speed, km/h')
+    speed.add_argument('--speed-profile', metavar='FILE.csv',
+                       help='speed against time: columns t and speed_kmh or speed_mps')
+    parser.add_argument('--duration', type=positive_float, required=True, metavar='S',
+                        help='session length, s')
+    parser.add_argument('--track', choices=TRACK_NAMES, default='ore-good',
+                        help='track irregularity spectrum of the synthetic profile '
+                             '(default ore-good)')
+    parser.add_argument('--seed', type=int, default=1, help='profile seed (default 1)')
+    add_vehicle_arguments(parser, speed=False)
+    parser.add_argument('--model-rate', type=_positive_int, default=1000, metavar='HZ',
+                        help='model steps per second (default 1000)')
+    parser.add_argument('--output-rate', type=_positive_int, default=200, metavar='HZ',
+                        help='acceleration samples per second, must divide the model rate '
+                             '(default 200)')
+    parser.add_argument('--speed-rate', type=positive_float, default=50.0, metavar='HZ',
+                        help='speed messages per second (default 50)')
+    parser.add_argument('--profile-form', choices=PROFILE_FORMS, default='segments',
+                        help='segments: PointCloud2 on track/vertical_profile every 0.5 s '
+                             '(default); samples: one PointStamped per sample')
+    parser.add_argument('--compression', choices=('zstd', 'none'), default='zstd',
+                        help='MCAP chunk compression (default zstd)')
+    parser.add_argument('--out', required=True, metavar='BAG',
+                        help='bag directory to create (must not exist)')
+    parser.add_argument('--json', action='store_true', help='print what was written as JSON')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate and write the bag."""
+    start = time.perf_counter()
+    speed = (SpeedProfile.from_csv(args.speed_profile) if args.speed_profile
+             else SpeedProfile.constant(args.speed_kmh / 3.6))
+    params = vehicle(args)
+    options = SessionOptions(duration_s=args.duration, speed=speed, track=args.track,
+                             seed=args.seed, model_rate=args.model_rate,
+                             output_rate=args.output_rate, speed_rate=args.speed_rate,
+                             profile_form=args.profile_form)
+    session = generate_session(params, options)
+    counts = write_session(session, args.out,
+                           None if args.compression == 'none' else args.compression)
+    elapsed = time.perf_counter() - start
+    if args.json:
+        print_json({'bag': args.out, 'duration_s': args.duration, 'elapsed_s': elapsed,
+                    'messages': counts, 'zeta_b': params.zeta_b, 'zeta_c': params.zeta_c,
+                    'track': args.track, 'seed': args.seed})
+    else:
+        print(f'{args.out}: {args.duration:g} s session ({session.accel.shape[0]} samples per '
+              f'point at {args.output_rate} Hz, model {args.model_rate} Hz, '
+              f'zeta_b {params.zeta_b:g}, zeta_c {params.zeta_c:g}, {args.track} seed '
+              f'{args.seed}) in {elapsed:.2f} s')
+        for topic, count in counts.items():
+            print(f'  {topic:<32} {count}')
+    if session.uncovered_steps:
+        print(f'warning: {session.uncovered_steps} model steps without profile under an axle',
+              file=sys.stderr)
+    return 0
