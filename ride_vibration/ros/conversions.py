@@ -143,13 +143,13 @@ def accel_from_sample(stamp_ns: int, frame_id: str, accel_z: float) -> AccelStam
 
 
 def key_values(values: dict) -> list[KeyValue]:
-    """Convert a mapping to diagnostic KeyValues (floats with 6 significant digits)."""
+    """Convert a mapping to diagnostic KeyValues (floats with 9 significant digits)."""
     items = []
     for key, value in values.items():
         if isinstance(value, bool):
             text = 'true' if value else 'false'
         elif isinstance(value, float):
-            text = f'{value:.6g}'
+            text = f'{value:.9g}'
         else:
             text = str(value)
         items.append(KeyValue(key=str(key), value=text))

@@ -403,9 +403,9 @@ class Pipeline:
                   'clock_jumps_back': self.counts['clock_jump_back'],
                   'clock_jumps_forward': self.counts['clock_jump_forward'],
                   'last_reset': self.last_reset or 'none',
-                  'damping_changed_at_s': (self.damping_changed_ns / NS
-                                           if self.damping_changed_ns is not None
-                                           else 'never')}
+                  'damping_changed_at_ns': (self.damping_changed_ns
+                                            if self.damping_changed_ns is not None
+                                            else 'never')}
         level, parts = OK, []
         if now_ns <= 0:
             level = ERROR

@@ -37,25 +37,32 @@ NODE_NAME = 'ride_vibration_recorder'
 DEFAULT_TOPICS = ('speed', 'track/vertical_irregularity', 'track/vertical_profile',
                   'carbody/accel/center', 'carbody/accel/front', 'carbody/accel/rear',
                   'ride_comfort', '/diagnostics', '/clock')
-#: Subscription queue: 10 s of a 1 kHz stream, so that a slow moment in Python loses nothing.
+#: Best-effort subscription queue: 10 s of a 1 kHz stream.
 QUEUE_DEPTH = 10000
 #: Chunk size of the recorder's bag; chunks are also written at least once a second.
 CHUNK_SIZE = 256 * 1024
 DISCOVERY_PERIOD_S = 0.25
 STATUS_PERIOD_S = 1.0
-#: On a stop signal, keep draining until no message came for this long (at most DRAIN_MAX_S).
+#: On a stop signal, keep taking what the middleware holds until no message came for
+#: DRAIN_QUIET_S (at most DRAIN_MAX_S; a second SIGINT stops at once).
 DRAIN_QUIET_S = 0.3
-DRAIN_MAX_S = 5.0
+DRAIN_MAX_S = 10.0
 
 
 def subscription_qos(offers: Sequence[QoSProfile]) -> QoSProfile:
-    """Return the QoS that receives from all these publishers and loses nothing it can keep."""
+    """Return the QoS that receives from all these publishers and loses nothing it can keep.
+
+    Reliable publishers get a reliable keep-all subscription: a recorder that falls behind
+    slows them down (flow control) instead of dropping from its queue. Otherwise best effort
+    with a deep keep-last queue.
+    """
     reliable = bool(offers) and all(
         o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
     transient = bool(offers) and all(
         o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
+        history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST,
+        depth=QUEUE_DEPTH,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient
                     else DurabilityPolicy.VOLATILE))

@@ -1,0 +1,124 @@
+"""ζ_c changed through the parameter service takes effect at once, with no spike.
+
+The node runs at constant speed over a synthetic profile; half-way the test sets ζ_c from
+0.12 to 0.5 with the node's ``set_parameters`` service. The node reports (in /diagnostics)
+the model time of the first step with the new damping. The published signal must match the
+core's streaming stepper switched at that very step (state kept) — so the change took effect
+at once — and no sample around the change may exceed the envelope of the two steady
+responses (ζ_c = 0.12 throughout, ζ_c = 0.5 throughout). A state reset at the switch would
+overshoot that envelope by 30-400 %. Out-of-range and read-only changes are refused.
+"""
+
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+from geometry_msgs.msg import TwistStamped
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from scipy.ndimage import maximum_filter1d
+from sensor_msgs.msg import PointCloud2
+
+from node_testing import Probe, accel_arrays, relative_rms
+from ride_vibration.model.statespace import POINTS, BlockSimulator, StreamingStepper
+from ride_vibration.params import load_params
+from ride_vibration.ros.conversions import cloud_from_profile, twist_from_speed
+from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
+from ride_vibration.track.spectra import track_spectrum
+from ros_testing import python_module, start_process, stop_process
+
+SPEED = 45.0
+ZETA_C_BEFORE, ZETA_C_AFTER = 0.12, 0.5
+N_BEFORE, N_TOTAL = 500, 1100  # output samples (200 Hz)
+ENVELOPE_HALF_WINDOW = 40      # output samples (0.2 s) either side
+ENVELOPE_MARGIN = 1.1
+
+
+def _double(name: str, value: float) -> Parameter:
+    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                     double_value=value))
+
+
+def _set(probe: Probe, client, parameter: Parameter):
+    future = client.call_async(SetParameters.Request(parameters=[parameter]))
+    probe.spin_until(future.done, 20.0, 'the set_parameters response')
+    return future.result().results[0]
+
+
+def test_damping_change_is_immediate_and_smooth(ros_env, ros_context):
+    node = start_process(python_module('ride_vibration.ros.node', '--ros-args', '-p',
+                                       f'zeta_c:={ZETA_C_BEFORE}'), ros_env)
+    probe = Probe(ros_context)
+    try:
+        probe.subscribe_outputs()
+        speed_pub = probe.node.create_publisher(TwistStamped, 'speed', 10)
+        cloud_pub = probe.node.create_publisher(PointCloud2, 'track/vertical_profile', 10)
+        client = probe.node.create_client(SetParameters, '/ride_vibration_node/set_parameters')
+        probe.wait_matched([speed_pub, cloud_pub], timeout=40.0)
+        probe.spin_until(lambda: client.wait_for_service(timeout_sec=0.0), 20.0,
+                         'the set_parameters service')
+        chainage, eta = synthesize_profile(track_spectrum('ore-poor'), 700.0, 0.25, seed=5,
+                                           start_m=-25.0)
+        cloud_pub.publish(cloud_from_profile(0, chainage, eta))
+        probe.spin_until(lambda: (probe.status('track profile input') or (0, '', {}))[2].get(
+            'accepted') == str(chainage.size), 20.0, 'the node to store the profile')
+        probe.node.create_timer(0.02, lambda: speed_pub.publish(
+            twist_from_speed(probe.node.get_clock().now().nanoseconds, SPEED)))
+        probe.spin_until(lambda: len(probe.accel['center']) >= N_BEFORE, 30.0,
+                         'the steady response before the change')
+
+        refused = _set(probe, client, _double('zeta_c', 5.0))
+        assert not refused.successful  # outside the declared range 0..2
+        read_only = _set(probe, client, Parameter(name='model_rate', value=ParameterValue(
+            type=ParameterType.PARAMETER_INTEGER, integer_value=500)))
+        assert not read_only.successful
+        accepted = _set(probe, client, _double('zeta_c', ZETA_C_AFTER))
+        assert accepted.successful, accepted.reason
+
+        def changed_at():
+            status = probe.status('model and clock')
+            value = status[2].get('damping_changed_at_ns', 'never') if status else 'never'
+            return None if value == 'never' else int(value)
+        probe.spin_until(lambda: changed_at() is not None, 10.0, 'the change in /diagnostics')
+        probe.spin_until(lambda: all(len(probe.accel[p]) >= N_TOTAL for p in POINTS), 30.0,
+                         'the response after the change')
+        zeta_status = probe.status('model and clock')[2]
+    finally:
+        code, _, err = stop_process(node, signal.SIGINT)
+        probe.close()
+    assert code == 0, err
+    assert float(zeta_status['zeta_c']) == ZETA_C_AFTER
+
+    params = load_params().with_damping(zeta_c=ZETA_C_BEFORE)
+    t, _ = accel_arrays(probe.accel['center'])
+    assert np.all(np.diff(t) == 5_000_000)
+    t0 = int(t[0])
+    k_change = (changed_at() - t0) // 1_000_000  # model step (1 kHz)
+    assert N_BEFORE * 5 <= k_change <= (N_TOTAL - 100) * 5
+    n_steps = (N_TOTAL - 1) * 5 + 1
+    buffer = ProfileBuffer()
+    buffer.add(chainage, eta)
+    axle_eta, covered = buffer.axle_inputs(SPEED * np.arange(n_steps) / 1000.0,
+                                           axle_offsets(params.a_c, params.a_b))
+    assert covered.all()
+    stepper = StreamingStepper(params, 1e-3)
+    first = stepper.step_block(axle_eta[:k_change])
+    stepper.set_damping(params.zeta_b, ZETA_C_AFTER)
+    switched = np.vstack([first, stepper.step_block(axle_eta[k_change:])])[::5]
+    steady_before = BlockSimulator(params, 1e-3).run(axle_eta)[::5]
+    steady_after = BlockSimulator(params.with_damping(zeta_c=ZETA_C_AFTER),
+                                  1e-3).run(axle_eta)[::5]
+    envelope = maximum_filter1d(np.maximum(abs(steady_before), abs(steady_after)),
+                                2 * ENVELOPE_HALF_WINDOW + 1, axis=0)
+    j = k_change // 5
+    around = slice(j - 100, j + 200)  # 0.5 s before to 1 s after the change
+    for i, point in enumerate(POINTS):
+        _, values = accel_arrays(probe.accel[point][:N_TOTAL])
+        # At once: the node switched exactly at the reported step, state kept.
+        assert relative_rms(values, switched[:, i]) < 0.01, point
+        # Before the change it followed the old damping, after it the new one.
+        assert relative_rms(values[:j], steady_before[:j, i]) < 0.01, point
+        assert relative_rms(values[j + 400:], steady_after[j + 400:, i]) < 0.02, point
+        # No spike.
+        assert np.all(abs(values[around]) <= ENVELOPE_MARGIN * envelope[around, i]), point
