@@ -58,7 +58,7 @@ PAPER_FREQUENCIES = (
     ('antisymmetric', 'high (bogie) pitch', 9.61),
     ('antisymmetric', 'carbody antisymmetric bending', 22.25),
 )
-_FIG_F = np.linspace(0.05, 25.0, 2500)
+_FIG_F = np.linspace(0.02, 25.0, 1250)
 _SWEEP_F = np.geomspace(0.3, 25.0, 1200)
 
 
@@ -144,7 +144,7 @@ def speed_sweep(params: VehicleParams) -> dict[str, np.ndarray]:
     return {'speed_kmh': SWEEP_KMH, 'bending_to_bounce': ratio, 'rms': rms}
 
 
-def _window(speed_kmh: np.ndarray, ratio: np.ndarray) -> list[tuple[float, float]]:
+def speed_window(speed_kmh: np.ndarray, ratio: np.ndarray) -> list[tuple[float, float]]:
     """Return the speed intervals where ratio > 1, edges linearly interpolated."""
     above = ratio > 1
     edges = []
@@ -254,7 +254,7 @@ def _finding_doubled(params: VehicleParams) -> Finding:
 
 
 def _finding_window(sweep: dict[str, np.ndarray]) -> Finding:
-    windows = _window(sweep['speed_kmh'], sweep['bending_to_bounce'])
+    windows = speed_window(sweep['speed_kmh'], sweep['bending_to_bounce'])
     ok = (len(windows) == 1 and 145 <= windows[0][0] <= 160 and 165 <= windows[0][1] <= 180)
     text = '; '.join(f'{a:.0f}-{b:.0f} km/h' for a, b in windows) or 'none'
     peak = sweep['speed_kmh'][np.argmax(sweep['bending_to_bounce'])]
@@ -416,7 +416,7 @@ def plot_sweep(sweep: dict[str, np.ndarray], path: pathlib.Path) -> str:
     fig, (a, b) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
     a.semilogy(v, sweep['bending_to_bounce'], 'k-')
     a.axhline(1.0, color='r', lw=0.8)
-    for low, high in _window(v, sweep['bending_to_bounce']):
+    for low, high in speed_window(v, sweep['bending_to_bounce']):
         a.axvspan(low, high, color='orange', alpha=0.3, label=f'bending dominates '
                                                               f'{low:.0f}-{high:.0f} km/h')
     a.set(ylabel='centre PSD peak 7-9.5 Hz / peak 0.5-2 Hz',
