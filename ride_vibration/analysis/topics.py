@@ -62,13 +62,13 @@ MODEL_HARDWARE = 'carbody'
 
 
 def key_value_text(value: object) -> str:
-    """Format a KeyValue value as the node does (floats to 6 digits, true/false, none, nan)."""
+    """Format a KeyValue value as the node does (floats to 9 digits, true/false, none, nan)."""
     if value is None:
         return 'none'
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, float):
-        return 'nan' if math.isnan(value) else f'{value:.6g}'
+        return 'nan' if math.isnan(value) else f'{value:.9g}'
     return str(value)
 
 

@@ -105,7 +105,8 @@ def _print_summary(s: dict, out: str) -> None:
         n = c.get('n_mv_z')
         n_value = n[-1] if n else c.get('n_mv_z_partial')
         print(f'{point:<7}{p["rms_mps2"]:8.4f}{p["band_rms_measured_mps2"]:8.4f}'
-              f'{_fmt(p.get("band_rms_theory_mps2"), ".4f"):>8}{_fmt(p.get("band_rms_db"), "+.2f"):>7}'
+              f'{_fmt(p.get("band_rms_theory_mps2"), ".4f"):>8}'
+              f'{_fmt(p.get("band_rms_db"), "+.2f"):>7}'
               f'{_fmt(p.get("third_octave_max_abs_db"), ".2f"):>8}{_fmt(n_value, ".2f"):>8}'
               f'{c.get("en12299_class") or "-":>20}{_fmt(c.get("sperling_wz"), ".2f"):>6}')
     print('  (rms, band: m/s²; dB: band power measured/theory; 1/3oct: largest |dB| of the '
