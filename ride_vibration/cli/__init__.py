@@ -23,9 +23,11 @@ SUBCOMMANDS = (
     'weighting',
     'comfort',
     'bench',
-    'paper', 'optimize_damping',
+    'simulate',
+    'analyze',
+    'paper',
+    'optimize_damping',
     'demo',
-    'simulate', 'analyze',
 )
 
 

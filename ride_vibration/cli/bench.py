@@ -15,6 +15,7 @@ from ride_vibration.cli.common import add_command, print_json
 BENCHES = {
     'model': 'ride_vibration.model.bench:bench_model',
     'comfort': 'ride_vibration.comfort.bench:bench_comfort',
+    'damping': 'ride_vibration.analysis.damping:bench_damping',
 }
 
 
