@@ -62,7 +62,7 @@ def subscription_qos(offers: Sequence[QoSProfile]) -> QoSProfile:
         o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST,
-        depth=QUEUE_DEPTH,
+        depth=QUEUE_DEPTH if not reliable else 1000,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient
                     else DurabilityPolicy.VOLATILE))
@@ -73,7 +73,8 @@ class Recorder(Node):
 
     def __init__(self, bag: BagWriter, topics: Sequence[str]) -> None:
         """Prepare the recorder; call ``discover()`` to subscribe to what exists."""
-        super().__init__(NODE_NAME)
+        # No parameter services: six fewer entities in every wait of the executor.
+        super().__init__(NODE_NAME, start_parameter_services=False)
         self.bag = bag
         self.wanted = list(dict.fromkeys(self.resolve_topic_name(t) for t in topics))
         self.received = 0
