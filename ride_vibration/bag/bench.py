@@ -84,7 +84,7 @@ def _recorder_process(directory: pathlib.Path, count: int, rate_hz: float) -> di
     with open_bag(out) as bag:
         stamps = bag.read_arrays('/carbody/accel/center', [])['timestamp']
     span = (stamps[-1] - stamps[0]) / 1e9 if stamps.size > 1 else float('nan')
-    return {'record_process_msgs_per_s': _rate(stamps.size - 1, span),
+    return {'record_process_msgs_per_s': _rate(stamps.size - 1, float(span)),
             'record_process_received': int(stamps.size), 'record_process_sent': count,
             'record_process_acked': acked}
 
