@@ -374,9 +374,11 @@ class Pipeline:
             values[f'steps_uncovered_axle{axle}'] = self.counts[f'steps_uncovered_axle{axle}']
         gap_axles = [str(a) for a in range(1, 5) if self._delta(f'steps_uncovered_axle{a}')]
         level, parts = OK, []
-        if self.counts['profile_accepted'] == 0 and not coverage:
+        if not coverage:
             level = ERROR
-            parts.append('no profile received: zero excitation assumed')
+            parts.append('no profile received' if self.counts['profile_accepted'] == 0
+                         else 'no profile stored (restarted or all behind)')
+            parts[-1] += ': zero excitation assumed'
         elif gap_axles:
             level = ERROR
             parts.append(f'profile gap or no coverage under axle(s) {",".join(gap_axles)} '
