@@ -159,7 +159,9 @@ def test_free_decay_follows_the_slowest_pole_for_a_million_steps():
 
     Between 50 s and 450 s only the carbody bounce pair (−0.662 ± 7.34i 1/s) is left: the
     peak output of 10 s windows falls at that rate within 0.5 %. After 10⁶ steps (1000 s,
-    e^−662) the state is below 1e-280 of its start, still above the subnormal range.
+    e^−662) the state is below 1e-280 of its start, and it is exactly zero rather than
+    subnormal: the simulator flushes negligible states (statespace.NEGLIGIBLE), since
+    subnormal arithmetic would slow every later step several times.
     """
     slowest = np.linalg.eigvals(continuous_model(reference_params()).A).real.max()
     x0, first, _, state = _free_decay(1)
@@ -170,21 +172,29 @@ def test_free_decay_follows_the_slowest_pole_for_a_million_steps():
     rate = np.log(window_peak(450.0) / window_peak(50.0)) / 400.0
     assert rate == pytest.approx(slowest, rel=5e-3)
     assert np.all(np.isfinite(first))
-    assert 0 < np.abs(state).max() < 1e-280 * np.abs(x0).max()
+    assert np.abs(state).max() < 1e-280 * np.abs(x0).max()
+    assert not np.any((state != 0) & (np.abs(state) < np.finfo(float).tiny)), 'subnormal'
 
 
-@pytest.mark.slow
 def test_ten_million_steps_of_free_decay_end_at_rest():
-    """From a nonzero state, 10⁷ zero-input steps (2.8 h) end at rest and stay finite.
+    """From a nonzero state, 10⁷ zero-input steps (2.8 h) end exactly at rest, finite.
 
-    Slow (≈ 10-40 s on two cores): after ~1.1×10⁶ steps the state is subnormal, and
-    subnormal arithmetic is many times slower. It ends below 1e-300 of its start, on a few
-    subnormal numbers (~1e-322: the rounding floor of the recursion, not a growing mode).
+    Without the flush of negligible states the recursion would sink into subnormal numbers
+    after ~1.1×10⁶ steps (several times slower, stuck near 1e-322).
     """
     x0, first, last, state = _free_decay(10)
     assert np.all(np.isfinite(state))
     assert np.abs(state).max() < 1e-300 * np.abs(x0).max()
     assert np.abs(last).max() < 1e-300 * np.abs(first).max()
+
+
+def test_streaming_stepper_flushes_negligible_state_to_zero():
+    """The node's stepper also never goes subnormal while it idles at zero excitation."""
+    stepper = StreamingStepper(reference_params(), DT)
+    stepper.state = np.full(40, 1e-205)
+    for _ in range(3 * 4096):
+        stepper.step(np.zeros(4))
+    assert np.all(stepper.state == 0.0)
 
 
 def _ore_axle_inputs(params, n: int, seed: int) -> np.ndarray:

@@ -31,6 +31,15 @@ __all__ = ['POINTS', 'ContinuousModel', 'DiscreteModel', 'continuous_model', 'di
 
 N_INPUTS = 4
 N_OUTPUTS = len(POINTS)
+#: A state decaying without input reaches subnormal floats after ~10⁶ steps, where every
+#: product runs several times slower; below this it is zero to any physical purpose (m, m/s).
+NEGLIGIBLE = 1e-200
+FLUSH_EVERY = 4096
+
+
+def _flush_negligible(x: np.ndarray) -> None:
+    """Set state entries below :data:`NEGLIGIBLE` to zero, in place."""
+    x[np.abs(x) < NEGLIGIBLE] = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +123,7 @@ class StreamingStepper:
     def __init__(self, params: VehicleParams, dt: float) -> None:
         self._dt = float(dt)
         self._v = np.zeros(2 * 2 * 10 + N_INPUTS)   # [x; u], x the physical state
+        self._steps = 0
         self._configure(params)
 
     def _configure(self, params: VehicleParams) -> None:
@@ -157,6 +167,9 @@ class StreamingStepper:
         self._v[self._n:] = eta
         np.dot(self._G, self._v, out=self._out)
         self._v[:self._n] = self._out[:self._n]
+        self._steps += 1
+        if self._steps % FLUSH_EVERY == 0:
+            _flush_negligible(self._v)
         return self._out[self._n:].copy()
 
     def step_block(self, eta: np.ndarray) -> np.ndarray:
@@ -233,6 +246,8 @@ class BlockSimulator:
             for b in range(len(U)):
                 starts[b] = x
                 x = phi @ x + drive[b]
+                if b % max(1, FLUSH_EVERY // N) == 0:
+                    _flush_negligible(x)
             self._x = x
             out[:whole] = (starts @ self._O.T + U @ self._T.T).reshape(-1, N_OUTPUTS)
         rest = len(eta) - whole
