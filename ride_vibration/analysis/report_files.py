@@ -18,6 +18,7 @@ import math
 import pathlib
 
 import numpy as np
+from matplotlib.ticker import NullLocator
 
 from ride_vibration.analysis.report import Analysis
 from ride_vibration.errors import RideVibrationError
@@ -25,6 +26,8 @@ from ride_vibration.model.points import POINTS
 from ride_vibration.plotting import figure
 
 PLOT_FMAX_HZ = 30.0
+#: Decades below the measured peak shown on the PSD plots (the notches go deeper).
+PLOT_DECADES = 7
 
 
 def write_outputs(analysis: Analysis, out_dir: str | pathlib.Path) -> dict[str, str]:
@@ -123,7 +126,8 @@ def _plot_psd(analysis: Analysis, i: int, point: str, path: str) -> None:
     summary = analysis.summary
     f = analysis.welch.f_hz
     keep = (f > 0) & (f <= PLOT_FMAX_HZ)
-    fig = figure(figsize=(8, 4.8), layout='constrained')
+    fig = figure(figsize=(8, 4.8))
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.92, bottom=0.11)
     ax = fig.add_subplot()
     styles = {'measured': {'color': 'C0', 'lw': 1.0}, 'theory': {'color': 'k', 'lw': 1.2},
               'resimulated': {'color': 'C3', 'lw': 1.0, 'ls': '--'}}
@@ -137,16 +141,20 @@ def _plot_psd(analysis: Analysis, i: int, point: str, path: str) -> None:
     for key, values in _curves(analysis).items():
         ax.plot(f[keep], values[i][keep], label=labels[key], **styles[key])
     ax.set_yscale('log')
+    peak = float(np.nanmax(analysis.welch.psd[i][keep]))
+    ax.set_ylim(peak * 10.0 ** -PLOT_DECADES, peak * 3.0)
+    ax.yaxis.set_minor_locator(NullLocator())
     ax.set(xlabel='frequency (Hz)', ylabel='acceleration PSD ((m/s²)²/Hz)',
            title=f'Carbody {point}: PSD, Welch {summary["psd"]["nperseg"]} samples '
                  f'({summary["psd"]["resolution_hz"]:.3g} Hz), {summary["psd"]["window"]}')
-    ax.grid(True, which='both', alpha=0.3)
+    ax.grid(True, alpha=0.3)
     ax.legend()
     fig.savefig(path, dpi=100)
 
 
 def _plot_comfort(analysis: Analysis, path: str) -> None:
-    fig = figure(figsize=(8, 7), layout='constrained')
+    fig = figure(figsize=(8, 7))
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.95, bottom=0.07, hspace=0.12)
     axes = fig.subplots(3, 1, sharex=True)
     for n, point in enumerate(POINTS):
         rep = analysis.comfort.get(point)
