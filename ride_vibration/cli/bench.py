@@ -16,6 +16,7 @@ BENCHES = {
     'model': 'ride_vibration.model.bench:bench_model',
     'comfort': 'ride_vibration.comfort.bench:bench_comfort',
     'damping': 'ride_vibration.analysis.damping:bench_damping',
+    'bag': 'ride_vibration.bag.bench:bench_bag',
 }
 
 
