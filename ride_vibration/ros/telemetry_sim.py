@@ -24,7 +24,8 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import load_params
 from ride_vibration.ros import conversions as conv
 from ride_vibration.ros import print_json_line, run_node
-from ride_vibration.track.profile import axle_offsets, synthesize_profile
+from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offsets,
+                                          synthesize_profile)
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
 
 NODE_NAME = 'telemetry_sim'
@@ -138,9 +139,13 @@ class TelemetrySim(Node):
         self.lead = float(offsets[0]) + get('lookahead')
         self.origin = get('chainage_origin')
         start = self.origin + float(offsets[-1]) - BEHIND_M
+        # The default wavelength band, narrowed to what the spacing and length can carry.
+        spacing, length = get('profile_spacing'), get('profile_length')
+        band = (max(DEFAULT_WAVELENGTH_BAND_M[0], 2.0 * spacing),
+                min(DEFAULT_WAVELENGTH_BAND_M[1], length))
         self.chainage, self.eta = synthesize_profile(
-            track_spectrum(get('track')), get('profile_length'), get('profile_spacing'),
-            get('seed'), start_m=start)
+            track_spectrum(get('track')), length, spacing, get('seed'),
+            wavelength_band_m=band, start_m=start)
         self.next_index = 0
         self.t_start: int | None = None
         self.t_preload: int | None = None

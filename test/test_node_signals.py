@@ -1,0 +1,39 @@
+"""SIGINT and SIGTERM stop ride_vibration_node and telemetry_sim cleanly: exit 0, no traceback.
+
+Both run together until the node publishes accelerations (so each is inside its spin, with
+timers and traffic in flight), then the signal goes to each process.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+
+import pytest
+
+from node_testing import Probe
+from ros_testing import python_module, start_process, stop_process
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_stops_both_cleanly(sig, ros_env, ros_context):
+    node = start_process(python_module('ride_vibration.ros.node'), ros_env)
+    sim = start_process(python_module(
+        'ride_vibration.ros.telemetry_sim', '--ros-args', '-p', 'profile_form:=samples',
+        '-p', 'profile_preload:=0.2'), ros_env)
+    probe = Probe(ros_context)
+    try:
+        probe.subscribe_outputs()
+        probe.wait_matched(timeout=40.0)
+        probe.spin_until(lambda: len(probe.accel['center']) >= 50, 40.0, 'node output')
+        assert node.poll() is None and sim.poll() is None
+    finally:
+        sim_code, sim_out, sim_err = stop_process(sim, sig)
+        node_code, _, node_err = stop_process(node, sig)
+        probe.close()
+    assert node_code == 0, node_err
+    assert sim_code == 0, sim_err
+    for err in (node_err, sim_err):
+        assert 'Traceback' not in err and 'Error' not in err, err
+    sent = json.loads(sim_out.strip().splitlines()[-1])['telemetry_sim_sent']
+    assert sent['speed'] > 0 and sent['profile_samples'] > 0
