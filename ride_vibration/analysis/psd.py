@@ -1,6 +1,6 @@
 """Measured acceleration PSDs (Welch) against the model's (eq 45), in third-octave band powers.
 
-Welch: Hann window, 50 % overlap, mean removed per segment, one-sided density in
+Welch: Hann window, 50 % overlap, the record's mean removed, one-sided density in
 (m/s²)²/Hz, so that ∫ PSD df is the variance. The theory is one-sided too
 (:func:`acceleration_psd`), so the two compare directly.
 
@@ -50,7 +50,7 @@ class WelchPSD:
         return {'method': 'Welch', 'window': WINDOW, 'nperseg': self.nperseg,
                 'noverlap': self.noverlap, 'averages': self.averages,
                 'segment_s': self.nperseg / self.fs_hz, 'resolution_hz': self.resolution_hz,
-                'detrend': 'constant (per segment)', 'unit': '(m/s^2)^2/Hz, one-sided'}
+                'detrend': 'record mean removed', 'unit': '(m/s^2)^2/Hz, one-sided'}
 
 
 def welch_psd(a: np.ndarray, fs: float, segment_s: float = 20.0) -> WelchPSD:
@@ -71,8 +71,8 @@ def welch_psd(a: np.ndarray, fs: float, segment_s: float = 20.0) -> WelchPSD:
     if n < nperseg:
         raise RideVibrationError(f'record of {n} samples is too short for a PSD')
     noverlap = nperseg // 2
-    f, psd = scipy.signal.welch(a, fs=fs, window=WINDOW, nperseg=nperseg, noverlap=noverlap,
-                                detrend='constant', scaling='density', axis=0)
+    f, psd = scipy.signal.welch(a - a.mean(axis=0), fs=fs, window=WINDOW, nperseg=nperseg,
+                                noverlap=noverlap, detrend=False, scaling='density', axis=0)
     averages = (n - noverlap) // (nperseg - noverlap)
     return WelchPSD(f, psd.T, float(fs), nperseg, noverlap, averages)
 
