@@ -11,7 +11,12 @@ a steady window:
   its stamp (model time), i.e. how far the newest prediction trails the clock, transport
   included;
 - ``inputs_dropped``: speed and profile messages the simulator sent that the node never
-  counted as received (read from the node's /diagnostics after the simulator stopped).
+  counted as received (read from the node's /diagnostics after the simulator stopped);
+- ``node_self_lag_*``: the node's own measure of the same lag, taken right after each tick
+  published (median of the per-period medians, worst per-period p99): without the tick wait
+  and the bench process's own scheduling delays;
+- ``node_*``: context (samples measured, the load average of
+  this shared machine during the run, whether the targets of TARGETS were met).
 
 Run it as ``python -m ride_vibration.ros.bench`` (prints JSON) or ``ride-vibration bench``.
 """
@@ -19,6 +24,7 @@ Run it as ``python -m ride_vibration.ros.bench`` (prints JSON) or ``ride-vibrati
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -136,6 +142,7 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
             else:
                 raise RuntimeError('the node produced no output within 60 s')
             cpu0, t0 = cpu_seconds(node.pid), time.monotonic()
+            n_measured = len(diagnostics) + 1
             measuring[0] = True
             while time.monotonic() - t0 < duration_s:
                 executor.spin_once(timeout_sec=0.05)
@@ -157,24 +164,25 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
             dropped = (sent.get('speed', 0) - received_speed
                        + sent.get('profile_samples', 0) - received_profile)
             lag = np.asarray(lags)
+            # The node's own view, per diagnostics period inside the measured window.
+            window = [d['model and clock'] for d in diagnostics[n_measured:n_diag]
+                      if 'model and clock' in d]
+            self_median = [float(v['lag_median_ms']) for v in window] or [math.nan]
+            self_p99 = [float(v['lag_p99_ms']) for v in window] or [math.nan]
             result = {
                 'node_cpu_percent': round(100.0 * (cpu1 - cpu0) / (t1 - t0), 1),
                 'lag_median_ms': round(float(np.median(lag)), 2) if lag.size else None,
                 'lag_p99_ms': round(float(np.percentile(lag, 99)), 2) if lag.size else None,
                 'inputs_dropped': int(dropped),
-                'samples_received': int(lag.size),
-                'node_lag_ms': float(last['model and clock']['lag_ms']),
-                'sent': sent,
-                'received': {'speed': received_speed, 'profile_samples': received_profile},
-                'steps_uncovered': int(last['track profile input']['steps_uncovered']),
-                'config': {'model_rate_hz': 1000, 'output_rate_hz': 200,
-                           'tick_rate_hz': tick_rate, 'speed_rate_hz': 50,
-                           'profile_rate_hz': PROFILE_RATE_HZ, 'duration_s': duration_s},
-                'targets': TARGETS,
-                'load_average_1min': round(os.getloadavg()[0], 2),
-                'cpu_count': os.cpu_count(),
+                'node_samples_received': int(lag.size),
+                'node_self_lag_median_ms': round(float(np.median(self_median)), 2),
+                'node_self_lag_p99_ms': round(float(np.max(self_p99)), 2),
+                'node_inputs_sent': sent.get('speed', 0) + sent.get('profile_samples', 0),
+                'node_bench_seconds': round(t1 - t0, 1),
+                'node_bench_tick_rate_hz': tick_rate,
+                'node_bench_load_average': round(os.getloadavg()[0], 2),
             }
-            result['meets_targets'] = bool(
+            result['node_meets_targets'] = bool(
                 result['node_cpu_percent'] <= TARGETS['node_cpu_percent']
                 and result['lag_p99_ms'] is not None
                 and result['lag_p99_ms'] <= TARGETS['lag_p99_ms'] and dropped <= 0)

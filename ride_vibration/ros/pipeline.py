@@ -123,6 +123,7 @@ class Pipeline:
         self._last_output_ns: int | None = None
         self.lag_ns: int | None = None
         self._lag_max_ns = 0
+        self._lags: list[int] = []
         self.comfort = ({point: self._comfort_factory() for point in POINTS}
                         if self._comfort_factory else {})
 
@@ -306,6 +307,7 @@ class Pipeline:
         if self._last_output_ns is not None:
             self.lag_ns = now_ns - self._last_output_ns
             self._lag_max_ns = max(self._lag_max_ns, self.lag_ns)
+            self._lags.append(self.lag_ns)
 
     # -- health -----------------------------------------------------------------------------
     def _delta(self, key: str) -> int:
@@ -317,6 +319,7 @@ class Pipeline:
                     self._model_health(now_ns)]
         self._reported = collections.Counter(self.counts)
         self._lag_max_ns = 0
+        self._lags = []
         return statuses
 
     def _rejections(self, prefix: str, reasons: tuple[str, ...]) -> tuple[dict, list[str]]:
@@ -402,6 +405,10 @@ class Pipeline:
                   'chainage_m': self._s_next,
                   'lag_ms': self.lag_ns / 1e6 if self.lag_ns is not None else float('nan'),
                   'lag_max_ms': self._lag_max_ns / 1e6,
+                  'lag_median_ms': (float(np.median(self._lags)) / 1e6 if self._lags
+                                    else float('nan')),
+                  'lag_p99_ms': (float(np.percentile(self._lags, 99)) / 1e6 if self._lags
+                                 else float('nan')),
                   'clock_jumps_back': self.counts['clock_jump_back'],
                   'clock_jumps_forward': self.counts['clock_jump_forward'],
                   'last_reset': self.last_reset or 'none',
