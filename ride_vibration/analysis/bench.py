@@ -7,6 +7,7 @@ what another load does not inflate.
 
 from __future__ import annotations
 
+import math
 import pathlib
 import tempfile
 import time
@@ -82,11 +83,19 @@ def bench_analysis() -> dict:
         wall, cpu = _timed(lambda: write_hour_bag(root / 'hour'))
         figures['bench_bag_write_s'] = wall
         figures['bench_bag_mb'] = sum(f.stat().st_size for f in (root / 'hour').iterdir()) / 1e6
-        wall, cpu = _timed(lambda: write_outputs(analyze_bag(str(root / 'hour')),
+        stages: dict[str, float] = {}
+        start = time.perf_counter()
+
+        def note(fraction: float, stage: str) -> None:
+            stages.setdefault(stage, time.perf_counter() - start)
+
+        wall, cpu = _timed(lambda: write_outputs(analyze_bag(str(root / 'hour'), progress=note),
                                                  root / 'hour_analysis'))
         figures['analyze_hour_s'] = wall
         figures['analyze_hour_cpu_s'] = cpu
+        figures['analyze_hour_read_s'] = stages.get('PSD', math.nan)
     figures['analysis_note'] = ('analyze_hour: 3 x 3.6 M AccelStamped (1 kHz, one hour, zstd) '
-                                'read, Welch, comfort, CSV, plots; simulate_10min: 200 km/h, '
-                                'model 1 kHz, output 200 Hz, bag written; targets 5 s and 10 s')
+                                'read, Welch, comfort, CSV, plots (analyze_hour_read_s of it '
+                                'in the bag reader); simulate_10min: 200 km/h, model 1 kHz, '
+                                'output 200 Hz, bag written; targets 5 s and 10 s')
     return figures
