@@ -31,7 +31,7 @@ SHARED = pathlib.Path(__file__).resolve().parents[1] / '..' / 'shared' / 'data' 
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory) -> pathlib.Path:
-    """A 90 s session at 200 km/h on ore-good, reference damping."""
+    """Write a 90 s session at 200 km/h on ore-good, reference damping."""
     path = tmp_path_factory.mktemp('an') / 'session'
     session = generate_session(load_params(), SessionOptions(
         duration_s=90.0, speed=SpeedProfile.constant(V), seed=11))
@@ -54,7 +54,7 @@ def _theory_bands(params, lo, hi) -> np.ndarray:
 
 @pytest.fixture(scope='module')
 def analysed(bag, tmp_path_factory):
-    """The summary (as JSON would give it) and the output folder of the default analysis."""
+    """Return the summary (as JSON gives it) and the output folder of a default analysis."""
     out = tmp_path_factory.mktemp('out')
     analysis = analyze_bag(str(bag))
     write_outputs(analysis, out)

@@ -28,7 +28,7 @@ V = 200 / 3.6
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory) -> pathlib.Path:
-    """A 30 s session at 200 km/h written by the command line."""
+    """Write a 30 s session at 200 km/h with the command line."""
     path = tmp_path_factory.mktemp('sim') / 'session'
     assert main(['simulate', '--speed-kmh', '200', '--duration', '30', '--seed', '4',
                  '--out', str(path)]) == 0
