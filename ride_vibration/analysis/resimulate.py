@@ -65,7 +65,8 @@ def resimulate(reader: BagReader, outputs: RecordedOutputs, params: VehicleParam
     index = np.clip(np.searchsorted(run.stamps_ns, outputs.stamps_ns), 0, run.stamps_ns.size - 1)
     off_grid = int(np.count_nonzero(run.stamps_ns[index] != outputs.stamps_ns))
     if off_grid:
-        notes.append(f'{off_grid} recorded stamps are off the model grid: nearest step used')
+        notes.append(f'{off_grid} recorded stamps are off the model grid: the next model '
+                     'output used')
     if run.uncovered_steps:
         notes.append(f'{run.uncovered_steps} model steps had no recorded profile under an axle '
                      '(zero excitation there, as the node)')
