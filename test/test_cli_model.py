@@ -1,5 +1,6 @@
 """The command line contract of modes, response and psd: JSON shapes, units, exit codes."""
 
+import argparse
 import json
 import subprocess
 import sys
@@ -7,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from ride_vibration.cli import SUBCOMMANDS, main
+from ride_vibration.cli import build_parser, main
 from ride_vibration.model.response import acceleration_psd, acceleration_response
 from ride_vibration.params import reference_params
 from ride_vibration.track.spectra import track_spectrum
@@ -81,8 +82,16 @@ def test_bad_arguments_one_line_exit_2(capsys, argv, message):
     assert message in err and len(err.strip().splitlines()) == 1 and 'Traceback' not in err
 
 
+def _command_names():
+    subparsers = next(action for action in build_parser()._actions
+                      if isinstance(action, argparse._SubParsersAction))
+    return sorted(subparsers.choices)
+
+
 def test_every_subcommand_has_help():
-    for name in SUBCOMMANDS:
+    names = _command_names()
+    assert {'modes', 'response', 'psd', 'bench', 'optimize-damping'} <= set(names)
+    for name in names:
         with pytest.raises(SystemExit) as exit_info:
             main([name, '--help'])
         assert exit_info.value.code == 0
