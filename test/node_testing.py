@@ -79,6 +79,24 @@ class Probe:
                             for sub in self.accel_subs.values()))
         self.spin_until(matched, timeout, 'publishers and subscribers to match')
 
+    def store_profile(self, publisher, cloud, n_samples: int, timeout: float = 20.0) -> None:
+        """Publish ``cloud`` until the node's /diagnostics count it stored.
+
+        The node's inputs are best effort (DESIGN.md): a message sent while the node has not
+        yet matched this publisher is lost, so a one-off segment is re-sent (the profile
+        buffer replaces identical samples).
+        """
+        def stored() -> bool:
+            status = self.status('track profile input')
+            return status is not None and int(status[2].get('accepted', 0)) >= n_samples
+        deadline = time.monotonic() + timeout
+        while not stored():
+            if time.monotonic() > deadline:
+                raise AssertionError('the node did not store the profile')
+            publisher.publish(cloud)
+            resend = time.monotonic() + 1.0
+            self.spin_until(lambda: stored() or time.monotonic() > resend, 5.0)
+
     def close(self) -> None:
         """Destroy the node and the executor."""
         self.executor.shutdown()

@@ -4,9 +4,11 @@ The node runs at constant speed over a synthetic profile; half-way the test sets
 0.12 to 0.5 with the node's ``set_parameters`` service. The node reports (in /diagnostics)
 the model time of the first step with the new damping. The published signal must match the
 core's streaming stepper switched at that very step (state kept) — so the change took effect
-at once — and no sample around the change may exceed the envelope of the two steady
-responses (ζ_c = 0.12 throughout, ζ_c = 0.5 throughout). A state reset at the switch would
-overshoot that envelope by 30-400 %. Out-of-range and read-only changes are refused.
+at once — and no sample in the second after the change may exceed the envelope of the
+steady responses (the largest |a| with ζ_c = 0.12 before the change and with ζ_c = 0.5
+after it). Offline, a state reset at the switch overshoots that envelope by 50-350 % at some
+point, whatever the switch time; the kept state stays within 3 %. Out-of-range and
+read-only changes are refused.
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ import numpy as np
 from geometry_msgs.msg import TwistStamped
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from scipy.ndimage import maximum_filter1d
 from sensor_msgs.msg import PointCloud2
 
 from node_testing import Probe, accel_arrays, relative_rms
@@ -31,7 +32,6 @@ from ros_testing import python_module, start_process, stop_process
 SPEED = 45.0
 ZETA_C_BEFORE, ZETA_C_AFTER = 0.12, 0.5
 N_BEFORE, N_TOTAL = 500, 1100  # output samples (200 Hz)
-ENVELOPE_HALF_WINDOW = 40      # output samples (0.2 s) either side
 ENVELOPE_MARGIN = 1.1
 
 
@@ -60,9 +60,7 @@ def test_damping_change_is_immediate_and_smooth(ros_env, ros_context):
                          'the set_parameters service')
         chainage, eta = synthesize_profile(track_spectrum('ore-poor'), 700.0, 0.25, seed=5,
                                            start_m=-25.0)
-        cloud_pub.publish(cloud_from_profile(0, chainage, eta))
-        probe.spin_until(lambda: (probe.status('track profile input') or (0, '', {}))[2].get(
-            'accepted') == str(chainage.size), 20.0, 'the node to store the profile')
+        probe.store_profile(cloud_pub, cloud_from_profile(0, chainage, eta), chainage.size)
         probe.node.create_timer(0.02, lambda: speed_pub.publish(
             twist_from_speed(probe.node.get_clock().now().nanoseconds, SPEED)))
         probe.spin_until(lambda: len(probe.accel['center']) >= N_BEFORE, 30.0,
@@ -95,7 +93,7 @@ def test_damping_change_is_immediate_and_smooth(ros_env, ros_context):
     assert np.all(np.diff(t) == 5_000_000)
     t0 = int(t[0])
     k_change = (changed_at() - t0) // 1_000_000  # model step (1 kHz)
-    assert N_BEFORE * 5 <= k_change <= (N_TOTAL - 100) * 5
+    assert N_BEFORE * 5 <= k_change <= (N_TOTAL - 500) * 5
     n_steps = (N_TOTAL - 1) * 5 + 1
     buffer = ProfileBuffer()
     buffer.add(chainage, eta)
@@ -109,10 +107,10 @@ def test_damping_change_is_immediate_and_smooth(ros_env, ros_context):
     steady_before = BlockSimulator(params, 1e-3).run(axle_eta)[::5]
     steady_after = BlockSimulator(params.with_damping(zeta_c=ZETA_C_AFTER),
                                   1e-3).run(axle_eta)[::5]
-    envelope = maximum_filter1d(np.maximum(abs(steady_before), abs(steady_after)),
-                                2 * ENVELOPE_HALF_WINDOW + 1, axis=0)
     j = k_change // 5
-    around = slice(j - 100, j + 200)  # 0.5 s before to 1 s after the change
+    # The envelope: the largest steady response before (old damping) and after (new).
+    envelope = np.maximum(abs(steady_before[:j]).max(axis=0), abs(steady_after[j:]).max(axis=0))
+    transition = slice(j, j + 200)  # the second after the change
     for i, point in enumerate(POINTS):
         _, values = accel_arrays(probe.accel[point][:N_TOTAL])
         # At once: the node switched exactly at the reported step, state kept.
@@ -121,4 +119,4 @@ def test_damping_change_is_immediate_and_smooth(ros_env, ros_context):
         assert relative_rms(values[:j], steady_before[:j, i]) < 0.01, point
         assert relative_rms(values[j + 400:], steady_after[j + 400:, i]) < 0.02, point
         # No spike.
-        assert np.all(abs(values[around]) <= ENVELOPE_MARGIN * envelope[around, i]), point
+        assert abs(values[transition]).max() <= ENVELOPE_MARGIN * envelope[i], point

@@ -41,9 +41,7 @@ def test_node_output_matches_block_simulator(ros_env, ros_context):
         chainage, eta = synthesize_profile(track_spectrum('ore-poor'), 600.0, 0.25, seed=11,
                                            start_m=ORIGIN - 25.0)
         stamp = probe.node.get_clock().now().nanoseconds
-        cloud_pub.publish(cloud_from_profile(stamp, chainage, eta))
-        probe.spin_until(lambda: (probe.status('track profile input') or (0, '', {}))[2].get(
-            'accepted') == str(chainage.size), 20.0, 'the node to store the profile')
+        probe.store_profile(cloud_pub, cloud_from_profile(stamp, chainage, eta), chainage.size)
 
         def send_speed() -> None:
             now = probe.node.get_clock().now().nanoseconds

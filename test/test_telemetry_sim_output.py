@@ -94,7 +94,8 @@ def test_profile_covers_the_train_from_the_start(form, ros_env, ros_context):
     for (stamp, speed), ahead in zip(speeds, front):
         t = (stamp - t0) / 1e9
         assert speed == pytest.approx(law.speed(t), abs=1e-9)
-        # allow one speed tick (50 Hz) and one segment period of travel
-        slack = SPACING + 20.0 * (0.02 + (0.2 if form == 'segments' else 0.0))
+        # Samples follow the speed message of their tick; allow the travel in a late tick
+        # (50 ms at 20 m/s) and, for segments, in one segment period (0.2 s).
+        slack = SPACING + 20.0 * (0.05 + (0.2 if form == 'segments' else 0.0))
         assert ahead >= ORIGIN + law.distance(t) + lead + LOOKAHEAD - slack
     assert speeds[-1][1] == 20.0

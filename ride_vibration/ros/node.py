@@ -168,7 +168,7 @@ class RideVibrationNode(Node):
             PointStamped, 'track/vertical_irregularity', self._on_point, conv.PROFILE_QOS,
             event_callbacks=sub_events, callback_group=PolledCallbackGroup())
         self.create_subscription(PointCloud2, 'track/vertical_profile', self._on_cloud,
-                                 conv.PROFILE_QOS, event_callbacks=sub_events)
+                                 conv.CLOUD_QOS, event_callbacks=sub_events)
         # One timer on the steady clock: it only prompts; the node's clock (ROS or sim time)
         # says how far the model advances, so a paused or looping /clock is harmless. The
         # comfort and diagnostics messages are due on the same steady clock.
