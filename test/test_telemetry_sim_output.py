@@ -78,12 +78,16 @@ def test_profile_covers_the_train_from_the_start(form, ros_env, ros_context):
     for kind, data in events:
         if kind == 'profile':
             x = np.atleast_1d(np.asarray(data[0]))
+            assert np.allclose(np.diff(x), SPACING)  # each segment contiguous
+            # Samples never repeat; a segment re-covers from behind the rear axle.
+            assert not chainage or (x[0] > chainage[-1] if form == 'samples'
+                                    else x[0] <= chainage[-1] + SPACING * 1.01)
             chainage.extend(x.tolist())
         else:
             speeds.append(data)
             front.append(max(chainage) if chainage else -np.inf)
-    chainage = np.asarray(chainage)
-    # Contiguous, no duplicates, no gaps, starting behind the rear axle.
+    chainage = np.unique(np.round(np.asarray(chainage), 9))
+    # Together: contiguous, no gaps, starting behind the rear axle.
     assert np.allclose(np.diff(chainage), SPACING)
     assert chainage[0] <= ORIGIN - lead
     # Before the train moves, the profile reaches the look-ahead ahead of the leading axle.

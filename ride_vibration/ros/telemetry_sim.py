@@ -33,6 +33,10 @@ SPEED_MODES = ('constant', 'ramp', 'cruise')
 PROFILE_FORMS = ('segments', 'samples')
 #: Profile published behind the rear axle at the start, m.
 BEHIND_M = 10.0
+#: Later segments start this far behind the rear axle, m (the node keeps 5 m).
+SEGMENT_BEHIND_M = 1.0
+#: Wait after the subscribers appear before the first message, s.
+DISCOVERY_SETTLE_S = 0.5
 #: Highest rate of single-sample messages, Hz (while catching up, e.g. the first look-ahead).
 MAX_SAMPLE_RATE = 2500.0
 _QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -137,6 +141,7 @@ class TelemetrySim(Node):
         params = load_params(get('vehicle_params_file') or None)
         offsets = axle_offsets(params.a_c, params.a_b)
         self.lead = float(offsets[0]) + get('lookahead')
+        self.rear = float(offsets[-1])
         self.origin = get('chainage_origin')
         start = self.origin + float(offsets[-1]) - BEHIND_M
         # The default wavelength band, narrowed to what the spacing and length can carry.
@@ -149,6 +154,7 @@ class TelemetrySim(Node):
         self.next_index = 0
         self.t_start: int | None = None
         self.t_preload: int | None = None
+        self.t_seen: int | None = None
         self.preload_ns = int(get('profile_preload') * 1e9)
         self.preloaded = 0
         # Single samples go out at most at MAX_SAMPLE_RATE: a best-effort reader (shared
@@ -180,6 +186,11 @@ class TelemetrySim(Node):
                      and self.profile_pub.get_subscription_count() > 0)
             if self.wait and not ready:
                 return None
+            # Our side sees the subscriber first; give its side time to match us, or it drops
+            # the first (best-effort) messages.
+            self.t_seen = now if self.t_seen is None else self.t_seen
+            if self.wait and now - self.t_seen < DISCOVERY_SETTLE_S * 1e9:
+                return None
             self.t_preload = now
             front = self.origin + self.lead
             self.preloaded = int(np.searchsorted(self.chainage, front, 'right'))
@@ -204,26 +215,33 @@ class TelemetrySim(Node):
             self._publish_profile()
 
     def _publish_profile(self) -> None:
+        """Publish the profile up to the look-ahead (segments re-cover from the rear axle)."""
         if self.t_preload is None:
             return
         now = self.get_clock().now().nanoseconds
         run = 0.0 if self.t_start is None else self.motion.distance((now - self.t_start) / 1e9)
-        front = self.origin + run + self.lead
-        end = int(np.searchsorted(self.chainage, front, 'right'))
+        end = int(np.searchsorted(self.chainage, self.origin + run + self.lead, 'right'))
         if self.form == 'samples':
             end = min(end, self.next_index + self.max_per_tick)
-        if end <= self.next_index:
-            return
-        x, z = self.chainage[self.next_index:end], self.eta[self.next_index:end]
-        if self.form == 'samples':
+            if end <= self.next_index:
+                return
+            x, z = self.chainage[self.next_index:end], self.eta[self.next_index:end]
             for chainage, eta in zip(x.tolist(), z.tolist()):
                 self.profile_pub.publish(conv.point_from_sample(now, chainage, eta))
             self.sent['profile_messages'] += int(x.size)
         else:
+            # Each segment spans from just behind the rear axle to the look-ahead: a lost
+            # segment (best-effort readers) or a late subscriber is covered by the next one,
+            # and the node's buffer replaces the samples it already has.
+            rear = self.origin + run + self.rear - SEGMENT_BEHIND_M
+            start = min(int(np.searchsorted(self.chainage, rear, 'left')), self.next_index)
+            if end <= start:
+                return
+            x, z = self.chainage[start:end], self.eta[start:end]
             self.profile_pub.publish(conv.cloud_from_profile(now, x, z))
             self.sent['profile_messages'] += 1
         self.sent['profile_samples'] += int(x.size)
-        self.next_index = end
+        self.next_index = max(self.next_index, end)
 
 
 def main(args: Sequence[str] | None = None) -> int:
