@@ -44,8 +44,17 @@ def add_parser(subparsers) -> None:
                         help='seconds of live run after the first comfort message (default 30)')
 
 
-class _Stop(Exception):
-    """SIGTERM to the demo: stop the children like Ctrl-C does."""
+class _StopFlag:
+    """Record SIGINT/SIGTERM; the main loop then stops the children and returns.
+
+    A flag, not an exception: nothing is raised inside rclpy's executor.
+    """
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __call__(self, signum, frame) -> None:
+        self.signal = signum
 
 
 def _environment(log_dir: str) -> dict[str, str]:
@@ -133,7 +142,8 @@ def run(args: argparse.Namespace) -> int:
     speed = SPEED_KMH / 3.6
     print(f'ride-vibration demo: {SPEED_KMH:g} km/h on {TRACK}, {args.duration:g} s, '
           f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, logs in {out}/', flush=True)
-    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    stop = _StopFlag()
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     procs: dict[str, subprocess.Popen] = {}
     rows: list[dict[str, str]] = []
     codes: dict[str, int] = {}
@@ -155,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
         executor.add_node(listener)
         start = None
         deadline = time.monotonic() + 60.0
-        while True:
+        while stop.signal is None:
             executor.spin_once(timeout_sec=0.1)
             for name, proc in procs.items():
                 if proc.poll() is not None:
@@ -175,16 +185,20 @@ def run(args: argparse.Namespace) -> int:
                 raise RideVibrationError('no comfort estimate within 60 s of the start')
             if start is not None and now - start >= args.duration:
                 break
-    except (KeyboardInterrupt, _Stop):
+        interrupted = stop.signal is not None
+    except KeyboardInterrupt:
         interrupted = True
-        print('ride-vibration demo: interrupted, stopping', flush=True)
     finally:
+        if interrupted:
+            print('ride-vibration demo: interrupted, stopping', flush=True)
         for name in ('telemetry_sim', 'ride_vibration_node'):
             if name in procs:
                 codes[name] = _stop(procs[name])
         rclpy.try_shutdown(context=context)
-        signal.signal(signal.SIGTERM, previous)
-        _write(out, rows, codes, args.duration)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        _write(out, rows, codes, {name: proc.pid for name, proc in procs.items()},
+               args.duration)
         temp.cleanup()
     clean = all(code == 0 for code in codes.values())
     print(f'ride-vibration demo: {len(rows) // 3} comfort updates; exit codes '
@@ -195,12 +209,8 @@ def run(args: argparse.Namespace) -> int:
     return 0 if clean and rows else 1
 
 
-def _raise_stop(signum, frame) -> None:
-    raise _Stop()
-
-
 def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
-           duration: float) -> None:
+           pids: dict[str, int], duration: float) -> None:
     with open(out / 'comfort.csv', 'w', newline='') as handle:
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
         writer.writeheader()
@@ -209,5 +219,6 @@ def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
     for row in rows[-3:]:
         final[row['point']] = {key: row[key] for key in COLUMNS if key != 'point'}
     summary = {'speed_kmh': SPEED_KMH, 'track': TRACK, 'duration_s': duration,
-               'comfort_updates': len(rows) // 3, 'final': final, 'exit_codes': codes}
+               'comfort_updates': len(rows) // 3, 'final': final, 'exit_codes': codes,
+               'pids': pids}
     (out / 'summary.json').write_text(json.dumps(summary, indent=1) + '\n')
