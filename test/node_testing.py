@@ -50,7 +50,7 @@ class Probe:
         self.diagnostics.append(entry)
 
     def status(self, name: str) -> tuple[int, str, dict[str, str]] | None:
-        """The latest /diagnostics status named ``name`` (e.g. 'speed input')."""
+        """Return the latest /diagnostics status named ``name`` (e.g. 'speed input')."""
         for entry in reversed(self.diagnostics):
             if name in entry:
                 return entry[name]
@@ -104,7 +104,7 @@ class Probe:
 
 
 def accel_arrays(samples: list[tuple[int, float]]) -> tuple[np.ndarray, np.ndarray]:
-    """(stamps ns int64, values) of collected samples."""
+    """Return (stamps ns int64, values) of collected samples."""
     if not samples:
         return np.empty(0, dtype=np.int64), np.empty(0)
     stamps, values = zip(*samples)
@@ -112,5 +112,5 @@ def accel_arrays(samples: list[tuple[int, float]]) -> tuple[np.ndarray, np.ndarr
 
 
 def relative_rms(actual: np.ndarray, reference: np.ndarray) -> float:
-    """r.m.s. of the difference over the r.m.s. of the reference."""
+    """Return the r.m.s. of the difference over the r.m.s. of the reference."""
     return float(np.sqrt(np.mean((actual - reference) ** 2)) / np.sqrt(np.mean(reference ** 2)))

@@ -81,7 +81,7 @@ def stop(proc: subprocess.Popen, timeout: float = 10.0) -> tuple[int, str, str]:
 
 
 def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process, s (Linux /proc)."""
+    """Return the user + system CPU time of a process, s (Linux /proc)."""
     with open(f'/proc/{pid}/stat') as handle:
         fields = handle.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')

@@ -63,7 +63,7 @@ class PipelineConfig:
 
     @property
     def decimation(self) -> int:
-        """Model steps per output sample."""
+        """Return the model steps per output sample."""
         return self.model_rate // self.output_rate
 
 
@@ -129,26 +129,26 @@ class Pipeline:
 
     @property
     def stepper(self) -> StreamingStepper:
-        """The streaming stepper (its params give the current damping)."""
+        """Return the streaming stepper, whose parameters give the current damping."""
         return self._stepper
 
     @property
     def started(self) -> bool:
-        """Whether the model is running (a speed was accepted and the clock read)."""
+        """Return whether the model runs (a speed was accepted and the clock read)."""
         return self._t0 is not None
 
     @property
     def chainage(self) -> float:
-        """Carbody-centre chainage of the next model step, m."""
+        """Return the carbody-centre chainage of the next model step, m."""
         return self._s_next
 
     @property
     def speed(self) -> float | None:
-        """The speed held, m/s (None before the first accepted one)."""
+        """Return the speed held, m/s (None before the first accepted one)."""
         return self._speed
 
     def model_time_ns(self) -> int | None:
-        """Time of the last computed model step, ns (None before the start)."""
+        """Return the time of the last computed model step, ns (None before the start)."""
         if self._t0 is None or self._k_next == 0:
             return None
         return self._step_time(self._k_next - 1)
@@ -208,7 +208,7 @@ class Pipeline:
         return None
 
     def speed_stale(self, now_ns: int) -> bool:
-        """Whether no speed was accepted within ``speed_timeout``."""
+        """Return whether no speed was accepted within ``speed_timeout``."""
         if self._speed_arrival is None:
             return True
         return now_ns - self._speed_arrival > self.config.speed_timeout * NS
