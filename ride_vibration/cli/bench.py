@@ -17,6 +17,7 @@ BENCHES = {
     'comfort': 'ride_vibration.comfort.bench:bench_comfort',
     'damping': 'ride_vibration.analysis.damping:bench_damping',
     'bag': 'ride_vibration.bag.bench:bench_bag',
+    'node': 'ride_vibration.ros.bench:bench_node',
     'analysis': 'ride_vibration.analysis.bench:bench_analysis',
 }
 
