@@ -10,7 +10,8 @@ import pytest
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import load_params
-from ride_vibration.ros.pipeline import ERROR, NS, OK, WARN, Pipeline, PipelineConfig
+from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
+from ride_vibration.topics import ERROR, OK, WARN
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from ride_vibration.analysis import topics as tp
+from ride_vibration import topics as tp
 from ride_vibration.analysis.session import (NS, SessionOptions, SpeedProfile,
                                              generate_session)
 from ride_vibration.analysis.session_bag import write_session
@@ -20,7 +20,7 @@ from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import load_params
-from ride_vibration.ros.pipeline import Pipeline
+from ride_vibration.pipeline import Pipeline
 from ride_vibration.track.profile import axle_offsets
 
 V = 200 / 3.6
@@ -136,7 +136,7 @@ def test_samples_form(tmp_path):
 
 
 def test_comfort_status_mirrors_the_node():
-    """topics.comfort_status gives the node's ride_comfort status, value for value."""
+    """The bag form of a ride_comfort status (simulate) equals the node's message."""
     diagnostics = pytest.importorskip('ride_vibration.ros.diagnostics')
     conversions = pytest.importorskip('ride_vibration.ros.conversions')
     from ride_vibration.comfort import ComfortMonitor
@@ -148,7 +148,6 @@ def test_comfort_status_mirrors_the_node():
     assert ours['level'] == conversions.level_of(theirs)
     assert ours['hardware_id'] == theirs.hardware_id
     assert {kv['key']: kv['value'] for kv in ours['values']} == conversions.values_of(theirs)
-    assert tp.FRAMES == conversions.FRAMES
 
 
 @pytest.mark.parametrize('text, message', [

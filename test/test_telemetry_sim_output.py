@@ -11,9 +11,9 @@ from sensor_msgs.msg import PointCloud2
 
 from node_testing import Probe
 from ride_vibration.params import load_params
-from ride_vibration.ros.conversions import (profile_from_cloud, sample_from_point,
-                                            speed_from_twist)
+from ride_vibration.ros.conversions import sample_from_point, speed_from_twist
 from ride_vibration.ros.telemetry_sim import SpeedProfile
+from ride_vibration.topics import profile_from_cloud
 from ros_testing import python_module, start_process, stop_process
 
 ORIGIN, SPACING, LOOKAHEAD = 1000.0, 0.5, 30.0

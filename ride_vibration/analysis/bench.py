@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from ride_vibration.analysis import topics as tp
+from ride_vibration import topics as tp
 from ride_vibration.analysis.report import analyze_bag
 from ride_vibration.analysis.report_files import write_outputs
 from ride_vibration.analysis.session import (NS, START_NS, SessionOptions, SpeedProfile,
@@ -24,7 +24,7 @@ from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.bag import BagWriter, encode_rows
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import load_params
-from ride_vibration.ros.pipeline import PipelineConfig
+from ride_vibration.pipeline import PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 

@@ -19,7 +19,7 @@ from ride_vibration.analysis.session_bag import (RecordedOutputs, read_profile, 
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import VehicleParams
-from ride_vibration.ros.pipeline import PipelineConfig
+from ride_vibration.pipeline import PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer
 
 DEFAULT_MODEL_RATE = 1000

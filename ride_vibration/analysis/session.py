@@ -1,7 +1,7 @@
 """Synthetic sessions, ROS-free: what telemetry_sim and the node would publish, as arrays.
 
 A session is the node's computation done offline, in blocks (:class:`BlockSimulator`, not
-the streaming stepper), with the node's timing rules (``ros/pipeline.py``):
+the streaming stepper), with the node's timing rules (``pipeline.py``):
 
 - speed messages every 1/``speed_rate`` s from the start t0, each the speed profile at its
   stamp; the model runs on the grid t_k = t0 + k/model_rate (integer ns, as the node) and
@@ -36,7 +36,7 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
 from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import VehicleParams
-from ride_vibration.ros.pipeline import NS, PipelineConfig
+from ride_vibration.pipeline import NS, PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
 

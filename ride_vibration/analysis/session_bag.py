@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from ride_vibration.analysis import topics as tp
+from ride_vibration import topics as tp
 from ride_vibration.analysis.session import NS, Session
 from ride_vibration.bag import BagReader, BagWriter, encode_rows
 from ride_vibration.bag.msgdefs import jazzy_typestore
@@ -29,8 +29,6 @@ from ride_vibration.model.points import POINTS
 SESSION_KEY = 'ride_vibration.simulate'
 #: Seconds of session written per slice.
 _SLICE_S = 10.0
-_FLOAT64 = 8
-_FLOAT32 = 7
 
 
 def session_description(session: Session) -> dict:
@@ -151,36 +149,12 @@ def cloud_bytes(stamp_ns: int, x: np.ndarray, z: np.ndarray) -> bytes:
     points['x'], points['z'] = x, z
     msg = store.types[tp.CLOUD_TYPE](
         header=_header(stamp_ns, tp.TRACK_FRAME), height=1, width=int(x.size),
-        fields=[field(name=name, offset=8 * i, datatype=_FLOAT64, count=1)
+        fields=[field(name=name, offset=8 * i, datatype=tp.FLOAT64, count=1)
                 for i, name in enumerate(('x', 'z'))],
         is_bigendian=False, point_step=16, row_step=16 * int(x.size),
         data=points.view(np.uint8),
         is_dense=bool(np.isfinite(points['x']).all() and np.isfinite(points['z']).all()))
     return bytes(store.serialize_cdr(msg, tp.CLOUD_TYPE))
-
-
-def cloud_profile(msg: object) -> tuple[np.ndarray, np.ndarray]:
-    """Return (chainage, η) of a decoded PointCloud2 (fields x, z; FLOAT32/64, either order)."""
-    fields = {field.name: field for field in msg.fields}
-    if 'x' not in fields or 'z' not in fields:
-        raise RideVibrationError('a track/vertical_profile cloud has no x or no z field')
-    count, step = int(msg.width) * int(msg.height), int(msg.point_step)
-    data = np.asarray(msg.data, dtype=np.uint8)
-    if count and (step <= 0 or data.size < count * step):
-        raise RideVibrationError(f'a track/vertical_profile cloud holds {data.size} bytes for '
-                                 f'{count} points of {step} bytes')
-    order = '>' if msg.is_bigendian else '<'
-    columns = []
-    for name in ('x', 'z'):
-        field = fields[name]
-        kind = {_FLOAT32: 'f4', _FLOAT64: 'f8'}.get(field.datatype)
-        if kind is None or field.offset + int(kind[1]) > step:
-            raise RideVibrationError(f'cloud field {name!r} is not a FLOAT32/FLOAT64 in the point')
-        dtype = np.dtype({'names': [name], 'formats': [order + kind],
-                          'offsets': [field.offset], 'itemsize': step})
-        columns.append(np.frombuffer(data.tobytes(), dtype=dtype, count=count)[name]
-                       .astype(np.float64))
-    return columns[0], columns[1]
 
 
 @dataclasses.dataclass
@@ -264,7 +238,7 @@ def read_profile(reader: BagReader) -> tuple[np.ndarray, np.ndarray]:
     cloud = tp.find_topic(names, tp.PROFILE_SEGMENTS)
     if cloud is not None and names[cloud] == tp.CLOUD_TYPE:
         for _, t, msg in reader.messages([cloud]):
-            x, z = cloud_profile(msg)
+            x, z = tp.profile_from_cloud(msg)
             xs.append(x)
             zs.append(z)
             times.append(np.full(x.size, t, np.int64))

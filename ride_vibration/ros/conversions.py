@@ -9,10 +9,8 @@ from geometry_msgs.msg import AccelStamped, PointStamped, TwistStamped
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2, PointField
 
-from ride_vibration.errors import RideVibrationError
+from ride_vibration.topics import MessageError, key_value_text
 
-#: Reference points of the outputs, topic suffix -> frame_id of their AccelStamped messages.
-FRAMES = {'center': 'carbody_center', 'front': 'carbody_front', 'rear': 'carbody_rear'}
 
 #: Inputs: best effort (so reliable and best-effort publishers both connect, like sensor-data
 #: QoS) but with a deep history, because the profile arrives in bursts and ahead of the train.
@@ -27,12 +25,6 @@ ACCEL_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST)
 STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST)
-
-_FLOAT_TYPES = {PointField.FLOAT32: 'f4', PointField.FLOAT64: 'f8'}
-
-
-class MessageError(RideVibrationError):
-    """A message that cannot be read as the node's contract says (e.g. a cloud without x, z)."""
 
 
 def stamp_to_ns(stamp: Time) -> int:
@@ -76,40 +68,6 @@ def point_from_sample(stamp_ns: int, chainage: float, eta: float,
     return msg
 
 
-def profile_from_cloud(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
-    """Return (chainage m, irregularity m) arrays of a ``track/vertical_profile`` cloud.
-
-    The float fields ``x`` and ``z`` may be FLOAT32 or FLOAT64, in either byte order.
-    """
-    fields = {field.name: field for field in msg.fields}
-    missing = [name for name in ('x', 'z') if name not in fields]
-    if missing:
-        raise MessageError(f'PointCloud2 without field(s) {missing}')
-    count = int(msg.width) * int(msg.height)
-    step = int(msg.point_step)
-    data = bytes(msg.data) if not isinstance(msg.data, (bytes, bytearray, memoryview)) \
-        else msg.data
-    if count == 0:
-        return np.empty(0), np.empty(0)
-    if step <= 0 or len(data) < count * step:
-        raise MessageError(f'PointCloud2 data too short: {len(data)} bytes for {count} points '
-                           f'of {step} bytes')
-    order = '>' if msg.is_bigendian else '<'
-    columns = []
-    for name in ('x', 'z'):
-        field = fields[name]
-        kind = _FLOAT_TYPES.get(field.datatype)
-        if kind is None or field.count != 1:
-            raise MessageError(f'PointCloud2 field {name!r} must be one FLOAT32 or FLOAT64')
-        if field.offset + int(kind[1]) > step:
-            raise MessageError(f'PointCloud2 field {name!r} lies outside the point')
-        dtype = np.dtype({'names': [name], 'formats': [order + kind],
-                          'offsets': [field.offset], 'itemsize': step})
-        values = np.frombuffer(data, dtype=dtype, count=count)[name]
-        columns.append(values.astype(np.float64))
-    return columns[0], columns[1]
-
-
 def cloud_from_profile(stamp_ns: int, chainage: np.ndarray, eta: np.ndarray,
                        frame_id: str = 'track') -> PointCloud2:
     """Build a ``track/vertical_profile`` cloud with FLOAT64 fields x (chainage) and z (η)."""
@@ -145,17 +103,8 @@ def accel_from_sample(stamp_ns: int, frame_id: str, accel_z: float) -> AccelStam
 
 
 def key_values(values: dict) -> list[KeyValue]:
-    """Convert a mapping to diagnostic KeyValues (floats with 9 significant digits)."""
-    items = []
-    for key, value in values.items():
-        if isinstance(value, bool):
-            text = 'true' if value else 'false'
-        elif isinstance(value, float):
-            text = f'{value:.9g}'
-        else:
-            text = str(value)
-        items.append(KeyValue(key=str(key), value=text))
-    return items
+    """Convert a mapping to diagnostic KeyValues (formatted as topics.key_value_text)."""
+    return [KeyValue(key=str(key), value=key_value_text(value)) for key, value in values.items()]
 
 
 def diagnostic_status(name: str, level: int, message: str, values: dict,

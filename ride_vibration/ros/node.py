@@ -6,7 +6,7 @@ publishes ``carbody/accel/{center,front,rear}`` (geometry_msgs/AccelStamped, fra
 ``carbody_center``, ``carbody_front``, ``carbody_rear``), ``ride_comfort`` and ``/diagnostics``
 (diagnostic_msgs/DiagnosticArray). A steady timer ticks at ``tick_rate`` and advances the
 model by exactly as many steps as the node's clock (``use_sim_time`` works) has moved; all the
-numbers are computed by :mod:`ride_vibration.ros.pipeline` and the core.
+numbers are computed by :mod:`ride_vibration.pipeline` and the core.
 """
 
 from __future__ import annotations
@@ -29,13 +29,14 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import PointCloud2
 
+from ride_vibration import topics
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.statespace import POINTS
 from ride_vibration.params import load_params
 from ride_vibration.ros import run_node
 from ride_vibration.ros import conversions as conv
 from ride_vibration.ros.diagnostics import comfort_factory, comfort_status
-from ride_vibration.ros.pipeline import NS, PROFILE_REASONS, Pipeline, PipelineConfig
+from ride_vibration.pipeline import NS, PROFILE_REASONS, Pipeline, PipelineConfig
 
 NODE_NAME = 'ride_vibration_node'
 #: A repeated warning is logged at most once per this many seconds (with a count).
@@ -150,7 +151,7 @@ class RideVibrationNode(Node):
 
         pub_events = PublisherEventCallbacks(use_default_callbacks=False)
         sub_events = SubscriptionEventCallbacks(use_default_callbacks=False)
-        self._frames = [conv.FRAMES[point] for point in POINTS]
+        self._frames = [topics.FRAMES[point] for point in POINTS]
         self._accel_pubs = [self.create_publisher(
             conv.AccelStamped, f'carbody/accel/{point}', conv.ACCEL_QOS,
             event_callbacks=pub_events) for point in POINTS]
@@ -247,8 +248,8 @@ class RideVibrationNode(Node):
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         try:
-            chainage, eta = conv.profile_from_cloud(msg)
-        except conv.MessageError as exc:
+            chainage, eta = topics.profile_from_cloud(msg)
+        except topics.MessageError as exc:
             self.pipeline.reject_profile_message()
             self._warn('profile_malformed', f'track/vertical_profile message rejected: {exc}')
             return

@@ -21,11 +21,10 @@ import numpy as np
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
+from ride_vibration.topics import ERROR, OK, WARN
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
 
 NS = 1_000_000_000
-#: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
 #: Why a speed sample is rejected.
 SPEED_REASONS = ('non_finite', 'negative', 'above_max', 'duplicate_stamp', 'out_of_order')
 #: Why a profile sample is rejected (ProfileBuffer.add's counts).

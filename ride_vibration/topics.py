@@ -1,10 +1,10 @@
-"""The node's topics as a bag holds them, ROS-free: names, types, frames, comfort key values.
+"""The node's contract, ROS-free: topic names, types, frames, comfort keys and levels.
 
-A mirror of what ``telemetry_sim`` and ``ride_vibration_node`` publish (DESIGN.md, "The node's
-contract"), for the offline tools that must not import rclpy: ``simulate`` writes these and
-``analyze`` reads them, from a simulated bag and a live recording alike. The ROS modules
-(``ros/conversions.py``, ``ros/diagnostics.py``) stay the reference; a test checks that the two
-agree. Names are as ``ros2 bag record`` stores them (absolute); lookups also accept a
+One source for what ``telemetry_sim`` and ``ride_vibration_node`` publish (DESIGN.md, "The
+node's contract") and what the offline tools read and write without rclpy: ``simulate``
+writes these and ``analyze`` reads them, from a simulated bag and a live recording alike; the
+ROS shell (``ros/conversions.py``, ``ros/diagnostics.py``) builds its messages from the same
+tables. Names are as ``ros2 bag record`` stores them (absolute); lookups also accept a
 namespaced node (``/train1/carbody/accel/center``) when the match is unique.
 """
 
@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 from typing import Iterable
+
+import numpy as np
 
 from ride_vibration.bag.qos import QosProfile
 from ride_vibration.errors import RideVibrationError
@@ -78,9 +80,17 @@ def status(name: str, level: int, message: str, values: dict, hardware_id: str) 
             'values': [{'key': str(k), 'value': key_value_text(v)} for k, v in values.items()]}
 
 
-def comfort_status(point: str, snapshot: object) -> dict:
-    """Return the ride_comfort status of one point from a ComfortSnapshot, as the node does."""
-    frame = FRAMES[point]
+def comfort_status_name(frame: str) -> str:
+    """Return the name of the ride_comfort status of the point with this frame_id."""
+    return f'ride comfort: {frame}'
+
+
+def comfort_content(snapshot: object) -> tuple[int, str, dict]:
+    """Return (level, message, values) of a ride_comfort status from a ComfortSnapshot.
+
+    Level by the EN 12299 class of the snapshot (N_MV,z, partial while warming up): OK below
+    N = 2, WARN for 'medium' (2 <= N < 4), ERROR from N = 4.
+    """
     values = {key: getattr(snapshot, field) for field, key in COMFORT_FIELDS}
     cls = snapshot.en12299_class
     parts = [cls if cls else 'no comfort class yet']
@@ -90,8 +100,56 @@ def comfort_status(point: str, snapshot: object) -> dict:
         parts.append(f'Wz {snapshot.sperling_wz:.2f}')
     if snapshot.warming_up:
         parts.append('warming up')
-    return status(f'ride comfort: {frame}', CLASS_LEVELS.get(cls, OK), ', '.join(parts), values,
-                  frame)
+    return CLASS_LEVELS.get(cls, OK), ', '.join(parts), values
+
+
+def comfort_status(point: str, snapshot: object) -> dict:
+    """Return the ride_comfort status of one point from a ComfortSnapshot, as the node does."""
+    frame = FRAMES[point]
+    return status(comfort_status_name(frame), *comfort_content(snapshot), frame)
+
+
+class MessageError(RideVibrationError):
+    """A message that cannot be read as the node's contract says (e.g. a cloud without x, z)."""
+
+
+#: PointField datatypes of the profile cloud's fields.
+FLOAT32, FLOAT64 = 7, 8
+_FLOAT_KINDS = {FLOAT32: 'f4', FLOAT64: 'f8'}
+
+
+def profile_from_cloud(msg: object) -> tuple[np.ndarray, np.ndarray]:
+    """Return (chainage m, irregularity m) arrays of a ``track/vertical_profile`` cloud.
+
+    ``msg`` is a sensor_msgs/PointCloud2, from rclpy or decoded from a bag (the same
+    attributes). The float fields ``x`` and ``z`` may be FLOAT32 or FLOAT64, either byte order.
+    """
+    fields = {field.name: field for field in msg.fields}
+    missing = [name for name in ('x', 'z') if name not in fields]
+    if missing:
+        raise MessageError(f'PointCloud2 without field(s) {missing}')
+    count = int(msg.width) * int(msg.height)
+    step = int(msg.point_step)
+    data = msg.data if isinstance(msg.data, (bytes, bytearray, memoryview)) else \
+        np.asarray(msg.data, dtype=np.uint8).tobytes()
+    if count == 0:
+        return np.empty(0), np.empty(0)
+    if step <= 0 or len(data) < count * step:
+        raise MessageError(f'PointCloud2 data too short: {len(data)} bytes for {count} points '
+                           f'of {step} bytes')
+    order = '>' if msg.is_bigendian else '<'
+    columns = []
+    for name in ('x', 'z'):
+        field = fields[name]
+        kind = _FLOAT_KINDS.get(field.datatype)
+        if kind is None or field.count != 1:
+            raise MessageError(f'PointCloud2 field {name!r} must be one FLOAT32 or FLOAT64')
+        if field.offset + int(kind[1]) > step:
+            raise MessageError(f'PointCloud2 field {name!r} lies outside the point')
+        dtype = np.dtype({'names': [name], 'formats': [order + kind],
+                          'offsets': [field.offset], 'itemsize': step})
+        columns.append(np.frombuffer(data, dtype=dtype, count=count)[name].astype(np.float64))
+    return columns[0], columns[1]
 
 
 def find_topic(names: Iterable[str], wanted: str) -> str | None:
