@@ -1,4 +1,5 @@
-"""Typed, validated vehicle parameter set of the paper's vehicle-track model.
+"""
+Typed, validated vehicle parameter set of the paper's vehicle-track model.
 
 A parameter file is YAML with sections of ``{value, unit, provenance}`` entries (see
 ``config/reference_vehicle.yaml``). Units are checked, every value must be finite and
@@ -40,7 +41,8 @@ MAY_BE_ZERO = frozenset({'c_thc', 'c_xc', 'c_xb', 'c_zs', 'zeta_m', 'zeta_c', 'z
 
 
 def config_dir() -> pathlib.Path:
-    """The package's ``config/`` folder: in the source tree, or ``share/`` of an install.
+    """
+    Return the package's ``config/`` folder: in the source tree or ``share/`` of an install.
 
     A source checkout (or editable install) has it beside the Python package; ``colcon build``
     and ``setup.py install`` put it under ``<prefix>/share/ride_vibration/config``.
@@ -57,7 +59,8 @@ def config_dir() -> pathlib.Path:
 
 @dataclasses.dataclass(frozen=True)
 class VehicleParams:
-    """The model's parameters in SI units (names as in the paper and ``model-notes.md``).
+    """
+    The model's parameters in SI units (names as in the paper and ``model-notes.md``).
 
     Stiffness and damping values follow the paper's "per" convention: ``2*k_zc`` per bogie,
     ``2*k_zb`` per wheelset, ``2*k_zs`` and ``2*k_H`` per wheelset on the track side.
@@ -243,5 +246,5 @@ def load_params(path: str | pathlib.Path | None = None) -> VehicleParams:
 
 
 def reference_params() -> VehicleParams:
-    """The reference vehicle of ``config/reference_vehicle.yaml`` (ζ_b = 0.22, ζ_c = 0.12)."""
+    """Return the reference vehicle of ``config/reference_vehicle.yaml`` (ζ_b 0.22, ζ_c 0.12)."""
     return load_params()

@@ -1,4 +1,5 @@
-"""The node's logic without rclpy: input checks, chainage, exact model steps, comfort, health.
+"""
+The node's logic without rclpy: input checks, chainage, exact model steps, comfort, health.
 
 The ROS node converts messages to numbers and calls :class:`Pipeline`; everything here runs
 (and is tested) without ROS. Time is integer nanoseconds of the node's clock. The model runs
@@ -156,7 +157,8 @@ class Pipeline:
         return self._t0 + (k * NS) // self.config.model_rate
 
     def set_damping(self, zeta_b: float, zeta_c: float) -> int | None:
-        """Re-discretise with new damping ratios, keeping the physical state (no jump).
+        """
+        Re-discretise with new damping ratios, keeping the physical state (no jump).
 
         Return the model time (ns) of the first step computed with them (None if the model
         has not started yet).

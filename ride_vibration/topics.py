@@ -1,4 +1,5 @@
-"""The node's contract, ROS-free: topic names, types, frames, comfort keys and levels.
+"""
+The node's contract, ROS-free: topic names, types, frames, comfort keys and levels.
 
 One source for what ``telemetry_sim`` and ``ride_vibration_node`` publish (DESIGN.md, "The
 node's contract") and what the offline tools read and write without rclpy: ``simulate``
@@ -86,7 +87,8 @@ def comfort_status_name(frame: str) -> str:
 
 
 def comfort_content(snapshot: object) -> tuple[int, str, dict]:
-    """Return (level, message, values) of a ride_comfort status from a ComfortSnapshot.
+    """
+    Return (level, message, values) of a ride_comfort status from a ComfortSnapshot.
 
     Level by the EN 12299 class of the snapshot (N_MV,z, partial while warming up): OK below
     N = 2, WARN for 'medium' (2 <= N < 4), ERROR from N = 4.
@@ -119,7 +121,8 @@ _FLOAT_KINDS = {FLOAT32: 'f4', FLOAT64: 'f8'}
 
 
 def profile_from_cloud(msg: object) -> tuple[np.ndarray, np.ndarray]:
-    """Return (chainage m, irregularity m) arrays of a ``track/vertical_profile`` cloud.
+    """
+    Return (chainage m, irregularity m) arrays of a ``track/vertical_profile`` cloud.
 
     ``msg`` is a sensor_msgs/PointCloud2, from rclpy or decoded from a bag (the same
     attributes). The float fields ``x`` and ``z`` may be FLOAT32 or FLOAT64, either byte order.
@@ -164,7 +167,8 @@ def find_topic(names: Iterable[str], wanted: str) -> str | None:
 
 
 def require_topics(topics: dict[str, str], wanted: dict[str, str], path: object) -> dict[str, str]:
-    """Map each wanted topic (name -> type) to the bag's name; raise naming what is missing.
+    """
+    Map each wanted topic (name -> type) to the bag's name; raise naming what is missing.
 
     ``topics`` is the bag's name -> type. The error is one line: what is missing (or has the
     wrong type) and what the bag holds.

@@ -21,7 +21,7 @@ def ros_env(tmp_path):
 
 @pytest.fixture
 def ros_context(ros_env, monkeypatch):
-    """An initialised rclpy context in this test process, on the test's own domain."""
+    """Yield an initialised rclpy context in this test process, on the test's own domain."""
     rclpy = pytest.importorskip('rclpy')
     for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
         monkeypatch.setenv(key, ros_env[key])

@@ -80,7 +80,8 @@ class Probe:
         self.spin_until(matched, timeout, 'publishers and subscribers to match')
 
     def store_profile(self, publisher, cloud, n_samples: int, timeout: float = 20.0) -> None:
-        """Publish ``cloud`` until the node's /diagnostics count it stored.
+        """
+        Publish ``cloud`` until the node's /diagnostics count it stored.
 
         The node's inputs are best effort (DESIGN.md): a message sent while the node has not
         yet matched this publisher is lost, so a one-off segment is re-sent (the profile

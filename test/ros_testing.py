@@ -1,4 +1,5 @@
-"""Helpers for tests that start real ROS 2 processes: isolated environments, clean shutdown.
+"""
+Helpers for tests that start real ROS 2 processes: isolated environments, clean shutdown.
 
 Every ROS process a test starts stays on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE``),
 on a ``ROS_DOMAIN_ID`` that no other test process holds at the same time (an ``fcntl``
@@ -72,7 +73,8 @@ def python_module(module: str, *args: str) -> list[str]:
 
 def stop_process(proc: subprocess.Popen, sig: int = signal.SIGINT,
                  timeout: float = 15.0) -> tuple[int, str, str]:
-    """Send ``sig`` to the process, wait for it; kill its group if it hangs.
+    """
+    Send ``sig`` to the process, wait for it; kill its group if it hangs.
 
     Return (exit code, stdout, stderr). A process that had to be killed returns -9.
     """

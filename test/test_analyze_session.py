@@ -1,4 +1,5 @@
-"""``analyze``: recorded PSDs against eq 45, the damping what-if, and clear refusals.
+"""
+``analyze``: recorded PSDs against eq 45, the damping what-if, and clear refusals.
 
 The theory here is computed in the test from the frequency-domain model (eq 45), integrated
 on its own grid: an independent path from the time-domain simulation that made the bag.

@@ -1,4 +1,5 @@
-"""After ``colcon build`` the executables are found the way ``ros2 run`` finds them, and run.
+"""
+After ``colcon build`` the executables are found the way ``ros2 run`` finds them, and run.
 
 The package is copied (without .venv, build outputs or tests) into ``src/`` of a temporary
 workspace and built there with colcon from PyPI, so the working tree is never written to.

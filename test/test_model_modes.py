@@ -74,7 +74,7 @@ def test_each_named_mode_is_dominated_by_its_body(params):
 
 
 def _direct_response(system, omega, inputs):
-    """Reference solve, independent of the modal path: (K − ω²M + iωC) p = E u per ω."""
+    """Solve (K − ω²M + iωC) p = E u per ω: a reference independent of the modal path."""
     out = []
     for w, u in zip(omega, inputs):
         dynamic = system.K - w ** 2 * system.M + 1j * w * system.C

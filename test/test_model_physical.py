@@ -1,4 +1,5 @@
-"""The physical 22-DOF assembly from spring elongations reproduces the printed eqs 14-34.
+"""
+The physical 22-DOF assembly from spring elongations reproduces the printed eqs 14-34.
 
 The assembly of ``ride_vibration.model.physical`` never uses ε±, λ± or the printed rows: it
 sums n·k·g gᵀ over the elements of Fig. 1. Transformed to the paper's p-coordinates it must
@@ -25,7 +26,7 @@ RTOL = 1e-12
 
 
 def _generic() -> VehicleParams:
-    """Reference vehicle with every damper nonzero and no two lever arms alike."""
+    """Return the reference vehicle with every damper nonzero and no two lever arms alike."""
     base = reference_params().with_damping(zeta_b=0.3, zeta_c=0.2)
     return dataclasses.replace(base, c_thc=4.0e3, h_c=1.05, h_b1=0.17, h_b2=0.31,
                                J_c=0.9 * base.m_c * base.L ** 2 / 12)
@@ -74,7 +75,8 @@ def test_bending_modes_are_orthogonal_to_the_rigid_modes():
 
 
 def test_rigid_motion_of_the_vehicle_strains_no_suspension_element():
-    """Rigid bounce and rigid pitch about the carbody centre leave every suspension unstrained.
+    """
+    Rigid bounce and rigid pitch about the carbody centre leave every suspension unstrained.
 
     This checks the lever arms independently of the paper: in a rigid nose-up rotation θ a
     point at height z (relative to the carbody neutral fibre) moves θ·z towards the rear; the
@@ -163,7 +165,8 @@ def test_blocks_equal_the_printed_equations(params):
 
 
 def test_damping_blocks_exercise_every_damper():
-    """With every damper nonzero, the printed C has a term wherever K has, but wheel-rail.
+    """
+    With every damper nonzero, the printed C has a term wherever K has, but wheel-rail.
 
     The contact k_H has no damper (eq 12), so only the wheelset-rail couplings p₆-p₉ and
     p₇-p₁₀ are in K alone; the equality tests above then cover every damping term.

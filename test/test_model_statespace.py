@@ -1,4 +1,5 @@
-"""The discrete state space: exact ZOH, streaming equals block, long-run stability, damping.
+"""
+The discrete state space: exact ZOH, streaming equals block, long-run stability, damping.
 
 Checks of ``ride_vibration.model.statespace`` at the node's rate (1 kHz) that need no
 frequency-domain theory: discretise() against independent formulas, the StreamingStepper
@@ -29,7 +30,8 @@ def _relative(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.mark.parametrize('dt', [1.0e-4, 1.0e-3, 1.0e-2, 0.1])
 def test_discretise_is_the_exact_zero_order_hold(dt):
-    """Ad, Bd equal scipy's cont2discrete (zoh), V·e^{Λdt}·V⁻¹ and A⁻¹(Ad − I)B to rounding.
+    """
+    Ad, Bd equal scipy's cont2discrete (zoh), V·e^{Λdt}·V⁻¹ and A⁻¹(Ad − I)B to rounding.
 
     cont2discrete exponentiates the same augmented matrix, so it checks the bookkeeping; the
     eigen-decomposition (eigenvector condition ≈ 5×10³) and the identity
@@ -55,7 +57,8 @@ def test_discretise_is_the_exact_zero_order_hold(dt):
 
 
 def test_streaming_stepper_equals_block_simulator_fed_in_irregular_pieces():
-    """24 000 random samples: stepper and block runs agree to 1e-9, and so do their states.
+    """
+    24 000 random samples: stepper and block runs agree to 1e-9, and so do their states.
 
     Both start from the same random nonzero state. The block simulator (block 64) gets
     pieces of 0, 1, 63, 64, 65, 127, 1000, … samples, so whole blocks, remainders and empty
@@ -101,7 +104,8 @@ def _impulse_responses(params, n: int) -> np.ndarray:
 
 
 def test_ten_million_forced_steps_stay_bounded_and_stationary():
-    """10⁷ steps (2.8 h) of bounded random input: finite, BIBO-bounded, stationary r.m.s.
+    """
+    10⁷ steps (2.8 h) of bounded random input: finite, BIBO-bounded, stationary r.m.s.
 
     The spectral radius of Ad is < 1 and equals e^{max Re λ(A)·dt} (the carbody bounce pole,
     −0.662 1/s): 0.999338. The input is uniform on ±1 mm, independent per axle and sample, in
@@ -155,7 +159,8 @@ def _free_decay(pieces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
 
 
 def test_free_decay_follows_the_slowest_pole_for_a_million_steps():
-    """From a nonzero state, 10⁶ zero-input steps decay at the slowest pole's rate.
+    """
+    From a nonzero state, 10⁶ zero-input steps decay at the slowest pole's rate.
 
     Between 50 s and 450 s only the carbody bounce pair (−0.662 ± 7.34i 1/s) is left: the
     peak output of 10 s windows falls at that rate within 0.5 %. After 10⁶ steps (1000 s,
@@ -177,7 +182,8 @@ def test_free_decay_follows_the_slowest_pole_for_a_million_steps():
 
 
 def test_ten_million_steps_of_free_decay_end_at_rest():
-    """From a nonzero state, 10⁷ zero-input steps (2.8 h) end exactly at rest, finite.
+    """
+    From a nonzero state, 10⁷ zero-input steps (2.8 h) end exactly at rest, finite.
 
     Without the flush of negligible states the recursion would sink into subnormal numbers
     after ~1.1×10⁶ steps (several times slower, stuck near 1e-322).
@@ -218,7 +224,8 @@ SWITCH_WINDOW = 2000        # 2 s after the change
 @pytest.mark.parametrize('new_damping', [(0.44, 0.24), (0.11, 0.06)],
                          ids=['doubled', 'halved'])
 def test_set_damping_keeps_the_state_and_continues_without_a_spike(new_damping):
-    """Mid-run set_damping keeps x, continues as a fresh model from x, and does not spike.
+    """
+    Mid-run set_damping keeps x, continues as a fresh model from x, and does not spike.
 
     After 40 s over an ORE track with the reference damping (ζ_b 0.22, ζ_c 0.12) the damping
     changes. The state is unchanged (bit for bit), and the next 20 s equal, bit for bit, a
@@ -263,7 +270,8 @@ def test_set_damping_keeps_the_state_and_continues_without_a_spike(new_damping):
 
 
 def test_the_spike_envelope_detects_a_lost_state():
-    """The no-spike criterion has teeth: a switch that loses the state overshoots it.
+    """
+    The no-spike criterion has teeth: a switch that loses the state overshoots it.
 
     Restarting the doubled-damping model from rest at the change (what a set_damping that
     rebuilt the stepper would do) exceeds the envelope of the steady responses by > 30 % at

@@ -1,4 +1,5 @@
-"""Time-domain simulation against the frequency domain (issue 2; eqs 2, 41-45).
+"""
+Time-domain simulation against the frequency domain (issue 2; eqs 2, 41-45).
 
 The discrete state space (exact ZOH, ``statespace.py``) and the frequency response
 (``response.py``) share the system matrices but not the excitation: the simulation feeds the
@@ -34,7 +35,8 @@ def _axle_inputs(chainage: np.ndarray, eta: np.ndarray, n: int, offsets: np.ndar
 
 def _band_powers(f: np.ndarray, psd: np.ndarray, edges: np.ndarray,
                  theory) -> tuple[np.ndarray, np.ndarray]:
-    """Return (estimate, theory) band powers, (bands, 3), over the Welch bins of each band.
+    """
+    Return (estimate, theory) band powers, (bands, 3), over the Welch bins of each band.
 
     A band is the Welch bins whose centres lie in [lo, hi); the estimate sums them (× Δf),
     the theory integrates over exactly their cells [f_first − Δf/2, f_last + Δf/2] on a grid
@@ -52,7 +54,8 @@ def _band_powers(f: np.ndarray, psd: np.ndarray, edges: np.ndarray,
 
 
 def test_simulated_psd_on_ore_track_matches_eq45_in_sixth_octave_bands():
-    """A seeded 1000 s run over an ORE 'ore-good' track at 200 km/h reproduces eq 45.
+    """
+    A seeded 1000 s run over an ORE 'ore-good' track at 200 km/h reproduces eq 45.
 
     Simulation: BlockSimulator at 1 kHz, axle j fed η(s_k + d_j) by np.interp of a 0.05 m
     profile (wavelengths 0.5-200 m, i.e. 0.28-111 Hz: the whole 0.5-20 Hz band is excited;
@@ -120,7 +123,8 @@ HARMONIC_CASES = {
 
 @pytest.mark.parametrize('case', list(HARMONIC_CASES))
 def test_harmonic_irregularity_reaches_the_steady_state_of_the_frequency_response(case):
-    """η₀cos(2πx/Λ) at 200 km/h gives, after 30 s, |acceleration_response|·η₀ and its phase.
+    """
+    η₀cos(2πx/Λ) at 200 km/h gives, after 30 s, |acceleration_response|·η₀ and its phase.
 
     The last whole periods in ≥ 10 s are fitted by least squares with cos(ωt), sin(ωt),
     t = k·dt; Z = a − ib is then the complex amplitude of y = Re(Z e^{iωt}). The ZOH holds

@@ -1,4 +1,5 @@
-"""Bad input never stops the node: each problem is named in /diagnostics, counted, recovered.
+"""
+Bad input never stops the node: each problem is named in /diagnostics, counted, recovered.
 
 The node runs on ``use_sim_time``; the test publishes /clock (10 ms of sim time per 10 ms),
 speed and the profile itself and walks through: no profile at all, bad speed samples (NaN,

@@ -1,4 +1,5 @@
-"""ζ_c changed through the parameter service takes effect at once, with no spike.
+"""
+ζ_c changed through the parameter service takes effect at once, with no spike.
 
 The node runs at constant speed over a synthetic profile; half-way the test sets ζ_c from
 0.12 to 0.5 with the node's ``set_parameters`` service. The node reports (in /diagnostics)

@@ -1,4 +1,5 @@
-"""The live node, over DDS, publishes what the core's block simulator predicts.
+"""
+The live node, over DDS, publishes what the core's block simulator predicts.
 
 The test process publishes a synthetic profile (one PointCloud2) and a constant speed; the
 node runs as its own process. Its output stamps must be the model-time grid at the output

@@ -1,4 +1,5 @@
-"""SIGINT and SIGTERM stop ride_vibration_node and telemetry_sim cleanly: exit 0, no traceback.
+"""
+SIGINT and SIGTERM stop ride_vibration_node and telemetry_sim cleanly: exit 0, no traceback.
 
 Both run together until the node publishes accelerations (so each is inside its spin, with
 timers and traffic in flight), then the signal goes to each process.

@@ -1,4 +1,5 @@
-"""``simulate``: the bag holds what telemetry_sim + the node publish, with the node's numbers.
+"""
+``simulate``: the bag holds what telemetry_sim + the node publish, with the node's numbers.
 
 The strongest check runs the node's own ROS-free pipeline (streaming stepper, its chainage
 and decimation rules) on the simulated inputs and asks for the same stamps and samples.

@@ -1,4 +1,5 @@
-"""Bench of the offline session tools: simulate 10 minutes, analyse an hour at 1 kHz.
+"""
+Bench of the offline session tools: simulate 10 minutes, analyse an hour at 1 kHz.
 
 Wall-clock seconds in this process (imports and the comfort filter design already paid by
 the first figure), with the CPU seconds beside them: the machines are shared, and CPU time is

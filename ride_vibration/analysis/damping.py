@@ -1,4 +1,5 @@
-"""The suspension damping that minimises carbody vibration: objective maps and an optimiser.
+"""
+The suspension damping that minimises carbody vibration: objective maps and an optimiser.
 
 Objective (one number per speed and damping pair): a weighted band r.m.s. of the carbody
 acceleration PSD of eq 45 on a track spectrum (default the paper's high-quality ORE track),
@@ -84,7 +85,7 @@ class Objective:
 
     @property
     def unit(self) -> str:
-        """Unit of the objective's value."""
+        """Return the unit of the objective's value."""
         return OBJECTIVES[self.kind]
 
     def frequencies(self) -> np.ndarray:
@@ -112,7 +113,8 @@ class Objective:
 
 @dataclasses.dataclass(frozen=True)
 class CarbodyTransfer:
-    """Speed-independent carbody transfer for several damping pairs at frequencies ``f_hz``.
+    """
+    Speed-independent carbody transfer for several damping pairs at frequencies ``f_hz``.
 
     ``symmetric[d, k]`` (2 × 2) maps the symmetric inputs [η₁⁺, η₂⁺] to [p₁⁺, p₂⁺] = [z_c, T₂]
     at f_hz[k] for damping pair d; ``antisymmetric`` likewise maps [η₁⁻, η₂⁻] to [θ_c, T₃].
@@ -125,7 +127,8 @@ class CarbodyTransfer:
 
 
 def _transfer(system: Subsystem, omega: np.ndarray) -> np.ndarray:
-    """Return p₁, p₂ per unit system input, (n, 2, 2), by modal superposition.
+    """
+    Return p₁, p₂ per unit system input, (n, 2, 2), by modal superposition.
 
     ẋ = A x + B u with x = [p, ṗ]; A = V Λ V⁻¹ gives p(ω) = V₁₂ (iω − Λ)⁻¹ V⁻¹B: one 2n × 2n
     eigenproblem instead of a solve per frequency (the direct solve of ``model.response`` is
@@ -158,7 +161,8 @@ def carbody_transfer(params: VehicleParams, pairs: Sequence[tuple[float, float]]
 def point_responses(params: VehicleParams, transfer: CarbodyTransfer,
                     speeds_mps: Sequence[float],
                     split: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-    """Return H̄_c of eq 41 at the POINTS, shaped (pairs, speeds, 3, frequencies).
+    """
+    Return H̄_c of eq 41 at the POINTS, shaped (pairs, speeds, 3, frequencies).
 
     With ``split`` return the symmetric and antisymmetric parts separately (they add to H̄_c).
     """
@@ -190,7 +194,8 @@ def _objective_values(params: VehicleParams, pairs: Sequence[tuple[float, float]
 def objective_map(params: VehicleParams, speeds_mps: Sequence[float],
                   zeta_c: Sequence[float], zeta_b: Sequence[float] | None = None,
                   objective: Objective = Objective()) -> np.ndarray:
-    """Return the objective over ζ_c × speed, or ζ_b × ζ_c × speed when ``zeta_b`` is given.
+    """
+    Return the objective over ζ_c × speed, or ζ_b × ζ_c × speed when ``zeta_b`` is given.
 
     Without ``zeta_b`` the vehicle's own ζ_b is held.
     """

@@ -1,4 +1,5 @@
-"""The paper's Figs 2-5 and its findings, each measured as a number on this implementation.
+"""
+The paper's Figs 2-5 and its findings, each measured as a number on this implementation.
 
 Conventions (the paper leaves them open; held fixed here):
 

@@ -1,4 +1,5 @@
-"""Measured acceleration PSDs (Welch) against the model's (eq 45), in third-octave band powers.
+"""
+Measured acceleration PSDs (Welch) against the model's (eq 45), in third-octave band powers.
 
 Welch: Hann window, 50 % overlap, the record's mean removed, one-sided density in
 (m/s²)²/Hz, so that ∫ PSD df is the variance. The theory is one-sided too
@@ -54,7 +55,8 @@ class WelchPSD:
 
 
 def welch_psd(a: np.ndarray, fs: float, segment_s: float = 20.0) -> WelchPSD:
-    """Return the Welch PSD of each column of ``a`` (n, channels), m/s², sampled at ``fs``.
+    """
+    Return the Welch PSD of each column of ``a`` (n, channels), m/s², sampled at ``fs``.
 
     Segments are the power of two nearest ``segment_s``·fs samples, at most a quarter of the
     record (so that at least 7 segments are averaged at 50 % overlap).
@@ -87,7 +89,8 @@ def third_octave_bands(fmin: float, fmax: float) -> tuple[np.ndarray, np.ndarray
 
 
 def measured_band_power(welch: WelchPSD, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Return ∫ PSD df over each band, (channels, bands), bins as cells of width fs/nperseg.
+    """
+    Return ∫ PSD df over each band, (channels, bands), bins as cells of width fs/nperseg.
 
     A bin's cell [f − Δf/2, f + Δf/2] counts with the fraction of it inside the band.
     """

@@ -1,4 +1,5 @@
-"""Offline analysis of a session bag: PSD against the model, comfort over time, a summary.
+"""
+Offline analysis of a session bag: PSD against the model, comfort over time, a summary.
 
 Reads the carbody accelerations and the speed (columnar fast path), computes per point the
 Welch PSD, its third-octave band powers against eq 45 at the session's mean speed on an

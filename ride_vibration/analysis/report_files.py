@@ -1,4 +1,5 @@
-"""The files of ``analyze``: summary.json, CSV tables and PNG plots of an :class:`Analysis`.
+"""
+The files of ``analyze``: summary.json, CSV tables and PNG plots of an :class:`Analysis`.
 
 - ``summary.json``: the summary (what ``--json`` prints);
 - ``psd.csv``: frequency_hz, then per point measured, theory (and resimulated) PSD,

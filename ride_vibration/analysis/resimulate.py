@@ -1,4 +1,5 @@
-"""Re-run the model on a recorded session's inputs: the damping what-if of ``analyze``.
+"""
+Re-run the model on a recorded session's inputs: the damping what-if of ``analyze``.
 
 Speed → chainage and the recorded profile → axle inputs exactly as the node does
 (:func:`ride_vibration.analysis.session.run_model`), on the node's step grid anchored at the

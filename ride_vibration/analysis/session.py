@@ -1,4 +1,5 @@
-"""Synthetic sessions, ROS-free: what telemetry_sim and the node would publish, as arrays.
+"""
+Synthetic sessions, ROS-free: what telemetry_sim and the node would publish, as arrays.
 
 A session is the node's computation done offline, in blocks (:class:`BlockSimulator`, not
 the streaming stepper), with the node's timing rules (``pipeline.py``):
@@ -67,7 +68,8 @@ class SpeedProfile:
 
     @classmethod
     def from_csv(cls, path: str | pathlib.Path) -> SpeedProfile:
-        """Read a CSV with a header: ``t`` (s) and ``speed_kmh`` or ``speed_mps``.
+        """
+        Read a CSV with a header: ``t`` (s) and ``speed_kmh`` or ``speed_mps``.
 
         t must be finite and strictly increasing, speeds finite and >= 0; other columns are
         ignored. Errors are one line naming the file and row.
@@ -178,7 +180,8 @@ def step_times(t0_ns: int, n_steps: int, model_rate: int) -> np.ndarray:
 
 def step_chainage(steps_ns: np.ndarray, speed_ns: np.ndarray, speed_mps: np.ndarray,
                   origin_m: float, model_rate: int) -> np.ndarray:
-    """Return the carbody-centre chainage at each model step (speed held, zero-order).
+    """
+    Return the carbody-centre chainage at each model step (speed held, zero-order).
 
     s_0 = origin, s_(k+1) = s_k + v_k/model_rate with v_k the last speed stamped at or before
     t_k (0 before the first one: the node does not start before a speed).
@@ -191,7 +194,8 @@ def step_chainage(steps_ns: np.ndarray, speed_ns: np.ndarray, speed_mps: np.ndar
 
 def run_model(params: VehicleParams, config: PipelineConfig, steps_ns: np.ndarray,
               chainage_m: np.ndarray, profile: ProfileBuffer) -> ModelRun:
-    """Run the model over the steps (stamps, centre chainage) on a profile; decimate as the node.
+    """
+    Run the model over the steps (stamps, centre chainage) on a profile; decimate as the node.
 
     Exact ZOH steps (:class:`BlockSimulator`) from rest at the model rate; every
     ``config.decimation``-th step from the first is an output sample.
@@ -270,7 +274,8 @@ def _check(opt: SessionOptions) -> None:
 
 def _profile_schedule(opt: SessionOptions, x: np.ndarray, steps_ns: np.ndarray,
                       s: np.ndarray, lead: float) -> tuple[np.ndarray, int]:
-    """Return each profile sample's publication stamp and how many samples were published.
+    """
+    Return each profile sample's publication stamp and how many samples were published.
 
     A segment is the samples of one stamp (stamps grow from one segment to the next).
 

@@ -1,4 +1,5 @@
-"""Sessions in bags: write a simulated session, read a recorded one's inputs and outputs.
+"""
+Sessions in bags: write a simulated session, read a recorded one's inputs and outputs.
 
 Writing uses the bag writer's vectorized CDR rows for the fixed-layout messages (speed,
 accelerations, single profile samples) and its serializer for the rest (profile segments,
@@ -46,7 +47,8 @@ def session_description(session: Session) -> dict:
 
 def write_session(session: Session, path: os.PathLike | str,
                   compression: str | None = 'zstd') -> dict[str, int]:
-    """Write a session as the rosbag2 bag that recording telemetry_sim and the node would give.
+    """
+    Write a session as the rosbag2 bag that recording telemetry_sim and the node would give.
 
     Return the message count per topic.
     """
@@ -250,7 +252,8 @@ def read_profile(reader: BagReader) -> tuple[np.ndarray, np.ndarray]:
 
 
 def model_settings(reader: BagReader) -> dict[str, float]:
-    """Return the node's last reported model_rate_hz, zeta_b, zeta_c ({} if not recorded).
+    """
+    Return the node's last reported model_rate_hz, zeta_b, zeta_c ({} if not recorded).
 
     From the ``model and clock`` status on /diagnostics (the live node and simulate both
     publish it); else from a simulated bag's custom_data.

@@ -91,7 +91,8 @@ def _recorder_process(directory: pathlib.Path, count: int, rate_hz: float) -> di
 
 def bench_bag(count: int = 1_000_000, hour_fraction: float = 0.1,
               process_count: int = 15_000, process_rate_hz: float = 3000.0) -> dict:
-    """Measure bag write and read speeds; return a flat dict of figures.
+    """
+    Measure bag write and read speeds; return a flat dict of figures.
 
     - ``record_msgs_per_s``: the recorder's write path (``BagWriter.write`` of CDR bytes,
       one call a message, its chunk size) for ``count`` AccelStamped, no middleware.

@@ -1,4 +1,5 @@
-"""Message definitions and type hashes for MCAP schemas, without rclpy.
+"""
+Message definitions and type hashes for MCAP schemas, without rclpy.
 
 The schema text is built as rosbag2's MCAP plugin builds it: the type's own ``.msg`` file from
 its package's share folder, then each dependency once, after a line of 80 ``=`` and

@@ -1,4 +1,5 @@
-"""Repair a bag whose writer was killed, so that every tool can read it again.
+"""
+Repair a bag whose writer was killed, so that every tool can read it again.
 
 A recorder killed with SIGKILL (or a crash, or a power cut) leaves MCAP files without summary
 and footer, and no ``metadata.yaml``: ``ros2 bag info`` and most readers refuse such a bag.

@@ -25,7 +25,8 @@ def default_bag_name(now: datetime.datetime | None = None) -> str:
 
 
 class BagWriter:
-    """Write a rosbag2 directory in MCAP storage (chunked, optionally zstd, optionally split).
+    """
+    Write a rosbag2 directory in MCAP storage (chunked, optionally zstd, optionally split).
 
     Use as a context manager::
 
@@ -173,7 +174,8 @@ class BagWriter:
     def add_topic(self, name: str, msgtype: str,
                   qos: QosProfile | Sequence[QosProfile] | None = None,
                   msgdef: tuple[str, str] | None = None, rihs01: str | None = None) -> None:
-        """Declare a topic: its type, the QoS profiles its publishers offered.
+        """
+        Declare a topic: its type, the QoS profiles its publishers offered.
 
         ``msgdef`` is (encoding, text) of the schema, by default found from the type name
         (installed .msg files, else the Jazzy typestore); ``rihs01`` the type hash.

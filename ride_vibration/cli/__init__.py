@@ -1,4 +1,5 @@
-"""The ``ride-vibration`` command: one subcommand per module of this package.
+"""
+The ``ride-vibration`` command: one subcommand per module of this package.
 
 Each subcommand module defines ``add_parser(subparsers)`` (which sets ``func`` on its parser)
 and a ``run(args) -> int``. Errors meant for the user (:class:`RideVibrationError`, bad

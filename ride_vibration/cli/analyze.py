@@ -1,4 +1,5 @@
-"""``ride-vibration analyze``: PSD against the model, comfort over time, plots and a summary.
+"""
+``ride-vibration analyze``: PSD against the model, comfort over time, plots and a summary.
 
 Reads a session bag (recorded from the node or written by ``simulate``) without ROS and
 writes summary.json, CSV tables and PNG plots into ``--out`` (see

@@ -1,4 +1,5 @@
-"""``ride-vibration bench``: the project's performance figures, as a table or JSON.
+"""
+``ride-vibration bench``: the project's performance figures, as a table or JSON.
 
 A benchmark, not a timed test: these machines are shared and noisy, so each figure comes with
 the peer it should be compared against, measured in the same run.

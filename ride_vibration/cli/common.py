@@ -15,7 +15,7 @@ from ride_vibration.errors import RideVibrationError
 
 
 def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
+    """Parse a finite number > 0 (an argparse type)."""
     value = finite_float(text)
     if value <= 0:
         raise argparse.ArgumentTypeError(f'must be > 0, got {text!r}')
@@ -23,7 +23,7 @@ def positive_float(text: str) -> float:
 
 
 def non_negative_float(text: str) -> float:
-    """argparse type: a finite number >= 0."""
+    """Parse a finite number >= 0 (an argparse type)."""
     value = finite_float(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f'must be >= 0, got {text!r}')
@@ -31,7 +31,7 @@ def non_negative_float(text: str) -> float:
 
 
 def finite_float(text: str) -> float:
-    """argparse type: a finite number."""
+    """Parse a finite number (an argparse type)."""
     try:
         value = float(text)
     except ValueError:
@@ -42,7 +42,7 @@ def finite_float(text: str) -> float:
 
 
 def float_list(text: str) -> list[float]:
-    """argparse type: comma-separated positive finite numbers, e.g. ``1,2.5,8``."""
+    """Parse comma-separated positive finite numbers, e.g. ``1,2.5,8`` (an argparse type)."""
     items = [item.strip() for item in text.split(',') if item.strip()]
     if not items:
         raise argparse.ArgumentTypeError('expected comma-separated numbers')
@@ -71,7 +71,7 @@ def add_frequency_arguments(parser: argparse.ArgumentParser, fmin: float = 0.1,
 
 
 def frequencies(args: argparse.Namespace) -> np.ndarray:
-    """The frequency grid asked for by :func:`add_frequency_arguments`."""
+    """Return the frequency grid asked for by :func:`add_frequency_arguments`."""
     if args.freqs is not None:
         return np.asarray(args.freqs, dtype=float)
     if args.fmax <= args.fmin:

@@ -19,7 +19,7 @@ from ride_vibration.track.spectra import TRACK_NAMES
 
 
 def speed_range(text: str) -> list[float]:
-    """argparse type: ``START:STOP:STEP`` (inclusive) or ``V1,V2,...`` in km/h."""
+    """Parse ``START:STOP:STEP`` (inclusive) or ``V1,V2,...`` in km/h (an argparse type)."""
     try:
         if ':' not in text:
             values = [float(item) for item in text.split(',') if item.strip()]
@@ -37,7 +37,7 @@ def speed_range(text: str) -> list[float]:
 
 
 def ratio_range(text: str) -> tuple[float, float]:
-    """argparse type: ``A:B`` with 0 <= A < B <= 10."""
+    """Parse ``A:B`` with 0 <= A < B <= 10 (an argparse type)."""
     try:
         low, high = (float(item) for item in text.split(':'))
     except ValueError:

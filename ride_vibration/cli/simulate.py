@@ -1,4 +1,5 @@
-"""``ride-vibration simulate``: a synthetic session written straight to a bag, no ROS needed.
+"""
+``ride-vibration simulate``: a synthetic session written straight to a bag, no ROS needed.
 
 The bag holds what recording telemetry_sim and the node would give (see
 :mod:`ride_vibration.analysis.session`): speed, the track profile, the three carbody

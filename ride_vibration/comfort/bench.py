@@ -20,7 +20,8 @@ def _best(function, repeats: int) -> float:
 
 
 def bench_comfort(repeats: int = 3) -> dict[str, float]:
-    """Return the comfort timings (best of ``repeats``), in seconds or microseconds.
+    """
+    Return the comfort timings (best of ``repeats``), in seconds or microseconds.
 
     - comfort_hour_s: Wb weighting + Cc_z + N_MV,z + Sperling Wz (spectral form) over one hour
       at 1 kHz, batch (target ≤ 1 s);

@@ -37,7 +37,8 @@ def en12299_class(n: float | None) -> str | None:
 
 
 def sperling_class(wz: float | None, rule: str = 'ceil') -> str | None:
-    """Return the Sperling label of ``wz`` (None for None or nan).
+    """
+    Return the Sperling label of ``wz`` (None for None or nan).
 
     The scale gives meanings at marks only; between two marks 'ceil' (default, the cautious
     reading) takes the worse mark (Wz = 2.4 is 'satisfactory', above 4.5 'dangerous'),

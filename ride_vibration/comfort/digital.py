@@ -1,4 +1,5 @@
-"""Causal digital realisations of analog weighting filters, run in blocks with carried state.
+"""
+Causal digital realisations of analog weighting filters, run in blocks with carried state.
 
 Design ("fixed-pole least squares"): every analog pole p is mapped exactly to z = exp(p/fs),
 so the digital filter decays, rings and warms up exactly like the analog one; the analog
@@ -50,7 +51,8 @@ class DigitalDesign:
     slowest_decay_per_s: float
 
     def warmup_s(self, tolerance: float) -> float:
-        """Return the time after which a start-up transient has decayed to ``tolerance``.
+        """
+        Return the time after which a start-up transient has decayed to ``tolerance``.
 
         The slowest pole decays as exp(−σt), σ its (exactly mapped) analog decay rate; the
         FIR part of the numerator adds its own length.
@@ -76,7 +78,8 @@ def check_fs(fs: float) -> float:
 
 def fit_digital(response: Callable[[np.ndarray], np.ndarray], poles: np.ndarray,
                 n_dc_zeros: int, fs: float) -> DigitalDesign:
-    """Return the fixed-pole least-squares digital realisation of an analog filter.
+    """
+    Return the fixed-pole least-squares digital realisation of an analog filter.
 
     ``response(f_hz)`` is the analog complex response, ``poles`` its s-plane poles (rad/s),
     ``n_dc_zeros`` the multiplicity of its zero at s = 0.
@@ -114,7 +117,8 @@ def fit_digital(response: Callable[[np.ndarray], np.ndarray], poles: np.ndarray,
 
 
 class CausalFilter:
-    """A digital filter run in blocks of any length; the state carries across blocks.
+    """
+    A digital filter run in blocks of any length; the state carries across blocks.
 
     Feeding a record in pieces gives bit-for-bit the output of one call on the whole record
     (scipy.signal.sosfilt with its state ``zi`` carried).

@@ -1,4 +1,5 @@
-"""Streaming ride comfort of one vertical acceleration signal (EN 12299, Sperling).
+"""
+Streaming ride comfort of one vertical acceleration signal (EN 12299, Sperling).
 
 Estimators, all fed by :meth:`ComfortMonitor.update` in blocks of any length:
 
@@ -120,7 +121,8 @@ class ComfortMonitor:
         self._queue_n = max(1, round(_QUEUE_S * self.fs))
 
     def update(self, samples: np.ndarray) -> None:
-        """Add vertical acceleration samples (m/s², any block length, including 1).
+        """
+        Add vertical acceleration samples (m/s², any block length, including 1).
 
         Small blocks are queued and processed together once ``_QUEUE_S`` of samples is
         waiting (or at the next :meth:`snapshot` / :meth:`process`): the values are those of
@@ -132,7 +134,8 @@ class ComfortMonitor:
             self._advance(self._flush())
 
     def process(self, samples: np.ndarray) -> ComfortUpdate:
-        """Add samples; return the Cc_z and N_MV,z values completed by them.
+        """
+        Add samples; return the Cc_z and N_MV,z values completed by them.
 
         Values completed inside earlier :meth:`update` calls are not returned again (they
         are in :meth:`snapshot`); a caller that wants every value uses process only.

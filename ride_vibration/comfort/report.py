@@ -1,4 +1,5 @@
-"""Batch ride comfort of a whole vertical acceleration record (the CLI, offline analysis).
+"""
+Batch ride comfort of a whole vertical acceleration record (the CLI, offline analysis).
 
 The record runs through :class:`~ride_vibration.comfort.monitor.ComfortMonitor` in chunks, so
 batch and streaming give identical values by construction; this module only collects every
@@ -21,7 +22,8 @@ _CHUNK = 1 << 18  # samples per monitor call: bounded temporaries for long recor
 
 @dataclass(frozen=True, eq=False)
 class ComfortReport:
-    """Comfort indices of one record; times in s from its first sample, accelerations m/s².
+    """
+    Comfort indices of one record; times in s from its first sample, accelerations m/s².
 
     ``en12299_class`` is the class of the last complete block's N_MV,z (or of the partial
     value when no block is complete; ``class_source`` says which); every block's class is in
@@ -76,7 +78,8 @@ class ComfortReport:
 
 def comfort_report(a: np.ndarray, fs: float, weighting: str = 'wb-en12299',
                    window_s: float = 5.0, step_s: float = 1.0, **options: Any) -> ComfortReport:
-    """Return the comfort indices of the record ``a`` (m/s², sampled at ``fs`` Hz).
+    """
+    Return the comfort indices of the record ``a`` (m/s², sampled at ``fs`` Hz).
 
     ``options`` go to :class:`ComfortMonitor` (sperling_method, sperling_segment_s,
     warmup_tolerance, sperling_rule). A record shorter than one Cc_z window is an error.

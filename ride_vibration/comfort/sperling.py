@@ -1,4 +1,5 @@
-"""Sperling ride index Wz (vertical), in its per-component and its spectral (filter) form.
+"""
+Sperling ride index Wz (vertical), in its per-component and its spectral (filter) form.
 
 Per component (Sperling; UIC/ORE practice): a tone of **peak** amplitude b (cm/s²) at f (Hz)
 scores Wz = 0.896·(b³·F(f)/f)^(1/10) with the vertical correction F(f) = 0.325·f² (0.5–5.9 Hz),

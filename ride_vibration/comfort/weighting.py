@@ -1,4 +1,5 @@
-"""Frequency weightings Wb (EN 12299 and ISO 8041 variants), Wd, Wk, Wc: analog and digital.
+"""
+Frequency weightings Wb (EN 12299 and ISO 8041 variants), Wd, Wk, Wc: analog and digital.
 
 Analog definition (ISO 2631-1:1997 Annex A, ISO 8041-1 §5.6, EN 12299 Annex A), s = j·2πf:
 H(s) = K · Hh · Hl · Ht · Hs with the band limits Hh (high-pass, f1, Q = 1/√2) and Hl

@@ -1,4 +1,5 @@
-"""Block and window sums of squares whose values do not depend on how the data was split.
+"""
+Block and window sums of squares whose values do not depend on how the data was split.
 
 Streaming must equal batch exactly, so every sum is formed in a fixed order: squares are
 summed per block of ``n`` consecutive samples (one row-wise reduction over a complete
@@ -44,7 +45,8 @@ class BlockSums:
 
 
 class WindowSums:
-    """Sums of ``k`` consecutive block sums, one window every ``step`` blocks.
+    """
+    Sums of ``k`` consecutive block sums, one window every ``step`` blocks.
 
     Windows end after blocks k, k + step, k + 2·step, … (counted from the first block).
     """

@@ -1,4 +1,5 @@
-"""Mass, damping, stiffness and input matrices of the paper's equations of motion.
+"""
+Mass, damping, stiffness and input matrices of the paper's equations of motion.
 
 The 22 equations split into a symmetric and an antisymmetric 10-DOF system (eqs 14-23 and
 24-33, coordinates p₁±…p₁₀± defined before eq 14) and the decoupled longitudinal wheelset
@@ -51,7 +52,7 @@ class Subsystem:
 
     @property
     def size(self) -> int:
-        """Number of degrees of freedom."""
+        """Return the number of degrees of freedom."""
         return len(self.dofs)
 
 

@@ -1,4 +1,5 @@
-"""Carbody bending: free-free Euler-Bernoulli beam modes (paper eqs 3-6 and 35).
+"""
+Carbody bending: free-free Euler-Bernoulli beam modes (paper eqs 3-6 and 35).
 
 The carbody coordinate x runs from the front end (x = 0) to the rear (x = L). Mode shapes are
 eq 5 exactly, not normalised; physical results do not depend on the normalisation, but the
@@ -22,7 +23,8 @@ _GAUSS_X, _GAUSS_W = leggauss(64)
 
 
 def mode_shape(n: int, beta: float, L: float, x: np.ndarray, derivative: int = 0) -> np.ndarray:
-    """Return X_n(x) of eq 5, or its first or second derivative in x.
+    """
+    Return X_n(x) of eq 5, or its first or second derivative in x.
 
     X_n = sin βx + sinh βx − r (cos βx + cosh βx), r = (sin βL − sinh βL)/(cos βL − cosh βL).
     """
@@ -68,7 +70,8 @@ class BendingMode:
 
 @dataclasses.dataclass(frozen=True)
 class CarbodyModes:
-    """The two bending modes kept by the paper and their coupling at the bogies.
+    """
+    The two bending modes kept by the paper and their coupling at the bogies.
 
     ε⁺ = X₂(l1) = X₂(l2), λ⁺ = −X₂′(l1) = X₂′(l2), ε⁻ = X₃(l1) = −X₃(l2),
     λ⁻ = −X₃′(l1) = −X₃′(l2) (model-notes.md; l1 = L/2 − a_c, l2 = L/2 + a_c).
@@ -83,7 +86,8 @@ class CarbodyModes:
 
 
 def carbody_modes(params: VehicleParams) -> CarbodyModes:
-    """Compute the bending modes of eqs 5, 6 and 35 and the ε±, λ± of eqs 14-33.
+    """
+    Compute the bending modes of eqs 5, 6 and 35 and the ε±, λ± of eqs 14-33.
 
     The structural damping μ is not given by the paper: c_m2 = 2ζ_m√(k_m2·m_m2) from the
     damping ratio ζ_m of mode 2, and c_m3 = (c_m2/k_m2)·k_m3, the stiffness-proportional

@@ -27,7 +27,8 @@ def best_of(func: Callable[[], object], repeats: int) -> float:
 
 
 def bench_model(lsim_seconds: float = 60.0) -> dict[str, float | str]:
-    """Time the block simulator on one hour at 1 kHz, lsim, the stepper and the FRF.
+    """
+    Time the block simulator on one hour at 1 kHz, lsim, the stepper and the FRF.
 
     ``lsim`` runs ``lsim_seconds`` of the same system and input (ZOH, the same
     discretisation) and is scaled linearly to an hour; the output says so.

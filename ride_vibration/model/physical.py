@@ -1,4 +1,5 @@
-"""An independent second assembly of the model from its elements, in physical coordinates.
+"""
+An independent second assembly of the model from its elements, in physical coordinates.
 
 A cross-check of the printed equations 14-34 (issue 2). The vehicle-track model is written in
 the 22 physical generalised coordinates ``COORDS``. Every spring/damper is an element whose
@@ -131,7 +132,8 @@ def elements(params: VehicleParams) -> list[Element]:
 
 
 def mass_matrix(params: VehicleParams) -> np.ndarray:
-    """Return the 22×22 mass matrix of the kinetic energy.
+    """
+    Return the 22×22 mass matrix of the kinetic energy.
 
     The carbody block is diag(m_c, J_c, m_m2, m_m3): for a free-free uniform beam the bending
     modes are orthogonal to the rigid modes 1 and (L/2 − x) and to each other.
@@ -159,7 +161,8 @@ def _axles(kind: str, signs: tuple[int, ...], scale: float) -> dict[str, float]:
 
 
 def p_transform() -> np.ndarray:
-    """Return T (22×22) with p = T q: the p-definitions before eq 14, then eq 34's x_j − x_j+1.
+    """
+    Return T (22×22) with p = T q: the p-definitions before eq 14, then eq 34's x_j − x_j+1.
 
     Rows: p₁⁺..p₁₀⁺ (``SYMMETRIC``), p₁⁻..p₁₀⁻ (``ANTISYMMETRIC``), x_o1 − x_o2, x_o3 − x_o4.
     """
@@ -186,7 +189,8 @@ def p_transform() -> np.ndarray:
 
 
 def excitation_modes() -> np.ndarray:
-    """Return P (4×4) with [η₁⁺, η₂⁺, η₁⁻, η₂⁻] = P·[η₁..η₄] (eqs 36-37, labels as model-notes).
+    """
+    Return P (4×4) with [η₁⁺, η₂⁺, η₁⁻, η₂⁻] = P·[η₁..η₄] (eqs 36-37, labels as model-notes).
 
     η₁⁺, η₂⁺ drive the symmetric system, η₁⁻, η₂⁻ the antisymmetric one.
     """
@@ -195,7 +199,8 @@ def excitation_modes() -> np.ndarray:
 
 def to_p_coordinates(system: PhysicalSystem) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                       np.ndarray]:
-    """Return (M_p, C_p, K_p, F_p): Lagrange's equations in p = T q.
+    """
+    Return (M_p, C_p, K_p, F_p): Lagrange's equations in p = T q.
 
     With q = T⁻¹p the energies become quadratic forms in p: M_p = T⁻ᵀ M T⁻¹ (likewise C, K)
     and F_p = T⁻ᵀ F, still on the physical η = [η₁..η₄]; F_p·P⁻¹ is on the η± of eqs 36-37.

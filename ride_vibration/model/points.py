@@ -1,4 +1,5 @@
-"""Where the model meets the world: axle inputs in, carbody points out (eqs 2, 36-37, 41-44).
+"""
+Where the model meets the world: axle inputs in, carbody points out (eqs 2, 36-37, 41-44).
 
 The four axle irregularities η₁…η₄ (axle 1 leads; eq 2 positions) combine into the two inputs
 of each system (eqs 36-37, with model-notes' label swap: η₁⁺, η₂⁺ drive the symmetric
@@ -27,7 +28,8 @@ def point_positions(params: VehicleParams) -> np.ndarray:
 
 def point_weights(params: VehicleParams, modes: CarbodyModes,
                   x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return the weights of (p₁⁺, p₂⁺) and (p₁⁻, p₂⁻) in w(x), eq 41, each shaped (n, 2).
+    """
+    Return the weights of (p₁⁺, p₂⁺) and (p₁⁻, p₂⁻) in w(x), eq 41, each shaped (n, 2).
 
     Symmetric: w = z_c + X₂(x)T₂; antisymmetric: w = (L/2 − x)θ_c + X₃(x)T₃. At the centre
     X₃(L/2) = 0 (eq 43); above the bogies the lever arm is ±a_c (eq 44).
@@ -42,7 +44,8 @@ def point_weights(params: VehicleParams, modes: CarbodyModes,
 
 def harmonic_system_inputs(params: VehicleParams, omega: np.ndarray,
                            speed: float) -> tuple[np.ndarray, np.ndarray]:
-    """Return the complex system inputs for a unit harmonic η = e^{iωt} under the centre.
+    """
+    Return the complex system inputs for a unit harmonic η = e^{iωt} under the centre.
 
     By eq 2 axle j sees e^{iω(t + d_j/V)}, d = (a_c ± a_b, −a_c ± a_b); eqs 36-37 give
     η₁⁺ = cos(ωa_c/V)cos(ωa_b/V), η₂⁺ = −sin(ωa_c/V)sin(ωa_b/V),

@@ -1,4 +1,5 @@
-"""Frequency response of the carbody and its acceleration PSD (eqs 1, 2, 36-37, 41-45).
+"""
+Frequency response of the carbody and its acceleration PSD (eqs 1, 2, 36-37, 41-45).
 
 The excitation is a harmonic irregularity η = η₀cos(2πx/Λ) under the carbody centre (eq 1),
 seen by the axles with the delays of eq 2; at speed V it is a harmonic of ω = 2πV/Λ. The
@@ -19,7 +20,8 @@ from ride_vibration.params import VehicleParams
 
 
 def _carbody_response(system: Subsystem, omega: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-    """Return p₁, p₂ of (K − ω²M + iωC) p = E u(ω) for every ω, shaped (n, 2).
+    """
+    Return p₁, p₂ of (K − ω²M + iωC) p = E u(ω) for every ω, shaped (n, 2).
 
     Solved through the eigenvectors of the first-order form [[0, I], [−M⁻¹K, −M⁻¹C]], once
     per call, so each frequency costs a diagonal scaling instead of a 10×10 solve.
@@ -46,7 +48,8 @@ def _check(speed: float, f_hz: np.ndarray) -> np.ndarray:
 
 def displacement_response(params: VehicleParams, speed: float, f_hz: np.ndarray,
                           x: np.ndarray | None = None) -> np.ndarray:
-    """Return H̄_c(x, ω) of eq 41, complex, shaped (len(x), len(f)); m per m of η₀.
+    """
+    Return H̄_c(x, ω) of eq 41, complex, shaped (len(x), len(f)); m per m of η₀.
 
     ``x`` defaults to the centre, the front and the rear bogie (eqs 43, 44). Eq 45's ω⁴
     and the PSD follow from this; the antisymmetric part vanishes at the centre.
@@ -71,7 +74,8 @@ def acceleration_response(params: VehicleParams, speed: float, f_hz: np.ndarray,
 
 def acceleration_psd(params: VehicleParams, speed: float, f_hz: np.ndarray, spectrum,
                      x: np.ndarray | None = None) -> np.ndarray:
-    """Return the one-sided carbody acceleration PSD of eq 45 per Hz, (m/s²)²/Hz.
+    """
+    Return the one-sided carbody acceleration PSD of eq 45 per Hz, (m/s²)²/Hz.
 
     G_ca = ω⁴ G |H̄_c|² (eq 45), with the track PSD G of eq 39-40 taken per Hz
     (``spectrum.G_f``), so that ∫ G_ca df over f ≥ 0 is the acceleration variance.

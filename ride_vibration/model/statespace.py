@@ -1,4 +1,5 @@
-"""State space of the vehicle-track model: exact discretisation, streaming and block runs.
+"""
+State space of the vehicle-track model: exact discretisation, streaming and block runs.
 
 Each 10-DOF system (eqs 14-33) becomes ẋ = A x + B u, x = [p, ṗ], with u the four axle
 irregularities η₁…η₄ (eq 2 order, axle 1 leading) mapped to the system inputs by eqs 36-37.
@@ -113,7 +114,8 @@ def _check_inputs(eta: np.ndarray) -> np.ndarray:
 
 
 class StreamingStepper:
-    """One exact step at a time, state kept: the node's real-time path.
+    """
+    One exact step at a time, state kept: the node's real-time path.
 
     ``step`` returns the accelerations of the state before the step (y[k] = C x[k] + D u[k])
     and then advances x. Changing damping re-discretises and keeps the physical state
@@ -137,7 +139,7 @@ class StreamingStepper:
 
     @property
     def params(self) -> VehicleParams:
-        """The parameters of the current discretisation."""
+        """Return the parameters of the current discretisation."""
         return self._params
 
     @property
@@ -147,12 +149,12 @@ class StreamingStepper:
 
     @property
     def model(self) -> DiscreteModel:
-        """The current discrete model."""
+        """Return the current discrete model."""
         return self._model
 
     @property
     def state(self) -> np.ndarray:
-        """A copy of the physical state x = [p⁺, ṗ⁺, p⁻, ṗ⁻]."""
+        """Return a copy of the physical state x = [p⁺, ṗ⁺, p⁻, ṗ⁻]."""
         return self._v[:self._n].copy()
 
     @state.setter
@@ -190,7 +192,8 @@ class StreamingStepper:
 
 
 class BlockSimulator:
-    """Long records, vectorised: the discrete recursion lifted to blocks of N steps.
+    """
+    Long records, vectorised: the discrete recursion lifted to blocks of N steps.
 
     Over a block, x[k+n] = Adⁿ x[k] + Σ_{j<n} Ad^(n−1−j) Bd u[k+j], so the outputs of every
     block are two matrix products (one with the block's start state, one with its inputs)
@@ -224,7 +227,7 @@ class BlockSimulator:
 
     @property
     def state(self) -> np.ndarray:
-        """The physical state x carried to the next sample."""
+        """Return the physical state x carried to the next sample."""
         return self._x.copy()
 
     @state.setter

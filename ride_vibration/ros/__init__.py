@@ -9,7 +9,8 @@ from typing import Callable, Sequence
 
 def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | None = None,
              on_exit: Callable[[object], None] | None = None) -> int:
-    """Spin ``make_node()`` until SIGINT or SIGTERM; return the process exit code.
+    """
+    Spin ``make_node()`` until SIGINT or SIGTERM; return the process exit code.
 
     0 on a clean stop by either signal (no traceback: rclpy's handlers shut the context
     down, so a callback that was publishing at that instant may see an invalid context);

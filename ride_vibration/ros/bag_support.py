@@ -52,7 +52,8 @@ def _duration(pair: tuple[int, int]) -> Duration:
 
 
 def rclpy_qos(recorded: list[QosProfile], depth: int) -> QoSProfile:
-    """Return the QoS to offer when replaying a topic recorded with these offers.
+    """
+    Return the QoS to offer when replaying a topic recorded with these offers.
 
     Like ``ros2 bag play``: the recorded reliability and durability if all publishers agreed
     (else reliable, volatile), keep-last ``depth``; deadline, lifespan and liveliness as

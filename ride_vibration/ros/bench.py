@@ -1,4 +1,5 @@
-"""Bench of the live node: CPU, lag and dropped inputs with real processes over DDS.
+"""
+Bench of the live node: CPU, lag and dropped inputs with real processes over DDS.
 
 ``bench_node()`` starts ``ride_vibration_node`` (model 1 kHz, output 200 Hz) and
 ``telemetry_sim`` (speed at 50 Hz, one PointStamped profile sample per 0.111 m at 200 km/h,

@@ -1,4 +1,5 @@
-"""``ride_comfort`` statuses: one DiagnosticStatus per carbody point from the comfort monitor.
+"""
+``ride_comfort`` statuses: one DiagnosticStatus per carbody point from the comfort monitor.
 
 Level, message and values follow ``topics.comfort_content`` (by EN 12299 class); STALE before
 the model has produced any output.

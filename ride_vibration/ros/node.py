@@ -1,4 +1,5 @@
-"""``ride_vibration_node``: live carbody accelerations and ride comfort from speed and track.
+"""
+``ride_vibration_node``: live carbody accelerations and ride comfort from speed and track.
 
 Subscribes ``speed`` (geometry_msgs/TwistStamped), ``track/vertical_irregularity``
 (geometry_msgs/PointStamped) and ``track/vertical_profile`` (sensor_msgs/PointCloud2);

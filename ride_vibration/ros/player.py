@@ -1,4 +1,5 @@
-"""``replay``: publish a bag's messages with their original timing, optionally with /clock.
+"""
+``replay``: publish a bag's messages with their original timing, optionally with /clock.
 
 Each message is published (as its CDR bytes, no deserialization) when the wall clock since
 the start, times ``--rate``, reaches its log time since the bag's first message plus

@@ -1,4 +1,5 @@
-"""``record``: write topics to a rosbag2 MCAP bag until SIGINT or SIGTERM.
+"""
+``record``: write topics to a rosbag2 MCAP bag until SIGINT or SIGTERM.
 
 By default it records the node's inputs and outputs (and /clock when someone publishes it).
 Topics are found in the ROS graph with their types and keep being looked for while recording,
@@ -50,7 +51,8 @@ DRAIN_MAX_S = 10.0
 
 
 def subscription_qos(offers: Sequence[QoSProfile]) -> QoSProfile:
-    """Return the QoS that receives from all these publishers and loses nothing it can keep.
+    """
+    Return the QoS that receives from all these publishers and loses nothing it can keep.
 
     Reliable publishers get a reliable keep-all subscription: a recorder that falls behind
     slows them down (flow control) instead of dropping from its queue. Otherwise best effort

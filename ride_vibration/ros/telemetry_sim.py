@@ -1,4 +1,5 @@
-"""``telemetry_sim``: publishes a train's speed and the track profile ahead of it.
+"""
+``telemetry_sim``: publishes a train's speed and the track profile ahead of it.
 
 Speed (``speed``, geometry_msgs/TwistStamped) is constant, a ramp, or an acceleration to a
 target then a cruise; the profile is a seeded synthetic one from a track spectrum, published

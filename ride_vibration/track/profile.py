@@ -1,4 +1,5 @@
-"""Synthetic track profiles from a spectrum, and the chainage buffer that feeds the axles (eq 2).
+"""
+Synthetic track profiles from a spectrum, and the chainage buffer that feeds the axles (eq 2).
 
 A profile is η(x), the vertical irregularity (longitudinal level, m, up positive) against track
 chainage x (m). The train runs towards increasing chainage; axle 1 leads.
@@ -31,7 +32,8 @@ SAME_CHAINAGE_M = 1.0e-6
 
 @dataclass(frozen=True)
 class HarmonicLines:
-    """The cosines η(x) = Σ a_k·cos(Ω_k·(x − x_0) + φ_k) that make a synthetic profile.
+    """
+    The cosines η(x) = Σ a_k·cos(Ω_k·(x − x_0) + φ_k) that make a synthetic profile.
 
     Ω_k = k·ΔΩ (k = index) lie on the uniform grid ΔΩ = 2π/(n_grid·spacing_m) that an inverse
     FFT of n_grid points sums exactly (the profile repeats after n_grid·spacing_m > its length).
@@ -57,7 +59,8 @@ class HarmonicLines:
 def harmonic_lines(spectrum: TrackSpectrum, length_m: float, spacing_m: float, seed: int,
                    wavelength_band_m: tuple[float, float] | None = None,
                    wavenumber_band: tuple[float, float] | None = None) -> HarmonicLines:
-    """Return the harmonic lines of a profile (see synthesize_profile for the arguments).
+    """
+    Return the harmonic lines of a profile (see synthesize_profile for the arguments).
 
     Line k carries the exact share of the variance of its grid cell
     [Ω_k − ΔΩ/2, Ω_k + ΔΩ/2] ∩ band, a_k = √(2·∫_cell S dΩ) ≈ √(2·S(Ω_k)·ΔΩ): a cosine of
@@ -92,7 +95,8 @@ def synthesize_profile(spectrum: TrackSpectrum, length_m: float, spacing_m: floa
                        wavelength_band_m: tuple[float, float] | None = None,
                        wavenumber_band: tuple[float, float] | None = None,
                        start_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Return (chainage, η) in m: a seeded random profile whose one-sided PSD is S in a band.
+    """
+    Return (chainage, η) in m: a seeded random profile whose one-sided PSD is S in a band.
 
     Harmonic superposition with random phases (comfort-notes.md), summed by one inverse real
     FFT: 10 km at 0.05 m takes a few tens of ms. Chainage runs from start_m in steps of
@@ -117,7 +121,8 @@ def synthesize_profile(spectrum: TrackSpectrum, length_m: float, spacing_m: floa
 
 
 def axle_offsets(a_c: float, a_b: float) -> np.ndarray:
-    """Return the chainage offsets (m) of axles 1-4 from the carbody centre, eq 2.
+    """
+    Return the chainage offsets (m) of axles 1-4 from the carbody centre, eq 2.
 
     [a_c + a_b, a_c − a_b, −a_c + a_b, −a_c − a_b] with a_c half the bogie-centre distance and
     a_b half the bogie wheelbase: axle 1 leads, the train running towards increasing chainage.
@@ -150,7 +155,8 @@ class AddResult:
 
 
 class ProfileBuffer:
-    """A chainage-indexed store of (chainage, η) samples that answers η under each axle.
+    """
+    A chainage-indexed store of (chainage, η) samples that answers η under each axle.
 
     Samples may arrive in blocks of any size, in any order, and ahead of the train; they are
     kept as sorted numpy arrays (no per-sample Python loops: add() sorts only the new block and
@@ -198,7 +204,8 @@ class ProfileBuffer:
         self._gaps: tuple[np.ndarray, np.ndarray] | None = None
 
     def add(self, chainage: ArrayLike, eta: ArrayLike) -> AddResult:
-        """Store a block of samples (chainage m, η m) and return what was accepted and why not.
+        """
+        Store a block of samples (chainage m, η m) and return what was accepted and why not.
 
         chainage and eta must have the same length (a caller error raises); bad values in
         them never raise, they are counted in the result.
@@ -244,7 +251,8 @@ class ProfileBuffer:
             behind=int(np.count_nonzero(finite & ~fresh)), dropped=dropped)
 
     def sample(self, chainage: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        """Return (η m, covered) at chainages (m), any shape: interpolated, or 0 if not covered.
+        """
+        Return (η m, covered) at chainages (m), any shape: interpolated, or 0 if not covered.
 
         Not covered: outside the stored span, inside a gap wider than max_gap_m, or NaN.
         """
@@ -262,7 +270,8 @@ class ProfileBuffer:
 
     def axle_inputs(self, s_center: ArrayLike,
                     offsets: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        """Return (η, covered) of shape (..., 4) under the axles at carbody-centre chainage(s).
+        """
+        Return (η, covered) of shape (..., 4) under the axles at carbody-centre chainage(s).
 
         offsets are the four axle offsets of eq 2 (axle_offsets()); s_center is one chainage
         or an array of them (e.g. one per model step), giving shape (4,) or (n, 4).
@@ -290,7 +299,8 @@ class ProfileBuffer:
         return float(self._x[end] - c)
 
     def discard_before(self, chainage: float) -> int:
-        """Drop samples behind a chainage (m) and refuse later ones there; return how many.
+        """
+        Drop samples behind a chainage (m) and refuse later ones there; return how many.
 
         The sample at or just before the chainage is kept, so η at and ahead of it is
         unchanged. Samples arriving behind the chainage count as behind until a later call
@@ -307,7 +317,8 @@ class ProfileBuffer:
         return cut
 
     def _gap_index(self) -> tuple[np.ndarray, np.ndarray]:
-        """Return (right_ok, breaks): may sample i be interpolated to i + 1, and where not.
+        """
+        Return (right_ok, breaks): may sample i be interpolated to i + 1, and where not.
 
         Computed on the first query after a change, so bursts of small adds stay cheap.
         """

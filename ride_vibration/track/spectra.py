@@ -1,4 +1,5 @@
-"""Track vertical-irregularity spectra: the paper's ORE form (eq 38) and the US FRA classes.
+"""
+Track vertical-irregularity spectra: the paper's ORE form (eq 38) and the US FRA classes.
 
 Both families are one rational form,
 
@@ -29,7 +30,8 @@ _CM2_TO_M2 = 1.0e-4
 
 @dataclass(frozen=True)
 class TrackSpectrum:
-    """One-sided spatial PSD S(Ω) = A·Ω_c²/((Ω² + Ω_r²)(Ω² + Ω_c²)) of the vertical level.
+    """
+    One-sided spatial PSD S(Ω) = A·Ω_c²/((Ω² + Ω_r²)(Ω² + Ω_c²)) of the vertical level.
 
     A is in m²·rad/m, Ω_c and Ω_r in rad/m with 0 ≤ Ω_r < Ω_c. With Ω_r = 0 (the FRA
     classes) S grows like A/Ω² as Ω → 0: S(0) is inf and a variance needs a lower wavenumber
@@ -56,7 +58,8 @@ class TrackSpectrum:
                 f'got {self.Omega_r!r}')
 
     def S(self, Omega: ArrayLike) -> np.ndarray:
-        """Return the one-sided spatial PSD in m²/(rad/m) at wavenumbers Ω ≥ 0 (rad/m), eq 38.
+        """
+        Return the one-sided spatial PSD in m²/(rad/m) at wavenumbers Ω ≥ 0 (rad/m), eq 38.
 
         Array in, array out (a scalar gives a numpy scalar). Where Ω = 0 and Ω_r = 0 (FRA) the
         result is inf: the spectrum diverges there.
@@ -69,7 +72,8 @@ class TrackSpectrum:
         return out[()]
 
     def G_omega(self, omega: ArrayLike, V: float) -> np.ndarray:
-        """Return the one-sided temporal PSD in m²/(rad/s) at ω ≥ 0 (rad/s), speed V (m/s).
+        """
+        Return the one-sided temporal PSD in m²/(rad/s) at ω ≥ 0 (rad/s), speed V (m/s).
 
         Eq 39, G(ω) = S(ω/V)/V, which for the ORE form is eq 40: speed only rescales the
         spatial spectrum, so ∫G dω over [ω1, ω2] is ∫S dΩ over [ω1/V, ω2/V].
@@ -79,7 +83,8 @@ class TrackSpectrum:
         return (self.S(om / speed) / speed)[()]
 
     def G_f(self, f_hz: ArrayLike, V: float) -> np.ndarray:
-        """Return the one-sided temporal PSD in m²/Hz at f ≥ 0 (Hz), speed V (m/s).
+        """
+        Return the one-sided temporal PSD in m²/Hz at f ≥ 0 (Hz), speed V (m/s).
 
         G_f(f) = 2π·G_omega(2πf, V), the per-hertz density, so ∫G_f df is the variance.
         """
@@ -87,7 +92,8 @@ class TrackSpectrum:
         return (2.0 * math.pi * self.G_omega(2.0 * math.pi * f, V))[()]
 
     def variance(self, Omega_min: ArrayLike, Omega_max: ArrayLike) -> np.ndarray:
-        """Return ∫S dΩ over [Ω_min, Ω_max] in m² (closed form), the band's share of var(η).
+        """
+        Return ∫S dΩ over [Ω_min, Ω_max] in m² (closed form), the band's share of var(η).
 
         0 ≤ Ω_min < Ω_max ≤ inf, arrays broadcast (synthesis integrates every line's cell at
         once). By partial fractions, for Ω_r > 0,
