@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import zlib
 
 import numpy as np
 import pytest
@@ -298,3 +299,130 @@ def test_bags_written_by_rosbag2_read(name):
         else:
             stamps = bag.read_arrays('AAA', [])['timestamp']
             assert stamps.size == expected['AAA'] and np.all(np.diff(stamps) >= 0)
+
+
+TAGGED = 'string label\nuint8 flag\nfloat64 value\nint16 tail\n'  # 'a', 'bb': one size, 2 layouts
+
+
+def tagged_store():
+    """Return a Jazzy typestore that knows my_pkg/msg/Tagged."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(TAGGED, 'my_pkg/msg/Tagged'))
+    return store
+
+
+def write_mixed(path: pathlib.Path, **options) -> None:
+    """Write fixed-size rows of several frame ids, variable-size and variable-layout messages."""
+    store = tagged_store()
+    tagged = store.types['my_pkg/msg/Tagged']
+    accel = 'geometry_msgs/msg/AccelStamped'
+    with BagWriter(path, **options) as bag:
+        bag.add_topic('/a', accel)
+        bag.add_topic('/b', accel)
+        bag.add_topic('/v', 'geometry_msgs/msg/TwistStamped')
+        bag.add_topic('/t', 'my_pkg/msg/Tagged', msgdef=('ros2msg', TAGGED), rihs01='')
+        t = T0
+        for block, frame_id in enumerate(['', 'a', 'carbody_center', 'z' * 9, 'carbody_front']):
+            stamps = t + np.arange(300, dtype=np.int64) * 1000
+            for topic in ('/a', '/b'):
+                z = np.sin(stamps / 1e9) + (topic == '/b')
+                bag.write_rows(topic, stamps, encode_rows(accel, stamps, {'accel.linear.z': z},
+                                                          frame_id + topic[1] * block))
+            for i in range(40):  # another topic, a frame id of another length each message
+                bag.write_message('/v', t + i, {'header': {'stamp': t + i, 'frame_id': 'f' * i},
+                                                'twist': {'linear': {'x': float(i)}}})
+            for i in range(200):  # one record length, the flag at two offsets
+                label = ('a', 'bb', 'xyzzy')[i % 2 if block % 2 else i % 3]
+                msg = tagged(label=label, flag=i % 256, value=i / 7, tail=-i)
+                bag.write('/t', t + i, bytes(store.serialize_cdr(msg, 'my_pkg/msg/Tagged')))
+            t += 10 ** 9
+
+
+FIELDS = {'/a': ['header.stamp', 'accel.linear.z', 'accel.angular.x'],
+          '/b': ['accel.linear.z', 'header.stamp.nanosec'],
+          '/v': ['header.stamp', 'twist.linear.x'], '/t': ['flag', 'value', 'tail']}
+
+
+def field(msg, path: str):
+    """Return a typestore message's field at a dotted path (a Time as int ns)."""
+    for part in path.split('.'):
+        msg = getattr(msg, part)
+    return msg.sec * 10 ** 9 + msg.nanosec if hasattr(msg, 'nanosec') else msg
+
+
+def expected_columns(bag) -> dict[str, dict[str, list]]:
+    """Return FIELDS of every message as the typestore deserializer reads them."""
+    columns: dict[str, dict[str, list]] = {t: {'timestamp': []} for t in FIELDS}
+    for topic, stamp, msg in bag.messages():
+        columns[topic]['timestamp'].append(stamp)
+        for path in FIELDS[topic]:
+            columns[topic].setdefault(path, []).append(field(msg, path))
+    return columns
+
+
+@pytest.mark.parametrize('compression', [None, 'zstd'])
+def test_columns_equal_the_typestore_on_mixed_sizes_and_layouts(tmp_path, compression):
+    write_mixed(tmp_path / 'bag', compression=compression, chunk_size=8 * 1024)
+    with open_bag(tmp_path / 'bag') as bag:
+        expected = expected_columns(bag)
+        every = bag.read_arrays_many(FIELDS)
+        one_by_one = {topic: bag.read_arrays(topic, fields) for topic, fields in FIELDS.items()}
+    path = tmp_path / 'bag' / 'bag_0.mcap'
+    path.write_bytes(path.read_bytes()[:-40])  # no footer: chunks without message indexes
+    with pytest.warns(UserWarning, match='streaming scan'):
+        bag = open_bag(tmp_path / 'bag')
+    with bag:
+        scanned = bag.read_arrays_many(FIELDS)
+    for read in (every, one_by_one, scanned):
+        assert list(read) == list(FIELDS)
+        for topic, fields in FIELDS.items():
+            assert list(read[topic]) == ['timestamp', *fields]
+            for name, column in read[topic].items():
+                assert column.tolist() == expected[topic][name], (topic, name)
+    assert every['/a']['header.stamp'].dtype == np.int64
+    assert every['/t']['flag'].dtype == np.uint8 and every['/t']['tail'].dtype == np.int16
+
+
+def test_strided_and_gathered_reads_are_equal():
+    from ride_vibration.bag.cdr import decode_columns
+    accel = 'geometry_msgs/msg/AccelStamped'
+    store = tagged_store()
+    stamps = T0 + np.arange(500, dtype=np.int64) * 999_999
+    accel_rows = encode_rows(accel, stamps, {'accel.linear.z': np.cos(stamps / 1e9)}, 'c_c')
+    tagged = store.types['my_pkg/msg/Tagged']
+    messages = [tagged(label='a' * (1 + i % 2), flag=i % 200, value=-i / 3, tail=i)
+                for i in range(500)]
+    tagged_rows = [bytes(store.serialize_cdr(m, 'my_pkg/msg/Tagged')) for m in messages]
+    gaps = np.random.default_rng(3).integers(0, 9, 500)
+    cases = {accel: ([r.tobytes() for r in accel_rows], ['accel.linear.z', 'header.stamp']),
+             'my_pkg/msg/Tagged': (tagged_rows, ['tail', 'flag', 'value'])}
+    for msgtype, (rows, fields) in cases.items():
+        expected = [store.deserialize_cdr(row, msgtype) for row in rows]
+        packed = np.frombuffer(b''.join(rows), np.uint8)
+        size = len(rows[0])
+        assert all(len(row) == size for row in rows)
+        scattered = b''.join(bytes(int(gap)) + row for gap, row in zip(gaps, rows))
+        starts = np.cumsum(gaps) + np.arange(500) * size
+        reads = [decode_columns(packed, range(0, packed.size, size), msgtype, fields, store,
+                                size),
+                 decode_columns(packed, np.arange(500) * size, msgtype, fields, store),
+                 decode_columns(np.frombuffer(scattered, np.uint8), starts, msgtype, fields,
+                                store, np.full(500, size)),
+                 decode_columns(np.frombuffer(scattered, np.uint8), starts, msgtype, fields,
+                                store)]
+        for read in reads:
+            for name in fields:
+                assert read[name].tolist() == [field(m, name) for m in expected], name
+
+
+def test_chunks_of_several_zstd_frames_decompress():
+    from backports import zstd
+
+    from ride_vibration.bag import mcapfile
+    records = bytes(range(256)) * 1000
+    frames = zstd.compress(records[:100_000]) + zstd.compress(records[100_000:])
+    crc = zlib.crc32(records)
+    assert mcapfile.decompress(frames, 'zstd', len(records), crc) == records
+    with pytest.raises(mcapfile.McapFormatError, match='holds'):
+        mcapfile.decompress(frames, 'zstd', len(records) - 1, crc)

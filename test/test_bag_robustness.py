@@ -168,3 +168,43 @@ def test_sigkilled_writer_process_leaves_a_recoverable_bag(tmp_path):
     assert 30_000 - 2000 < z.size <= 100_000
     np.testing.assert_array_equal(z, np.arange(z.size))
     assert os.path.exists(tmp_path / 'copy' / 'metadata.yaml')
+
+
+def test_short_message_is_a_clear_error(tmp_path):
+    stamps = 10 ** 18 + np.arange(2000, dtype=np.int64)
+    rows = encode_rows(ACCEL, stamps, {'accel.linear.z': np.arange(2000.0)}, 'c')
+    with BagWriter(tmp_path / 'bag', compression='zstd') as bag:
+        bag.add_topic('/a', ACCEL)
+        for i, stamp in enumerate(stamps.tolist()):
+            bag.write('/a', stamp, rows[i].tobytes()[:40 if i == 700 else None])
+    with open_bag(tmp_path / 'bag') as bag:
+        with pytest.raises(RideVibrationError) as info:
+            bag.read_arrays('/a', ['accel.linear.z'])
+    text = str(info.value)
+    assert 'bag_0.mcap' in text and 'shorter than its layout' in text, text
+
+
+def test_message_index_that_misses_its_records_is_a_clear_error(tmp_path):
+    from ride_vibration.bag import mcapfile
+    stamps = 10 ** 18 + np.arange(3000, dtype=np.int64)
+    with BagWriter(tmp_path / 'bag') as bag:
+        bag.add_topic('/a', ACCEL)
+        bag.add_topic('/b', 'rosgraph_msgs/msg/Clock')
+        for i in range(0, 3000, 100):  # two record lengths in each chunk: read by the index
+            part = stamps[i:i + 100]
+            bag.write_rows('/a', part, encode_rows(ACCEL, part, {}, 'c'))
+            bag.write_rows('/b', part, encode_rows('rosgraph_msgs/msg/Clock', part, {}))
+    path = tmp_path / 'bag' / 'bag_0.mcap'
+    with open(path, 'rb') as f:
+        summary = mcapfile.read_summary(f, path.stat().st_size)
+    channel = next(c.id for c in summary.channels.values() if c.topic == '/a')
+    entry = summary.chunks[0].message_index_offsets[channel] + 9 + 2 + 4 + 16  # 2nd entry
+    data = bytearray(path.read_bytes())
+    data[entry + 8] += 1  # its record offset, one byte off
+    path.write_bytes(bytes(data))
+    with open_bag(tmp_path / 'bag') as bag:
+        assert bag.read_arrays('/b', [])['timestamp'].tolist() == stamps.tolist()
+        with pytest.raises(RideVibrationError) as info:
+            bag.read_arrays('/a', ['header.stamp'])
+    text = str(info.value)
+    assert 'bag_0.mcap' in text and 'message index' in text and '\n' not in text, text

@@ -7,8 +7,9 @@
   (every field a scalar: AccelStamped, TwistStamped, PointStamped, Clock, ...) with numpy, one
   message per row; the bytes equal the typestore's, padding zeroed.
 - ``decode_columns(buf, starts, msgtype, fields)`` is the inverse for chosen fields: it walks
-  the CDR layout with one offset per message, so frame ids of any length and sequences of
-  scalars before the wanted field are fine.
+  the CDR layout with one offset for all messages while they share a layout (a strided read a
+  field) and one offset per message where they do not, so frame ids of any length and
+  sequences of scalars before the wanted field are fine.
 """
 
 from __future__ import annotations
@@ -199,27 +200,69 @@ def encode_rows(msgtype: str, stamps_ns: Sequence[int] | np.ndarray,
     return rows
 
 
-def _take(buf: np.ndarray, offsets: np.ndarray, dtype: str) -> np.ndarray:
+def _spacing(starts: np.ndarray | range) -> tuple[np.ndarray | range, int | None]:
+    """Return ``starts`` (an int64 array, or a range) and their step if it is one, else None."""
+    if isinstance(starts, range) and starts.step > 0:
+        return starts, starts.step
+    starts = np.asarray(starts, np.int64)
+    if starts.size < 2:
+        return starts, 1
+    steps = np.diff(starts)
+    step = int(steps[0])
+    return starts, step if step > 0 and np.all(steps == step) else None
+
+
+def _steady(values: np.ndarray) -> int | np.ndarray:
+    """Return ``values`` as one int if they are all equal, else as int64."""
+    if values.size and values.min() == values.max():
+        return int(values[0])
+    return values.astype(np.int64)
+
+
+def _take(buf: np.ndarray, starts: np.ndarray | range, stride: int | None,
+          offset: int | np.ndarray, dtype: str) -> np.ndarray:
+    """Return the ``dtype`` value at ``offset`` (one for all messages, or one each) of each.
+
+    Evenly spaced messages with a common offset are read through one strided view; else
+    through a view with a ``dtype`` item at every byte, indexed once per message.
+    """
+    count = len(starts)
+    if not count:
+        return np.zeros(0, dtype)
     width = np.dtype(dtype).itemsize
-    if width == 1:
-        return buf[offsets].view(dtype)
-    index = offsets[:, None] + np.arange(width)
-    return np.ascontiguousarray(buf[index]).view(dtype)[:, 0]
+    if stride is not None and isinstance(offset, int):
+        first = int(starts[0]) + offset
+        if first + (count - 1) * stride + width > buf.size:
+            raise IndexError
+        return np.ndarray(count, dtype, buf, first, (stride,)).copy()
+    if isinstance(starts, range):
+        starts = np.arange(starts.start, starts.stop, starts.step, np.int64)
+    return np.ndarray(max(buf.size - width + 1, 0), dtype, buf, 0, (1,))[starts + offset]
 
 
-def decode_columns(buf: np.ndarray, starts: np.ndarray, msgtype: str, fields: Sequence[str],
-                   store: Typestore | None = None) -> dict[str, np.ndarray]:
+def decode_columns(buf: np.ndarray, starts: np.ndarray | range, msgtype: str,
+                   fields: Sequence[str], store: Typestore | None = None,
+                   sizes: np.ndarray | int | None = None) -> dict[str, np.ndarray]:
     """Return the chosen fields of the messages at ``starts`` (byte offsets into ``buf``).
 
     A field is a dotted path to a scalar, or to a Time/Duration (returned as int64 ns). The
     messages must be little-endian CDR; a field after a sequence of non-scalars, or a string
-    field, is refused (read those with the per-message path).
+    field, is refused (read those with the per-message path). ``sizes`` (the message lengths,
+    one int for all) are checked to hold the fields.
+
+    Messages of one layout (strings and sequences before the fields of one length in all, as
+    in fixed-size types such as AccelStamped with one frame id) at evenly spaced ``starts``
+    (a range, or an array) are read with one strided view a field; scattered ones of one
+    size are first gathered into rows, one copy each. Other messages cost a gather a field.
     """
     store = store or jazzy_typestore()
+    starts, stride = _spacing(starts)
     wanted = set(fields)
     found: dict[str, np.ndarray] = {}
-    base = starts.astype(np.int64) + 4
-    offset = np.zeros(starts.size, np.int64)
+    offset: int | np.ndarray = 0
+
+    def take(dtype: str) -> np.ndarray:
+        return _take(buf, starts, stride, 4 + offset, dtype)
 
     def done() -> bool:
         return wanted.issubset(found)
@@ -244,19 +287,19 @@ def decode_columns(buf: np.ndarray, starts: np.ndarray, msgtype: str, fields: Se
                 size = np.dtype(dtype).itemsize
                 offset = _align(offset, size)
                 if path in wanted or _time_part(path, wanted):
-                    found[path] = _take(buf, base + offset, dtype)
+                    found[path] = take(dtype)
                 offset = offset + size
             elif kind == _BASE and spec[0] == 'string':
                 if path in wanted:
                     raise RideVibrationError(f'{path} is a string: read it with messages()')
                 offset = _align(offset, 4)
-                offset = offset + 4 + _take(buf, base + offset, '<u4').astype(np.int64)
+                offset = offset + 4 + _steady(take('<u4'))
             elif kind in (_SEQUENCE, _ARRAY) and spec[0][0] == _BASE \
                     and spec[0][1][0] in SCALARS:
                 size = np.dtype(SCALARS[spec[0][1][0]]).itemsize
                 if kind == _SEQUENCE:
                     offset = _align(offset, 4)
-                    count = _take(buf, base + offset, '<u4').astype(np.int64)
+                    count = _steady(take('<u4'))
                     offset = offset + 4
                 else:
                     count = spec[1]
@@ -268,7 +311,21 @@ def decode_columns(buf: np.ndarray, starts: np.ndarray, msgtype: str, fields: Se
                                          'layout: fields after it cannot be read as columns; '
                                          'use messages()')
 
-    walk(msgtype, '')
+    try:
+        row = None if stride is not None or sizes is None else _steady(
+            np.broadcast_to(sizes, len(starts)))
+        if isinstance(row, int) and row > 0:  # scattered rows of one size: gather them once
+            buf = np.ndarray(max(buf.size - row + 1, 0), f'V{row}', buf, 0, (1,))[starts]
+            buf = buf.view(np.uint8)
+            starts, stride = range(0, buf.size, row), row
+        if np.any(_take(buf, starts, stride, 1, '<u1') != 1):
+            raise RideVibrationError(f'{msgtype} messages are not little-endian CDR; read '
+                                     'them with messages()')
+        walk(msgtype, '')
+        if sizes is not None and np.any(4 + offset > sizes):
+            raise IndexError
+    except IndexError:
+        raise RideVibrationError(f'a {msgtype} message is shorter than its layout') from None
     missing = wanted - set(found)
     if missing:
         raise RideVibrationError(f'{msgtype} has no scalar field(s) {sorted(missing)}')

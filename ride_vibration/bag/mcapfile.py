@@ -11,6 +11,7 @@ from __future__ import annotations
 import array
 import dataclasses
 import functools
+import os
 import struct
 import sys
 import zlib
@@ -22,6 +23,10 @@ if sys.version_info >= (3, 14):
     from compression import zstd
 else:
     from backports import zstd
+try:  # decompresses a frame of known size in one go, 3x as fast as zstd's streaming
+    import zstandard
+except ImportError:
+    zstandard = None
 
 MAGIC = b'\x89MCAP0\r\n'
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = (
@@ -34,6 +39,9 @@ DEFAULT_CHUNK_SIZE = 768 * 1024  # mcap C++ writer's default, as rosbag2 uses it
 
 _U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
 _MSG = struct.Struct('<BQHIQQ')
+_HEAD = np.dtype({'names': ['opcode', 'length', 'channel', 'log_time'],
+                  'formats': ['u1', '<u8', '<u2', '<u8'], 'offsets': [0, 1, 9, 15],
+                  'itemsize': MESSAGE_HEADER})  # a message record's header
 _REC = struct.Struct('<BQ')
 
 
@@ -368,11 +376,21 @@ def parse_chunk_header(body: bytes | memoryview) -> tuple[int, int, int, int, st
     return start, end, size, crc, compression, cur.pos, data_size
 
 
+def _unzstd(data: bytes | memoryview, size: int) -> bytes:
+    if zstandard is not None:
+        try:
+            if zstandard.frame_content_size(data) == size:
+                return zstandard.ZstdDecompressor().decompress(data, allow_extra_data=False)
+        except zstandard.ZstdError:
+            pass  # not one frame of ``size`` bytes, or damaged: zstd says which
+    return zstd.decompress(data)
+
+
 def decompress(data: bytes | memoryview, compression: str, size: int, crc: int) -> bytes:
     """Return a chunk's records, checked against their size and CRC."""
     try:
         if compression == 'zstd':
-            raw = zstd.decompress(data)
+            raw = _unzstd(data, size)
         elif compression == 'lz4':
             import lz4.frame
             raw = lz4.frame.decompress(bytes(data))
@@ -581,11 +599,115 @@ def iter_records(raw: bytes) -> Iterator[tuple[int, memoryview]]:
         pos += 9 + length
 
 
-def chunk_message_table(raw: bytes) -> np.ndarray:
-    """Return (channel, log time, data offset, data length) of each message record of a chunk.
+@dataclasses.dataclass
+class MessageRecords:
+    """A chunk's message records: channel ids, log times (int64), data offsets and lengths.
 
-    The rows are int64, in the order of the records.
+    ``start`` is a range and ``size`` one int where the records are messages of one length,
+    back to back (what a chunk of one fixed-size type holds).
     """
+
+    channel: np.ndarray
+    log_time: np.ndarray
+    start: np.ndarray | range
+    size: np.ndarray | int
+
+    def __len__(self) -> int:
+        """Return the number of records."""
+        return self.log_time.size
+
+    def starts(self) -> np.ndarray:
+        """Return the data offsets as an int64 array."""
+        if isinstance(self.start, range):
+            return np.arange(self.start.start, self.start.stop, self.start.step, np.int64)
+        return self.start
+
+    @functools.cached_property
+    def span(self) -> tuple[int, int]:
+        """Return the lowest and the highest channel id (0, -1 without records)."""
+        if not len(self):
+            return 0, -1
+        return int(self.channel.min()), int(self.channel.max())
+
+    def select(self, channels: list[int]) -> MessageRecords:
+        """Return the records of ``channels``."""
+        low, high = self.span
+        if low == high and low in channels:
+            return self
+        if low == high or all(c < low or c > high for c in channels):
+            return self._subset(slice(0))
+        return self._subset(np.isin(self.channel, channels))
+
+    def _subset(self, keep: slice | np.ndarray) -> MessageRecords:
+        size = self.size if isinstance(self.size, int) else self.size[keep]
+        start = self.start[keep] if isinstance(keep, slice) else self.starts()[keep]
+        return MessageRecords(self.channel[keep], self.log_time[keep], start, size)
+
+
+def _records(heads: np.ndarray, positions: np.ndarray) -> MessageRecords:
+    """Return the records at ``positions`` whose headers (``_HEAD``) are ``heads``."""
+    return MessageRecords(heads['channel'], heads['log_time'].astype(np.int64),
+                          positions + MESSAGE_HEADER, heads['length'].astype(np.int64) - 22)
+
+
+def uniform_messages(raw: bytes) -> MessageRecords | None:
+    """Return the records of a chunk of message records of one length, else None.
+
+    Vectorized: the record headers are read through one strided view of the chunk.
+    """
+    if len(raw) < MESSAGE_HEADER:
+        return None
+    opcode, length = _REC.unpack_from(raw)
+    step = 9 + length
+    if opcode != OP_MESSAGE or length < 22 or len(raw) % step:
+        return None
+    heads = np.ndarray(len(raw) // step, _HEAD, raw, 0, (step,))
+    if np.any(heads['opcode'] != OP_MESSAGE) or np.any(heads['length'] != length):
+        return None
+    return MessageRecords(heads['channel'], heads['log_time'].astype(np.int64),
+                          range(MESSAGE_HEADER, len(raw), step), length - 22)
+
+
+def indexed_messages(raw: bytes, positions: np.ndarray, channel_id: int) -> MessageRecords:
+    """Return the records at ``positions`` (from the message index of ``channel_id``).
+
+    Raise McapFormatError unless each is a whole message record of ``channel_id``.
+    """
+    positions = positions.astype(np.int64)
+    if positions.size and (positions.min() < 0
+                           or positions.max() > len(raw) - MESSAGE_HEADER):
+        raise McapFormatError('a message index points outside its chunk')
+    heads = np.ndarray(max(len(raw) - MESSAGE_HEADER + 1, 0), f'V{MESSAGE_HEADER}', raw, 0,
+                       (1,))[positions].view(_HEAD)  # gathering void items is the fast copy
+    records = _records(heads, positions)
+    if np.any(heads['opcode'] != OP_MESSAGE) or np.any(records.channel != channel_id) \
+            or np.any(records.size < 0) or np.any(records.start + records.size > len(raw)):
+        raise McapFormatError(f'the message index of channel {channel_id} does not point at '
+                              'its messages')
+    return records
+
+
+def join_messages(parts: list[MessageRecords]) -> MessageRecords:
+    """Return the records of ``parts`` one after the other."""
+    if len(parts) == 1:
+        return parts[0]
+
+    def column(values: Iterator[np.ndarray]) -> np.ndarray:
+        return np.concatenate([np.zeros(0, np.int64), *values])
+
+    return MessageRecords(column(p.channel for p in parts), column(p.log_time for p in parts),
+                          column(p.starts() for p in parts),
+                          column(np.broadcast_to(p.size, len(p)) for p in parts))
+
+
+def chunk_messages(raw: bytes) -> MessageRecords:
+    """Return the message records of a chunk, in the order of the records.
+
+    Vectorized where the chunk holds message records of one length only, else record by record.
+    """
+    uniform = uniform_messages(raw)
+    if uniform is not None:
+        return uniform
     rows = []
     pos, end = 0, len(raw)
     unpack = _MSG.unpack_from
@@ -596,30 +718,44 @@ def chunk_message_table(raw: bytes) -> np.ndarray:
         if pos + 9 + length > end:
             raise McapFormatError('a chunk ends inside a record')
         if opcode == OP_MESSAGE:
+            if length < 22:
+                raise McapFormatError(f'the message record at byte {pos} of a chunk is short')
             _, _, channel_id, _, log_time, _ = unpack(raw, pos)
             rows.append((channel_id, log_time, pos + MESSAGE_HEADER, length - 22))
         pos += 9 + length
-    return np.array(rows, dtype=np.int64).reshape(-1, 4)
+    table = np.array(rows, dtype=np.int64).reshape(-1, 4)
+    return MessageRecords(table[:, 0], table[:, 1], table[:, 2], table[:, 3])
 
 
 def read_chunk(f: BinaryIO, ref: ChunkRef) -> bytes:
-    """Return the decompressed records of a chunk."""
-    f.seek(ref.offset)
-    opcode, length = _read_record_head(f)
+    """Return the decompressed records of a chunk (positioned reads: safe from threads)."""
+    data = os.pread(f.fileno(), max(ref.length, 9), ref.offset)
+    if len(data) < 9:
+        raise McapFormatError(f'the file ends inside a record (at byte {ref.offset})')
+    opcode, length = _REC.unpack_from(data)
     if opcode != OP_CHUNK:
         raise McapFormatError(f'no chunk at byte {ref.offset} where the index points')
-    body = _read_exact(f, length)
+    if len(data) != 9 + length:
+        data = os.pread(f.fileno(), 9 + length, ref.offset)
+        if len(data) != 9 + length:
+            raise McapFormatError(f'the file ends inside a record (at byte {ref.offset})')
+    body = memoryview(data)[9:]
     _, _, size, crc, compression, data_at, data_size = parse_chunk_header(body)
-    return decompress(memoryview(body)[data_at:data_at + data_size], compression, size, crc)
+    return decompress(body[data_at:data_at + data_size], compression, size, crc)
 
 
 def read_message_index(f: BinaryIO, offset: int) -> np.ndarray:
-    """Return the (log time, record offset) pairs of a message index record as uint64 (N, 2)."""
-    f.seek(offset)
-    opcode, length = _read_record_head(f)
-    if opcode != OP_MESSAGE_INDEX:
+    """Return the (log time, record offset) pairs of a message index record as uint64 (N, 2).
+
+    Positioned reads: safe from threads.
+    """
+    head = os.pread(f.fileno(), 9, offset)
+    if len(head) != 9 or head[0] != OP_MESSAGE_INDEX:
         raise McapFormatError(f'no message index at byte {offset} where the index points')
-    body = _read_exact(f, length)
+    (length,) = _U64.unpack_from(head, 1)
+    body = os.pread(f.fileno(), length, offset + 9)
+    if len(body) != length:
+        raise McapFormatError(f'the file ends inside a record (at byte {offset})')
     (size,) = _U32.unpack_from(body, 2)
     if 6 + size > len(body) or size % 16:
         raise McapFormatError(f'the message index at byte {offset} is damaged')

@@ -3,8 +3,8 @@
 ``open_bag(path)`` takes a bag directory (or one ``.mcap`` file) and returns a ``BagReader``:
 ``topics`` (name -> TopicInfo: type, count, QoS), ``start_ns``/``end_ns``/``duration``,
 ``messages()`` (time-ordered, decoded) and ``read_arrays()`` (chosen scalar fields of a topic
-as numpy columns, vectorized). Problems with the bag raise ``RideVibrationError`` with one line
-that names the file and what is wrong.
+as numpy columns, vectorized; ``read_arrays_many()`` for several topics in one pass). Problems
+with the bag raise ``RideVibrationError`` with one line that names the file and what is wrong.
 
 A bag whose writer was killed (no ``metadata.yaml``, files without MCAP footer) is read by a
 streaming scan of its files: every chunk that reached the disk whole is read, and a
@@ -14,14 +14,17 @@ bag in place for other tools.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import functools
 import heapq
 import os
 import pathlib
 import re
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from types import TracebackType
-from typing import Any, BinaryIO, Iterable, Iterator, Sequence
+from typing import Any, BinaryIO, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
@@ -31,6 +34,8 @@ from ride_vibration.bag import cdr, mcapfile, metadata
 from ride_vibration.bag.metadata import BagMetadata, TopicInfo
 from ride_vibration.bag.qos import parse_qos
 from ride_vibration.errors import RideVibrationError
+
+_WORKERS = min(4, os.cpu_count() or 1)  # threads that read and decode chunks ahead
 
 
 class BagRecoveryWarning(UserWarning):
@@ -58,6 +63,59 @@ class _File:
     metadata: dict[str, str]
     complete: bool
     problem: str = ''
+
+
+class _Columns:
+    """One topic's columns as ``read_arrays_many`` gathers them, a part a chunk."""
+
+    def __init__(self, msgtype: str, store: Typestore, fields: list[str]) -> None:
+        """Check that ``fields`` can be read as columns of ``msgtype``."""
+        self.msgtype, self.store, self.fields = msgtype, store, fields
+        self.empty = cdr.decode_columns(np.zeros(0, np.uint8), np.zeros(0, np.int64), msgtype,
+                                        fields, store)
+        self.times: list[np.ndarray] = []
+        self.parts: dict[str, list[np.ndarray]] = {name: [] for name in fields}
+
+    def decode(self, f: _File, buf: np.ndarray, starts: np.ndarray | range,
+               sizes: np.ndarray | int) -> dict[str, np.ndarray]:
+        """Return the fields of the messages at ``starts`` in ``buf``, of lengths ``sizes``."""
+        try:
+            return cdr.decode_columns(buf, starts, self.msgtype, self.fields, self.store, sizes)
+        except RideVibrationError as err:
+            raise RideVibrationError(f'{f.path}: {err}') from None
+
+    def add(self, stamps: np.ndarray, values: dict[str, np.ndarray]) -> None:
+        """Append a part: log times and fields."""
+        self.times.append(stamps)
+        for name in self.fields:
+            self.parts[name].append(values[name])
+
+    def result(self) -> dict[str, np.ndarray]:
+        """Return the log times (``'timestamp'``) and the fields, in log-time order."""
+        if not self.times:
+            return {'timestamp': np.zeros(0, np.int64), **self.empty}
+        stamp = np.concatenate(self.times)
+        order = np.argsort(stamp, kind='stable') if np.any(np.diff(stamp) < 0) else None
+        result = {'timestamp': stamp if order is None else stamp[order]}
+        for name in self.fields:
+            column = np.concatenate(self.parts[name])
+            result[name] = column if order is None else column[order]
+        return result
+
+
+def _ahead(func: Callable[[Any], Any], items: list) -> Iterator[Any]:
+    """Yield ``func(item)`` of each item in order, computed a few items ahead on threads."""
+    pool = ThreadPoolExecutor(_WORKERS)
+    try:
+        ahead: collections.deque = collections.deque()
+        for item in items:
+            ahead.append(pool.submit(func, item))
+            if len(ahead) > 2 * _WORKERS:
+                yield ahead.popleft().result()
+        while ahead:
+            yield ahead.popleft().result()
+    finally:
+        pool.shutdown(cancel_futures=True)
 
 
 def _natural_key(path: pathlib.Path) -> tuple[Any, ...]:
@@ -270,15 +328,16 @@ class BagReader:
                 continue
             raw = self._chunk(f, ref)
             try:
-                table = mcapfile.chunk_message_table(raw)
+                records = mcapfile.chunk_messages(raw).select(list(ids))
             except mcapfile.McapFormatError as err:
                 raise RideVibrationError(f'{f.path}: chunk at byte {ref.offset}: {err}') \
                     from None
-            for cid, t, pos, length in table.tolist():
-                if cid in ids:
-                    heapq.heappush(heap, (t, serial, self._channel_topic[(index, cid)],
-                                          raw[pos:pos + length]))
-                    serial += 1
+            sizes = np.broadcast_to(records.size, records.log_time.shape)
+            for cid, t, pos, length in zip(records.channel.tolist(), records.log_time.tolist(),
+                                           records.starts().tolist(), sizes.tolist()):
+                heapq.heappush(heap, (t, serial, self._channel_topic[(index, cid)],
+                                      raw[pos:pos + length]))
+                serial += 1
         while heap:
             t, _, topic, data = heapq.heappop(heap)
             yield topic, t, data
@@ -310,86 +369,81 @@ class BagReader:
 
         Fields are dotted paths to scalars (``'accel.linear.z'``) or to a Time
         (``'header.stamp'``, int64 ns). Arrays are in log-time order. Vectorized: an hour
-        of 1 kHz AccelStamped at three points reads in seconds.
+        of 1 kHz AccelStamped at three points reads in seconds (``read_arrays_many`` reads
+        several topics in one pass over the chunks).
         """
-        self._wanted([topic])
-        if topic in self.report.skipped_topics:
-            raise RideVibrationError(f'{self.path}: topic {topic} cannot be decoded: '
-                                     f'{self.report.skipped_topics[topic]}')
-        msgtype = self.topics[topic].msgtype
-        store = self._stores[msgtype]
-        times: list[np.ndarray] = []
-        columns: dict[str, list[np.ndarray]] = {name: [] for name in fields}
+        return self.read_arrays_many({topic: fields})[topic]
+
+    def read_arrays_many(self, requests: Mapping[str, Sequence[str]]
+                         ) -> dict[str, dict[str, np.ndarray]]:
+        """Return ``read_arrays(topic, fields)`` of each topic -> fields in ``requests``.
+
+        Each chunk is read, decompressed and decoded once for all the topics, a few chunks
+        ahead on worker threads (decompression and CRC checks release the GIL).
+        """
+        self._wanted(requests)
+        columns: dict[str, _Columns] = {}
+        for topic, fields in requests.items():
+            if topic in self.report.skipped_topics:
+                raise RideVibrationError(f'{self.path}: topic {topic} cannot be decoded: '
+                                         f'{self.report.skipped_topics[topic]}')
+            msgtype = self.topics[topic].msgtype
+            columns[topic] = _Columns(msgtype, self._stores[msgtype], list(fields))
         for index, f in enumerate(self._files):
-            ids = [cid for (i, cid), name in self._channel_topic.items()
-                   if i == index and name == topic]
-            for ref in f.chunks:
-                index_offsets = ref.message_index_offsets
-                if index_offsets is not None and not any(c in index_offsets for c in ids):
-                    continue
-                buf = np.frombuffer(self._chunk(f, ref), np.uint8)
-                if index_offsets is not None:
-                    pairs = [self._message_index(f, index_offsets[c]) for c in ids
-                             if c in index_offsets]
-                    entries = np.concatenate(pairs) if len(pairs) > 1 else pairs[0]
-                    stamps = entries[:, 0].astype(np.int64)
-                    starts = entries[:, 1].astype(np.int64) + mcapfile.MESSAGE_HEADER
-                else:
-                    table = mcapfile.chunk_message_table(bytes(buf))
-                    table = table[np.isin(table[:, 0], ids)]
-                    stamps, starts = table[:, 1], table[:, 2]
-                self._add_columns(f, buf, starts, stamps, msgtype, store, fields, times,
-                                  columns)
-            loose = [(t, pos, n) for t, cid, pos, n in f.loose if cid in ids]
-            if loose:
-                data = bytearray()
-                offsets = []
-                for _, pos, length in loose:
-                    f.handle.seek(pos)
-                    offsets.append(len(data))
-                    data += f.handle.read(length)
-                self._add_columns(f, np.frombuffer(bytes(data), np.uint8),
-                                  np.array(offsets, np.int64),
-                                  np.array([t for t, _, _ in loose], np.int64), msgtype, store,
-                                  fields, times, columns)
-        if not times:
-            result = {'timestamp': np.zeros(0, np.int64)}
-            empty = cdr.decode_columns(np.zeros(0, np.uint8), np.zeros(0, np.int64), msgtype,
-                                       fields, store)
-            result.update(empty)
-            return result
-        stamp = np.concatenate(times)
-        order = np.argsort(stamp, kind='stable') if np.any(np.diff(stamp) < 0) else None
-        result = {'timestamp': stamp if order is None else stamp[order]}
-        for name in fields:
-            column = np.concatenate(columns[name])
-            result[name] = column if order is None else column[order]
-        return result
+            ids: dict[str, list[int]] = {}
+            for (i, cid), name in self._channel_topic.items():
+                if i == index and name in columns:
+                    ids.setdefault(name, []).append(cid)
+            channels = [cid for topic_ids in ids.values() for cid in topic_ids]
+            if not channels:
+                continue
+            refs = [ref for ref in f.chunks if ref.message_index_offsets is None
+                    or any(c in ref.message_index_offsets for c in channels)]
+            for parts in _ahead(functools.partial(self._decode_chunk, f, ids, columns), refs):
+                for topic, stamps, values in parts:
+                    columns[topic].add(stamps, values)
+            for topic, topic_ids in ids.items():
+                loose = [(t, pos, n) for t, cid, pos, n in f.loose if cid in topic_ids]
+                if loose:
+                    data = bytearray()
+                    offsets = []
+                    for _, pos, length in loose:
+                        f.handle.seek(pos)
+                        offsets.append(len(data))
+                        data += f.handle.read(length)
+                    columns[topic].add(np.array([t for t, _, _ in loose], np.int64),
+                                       columns[topic].decode(
+                                           f, np.frombuffer(bytes(data), np.uint8),
+                                           np.array(offsets, np.int64),
+                                           np.array([n for _, _, n in loose], np.int64)))
+        return {topic: parts.result() for topic, parts in columns.items()}
 
-    def _message_index(self, f: _File, offset: int) -> np.ndarray:
+    def _decode_chunk(self, f: _File, ids: dict[str, list[int]], columns: dict[str, _Columns],
+                      ref: mcapfile.ChunkRef
+                      ) -> list[tuple[str, np.ndarray, dict[str, np.ndarray]]]:
+        """Return (topic, log times, fields) of each topic's messages in a chunk.
+
+        A chunk of messages of one length is parsed vectorized; another through the message
+        indexes of the topics' channels where the file has them, else record by record.
+        """
+        raw = self._chunk(f, ref)
+        offsets = ref.message_index_offsets
         try:
-            return mcapfile.read_message_index(f.handle, offset)
+            records = mcapfile.uniform_messages(raw)
+            if records is None and offsets is None:
+                records = mcapfile.chunk_messages(raw)
+            if records is not None:
+                chosen = {topic: records.select(topic_ids) for topic, topic_ids in ids.items()}
+            else:
+                chosen = {topic: mcapfile.join_messages([mcapfile.indexed_messages(
+                    raw, mcapfile.read_message_index(f.handle, offsets[c])[:, 1], c)
+                    for c in topic_ids if c in offsets]) for topic, topic_ids in ids.items()
+                    if any(c in offsets for c in topic_ids)}
         except mcapfile.McapFormatError as err:
-            raise RideVibrationError(f'{f.path}: {err}') from None
-
-    def _add_columns(self, f: _File, buf: np.ndarray, starts: np.ndarray, stamps: np.ndarray,
-                     msgtype: str, store: Typestore, fields: Sequence[str],
-                     times: list[np.ndarray], columns: dict[str, list[np.ndarray]]) -> None:
-        if starts.size == 0:
-            return
-        if starts.max() + 4 > buf.size or starts.min() < 0:
-            raise RideVibrationError(f'{f.path}: a message index points outside its chunk')
-        if np.any(buf[starts + 1] != 1):
-            raise RideVibrationError(f'{f.path}: {msgtype} messages are not little-endian CDR; '
-                                     'read them with messages()')
-        try:
-            values = cdr.decode_columns(buf, starts, msgtype, fields, store)
-        except IndexError:
-            raise RideVibrationError(f'{f.path}: a {msgtype} message is shorter than its '
-                                     'layout') from None
-        times.append(stamps)
-        for name in fields:
-            columns[name].append(values[name])
+            raise RideVibrationError(f'{f.path}: chunk at byte {ref.offset}: {err}') from None
+        buf = np.frombuffer(raw, np.uint8)
+        return [(topic, mine.log_time, columns[topic].decode(f, buf, mine.start, mine.size))
+                for topic, mine in chosen.items() if len(mine)]
 
     # -- life cycle ------------------------------------------------------------------------
 
