@@ -416,13 +416,27 @@ def test_strided_and_gathered_reads_are_equal():
                 assert read[name].tolist() == [field(m, name) for m in expected], name
 
 
-def test_chunks_of_several_zstd_frames_decompress():
+def test_zstd_chunks_are_checked(tmp_path):
     from backports import zstd
 
     from ride_vibration.bag import mcapfile
     records = bytes(range(256)) * 1000
-    frames = zstd.compress(records[:100_000]) + zstd.compress(records[100_000:])
     crc = zlib.crc32(records)
+    frames = zstd.compress(records[:100_000]) + zstd.compress(records[100_000:])
     assert mcapfile.decompress(frames, 'zstd', len(records), crc) == records
     with pytest.raises(mcapfile.McapFormatError, match='holds'):
         mcapfile.decompress(frames, 'zstd', len(records) - 1, crc)
+    with pytest.raises(mcapfile.McapFormatError, match='CRC'):  # no frame checksum: the CRC
+        mcapfile.decompress(zstd.compress(records), 'zstd', len(records), crc ^ 1)
+    write_all(tmp_path / 'bag', compression='zstd')
+    with open(tmp_path / 'bag' / 'bag_0.mcap', 'rb') as f:
+        ref = mcapfile.read_summary(f, (tmp_path / 'bag' / 'bag_0.mcap').stat().st_size
+                                    ).chunks[0]
+        f.seek(ref.offset + 9)
+        body = f.read(ref.length - 9)
+    _, _, size, crc, _, at, length = mcapfile.parse_chunk_header(body)
+    frame = bytearray(body[at:at + length])
+    assert frame[4] & 0x04  # the frame header's checksum flag
+    frame[-1] ^= 1
+    with pytest.raises(mcapfile.McapFormatError, match='checksum'):
+        mcapfile.decompress(bytes(frame), 'zstd', size, crc)

@@ -220,11 +220,12 @@ def _steady(values: np.ndarray) -> int | np.ndarray:
 
 
 def _take(buf: np.ndarray, starts: np.ndarray | range, stride: int | None,
-          offset: int | np.ndarray, dtype: str) -> np.ndarray:
+          offset: int | np.ndarray, dtype: str, copy: bool = True) -> np.ndarray:
     """Return the ``dtype`` value at ``offset`` (one for all messages, or one each) of each.
 
-    Evenly spaced messages with a common offset are read through one strided view; else
-    through a view with a ``dtype`` item at every byte, indexed once per message.
+    Evenly spaced messages with a common offset are read through one strided view (copied
+    unless ``copy`` is false); else through a view with a ``dtype`` item at every byte,
+    indexed once per message.
     """
     count = len(starts)
     if not count:
@@ -234,7 +235,8 @@ def _take(buf: np.ndarray, starts: np.ndarray | range, stride: int | None,
         first = int(starts[0]) + offset
         if first + (count - 1) * stride + width > buf.size:
             raise IndexError
-        return np.ndarray(count, dtype, buf, first, (stride,)).copy()
+        view = np.ndarray(count, dtype, buf, first, (stride,))
+        return view.copy() if copy else view
     if isinstance(starts, range):
         starts = np.arange(starts.start, starts.stop, starts.step, np.int64)
     return np.ndarray(max(buf.size - width + 1, 0), dtype, buf, 0, (1,))[starts + offset]
@@ -261,8 +263,8 @@ def decode_columns(buf: np.ndarray, starts: np.ndarray | range, msgtype: str,
     found: dict[str, np.ndarray] = {}
     offset: int | np.ndarray = 0
 
-    def take(dtype: str) -> np.ndarray:
-        return _take(buf, starts, stride, 4 + offset, dtype)
+    def take(dtype: str, copy: bool = True) -> np.ndarray:
+        return _take(buf, starts, stride, 4 + offset, dtype, copy)
 
     def done() -> bool:
         return wanted.issubset(found)
@@ -293,13 +295,13 @@ def decode_columns(buf: np.ndarray, starts: np.ndarray | range, msgtype: str,
                 if path in wanted:
                     raise RideVibrationError(f'{path} is a string: read it with messages()')
                 offset = _align(offset, 4)
-                offset = offset + 4 + _steady(take('<u4'))
+                offset = offset + 4 + _steady(take('<u4', False))
             elif kind in (_SEQUENCE, _ARRAY) and spec[0][0] == _BASE \
                     and spec[0][1][0] in SCALARS:
                 size = np.dtype(SCALARS[spec[0][1][0]]).itemsize
                 if kind == _SEQUENCE:
                     offset = _align(offset, 4)
-                    count = _steady(take('<u4'))
+                    count = _steady(take('<u4', False))
                     offset = offset + 4
                 else:
                     count = spec[1]
@@ -318,7 +320,7 @@ def decode_columns(buf: np.ndarray, starts: np.ndarray | range, msgtype: str,
             buf = np.ndarray(max(buf.size - row + 1, 0), f'V{row}', buf, 0, (1,))[starts]
             buf = buf.view(np.uint8)
             starts, stride = range(0, buf.size, row), row
-        if np.any(_take(buf, starts, stride, 1, '<u1') != 1):
+        if np.any(_take(buf, starts, stride, 1, '<u1', False) != 1):
             raise RideVibrationError(f'{msgtype} messages are not little-endian CDR; read '
                                      'them with messages()')
         walk(msgtype, '')

@@ -122,8 +122,10 @@ class McapWriter:
         self.path = path
         self._file: BinaryIO = open(path, 'xb')
         self._compress: Callable[[bytes], bytes] | None = None
-        if compression == 'zstd':
-            self._compress = functools.partial(zstd.compress, level=1)
+        if compression == 'zstd':  # frames with a checksum: zstd checks it faster than a CRC
+            self._compress = functools.partial(zstd.compress, options={
+                zstd.CompressionParameter.compression_level: 1,
+                zstd.CompressionParameter.checksum_flag: 1})
         elif compression:
             raise ValueError(f'unsupported chunk compression {compression!r}')
         self.compression = compression or ''
@@ -376,21 +378,28 @@ def parse_chunk_header(body: bytes | memoryview) -> tuple[int, int, int, int, st
     return start, end, size, crc, compression, cur.pos, data_size
 
 
-def _unzstd(data: bytes | memoryview, size: int) -> bytes:
+def _unzstd(data: bytes | memoryview, size: int) -> tuple[bytes, bool]:
+    """Return a zstd chunk's records, and whether zstd checked them against a checksum."""
     if zstandard is not None:
         try:
-            if zstandard.frame_content_size(data) == size:
-                return zstandard.ZstdDecompressor().decompress(data, allow_extra_data=False)
+            frame = zstandard.get_frame_parameters(data)
+            if frame.content_size == size:
+                return (zstandard.ZstdDecompressor().decompress(data, allow_extra_data=False),
+                        frame.has_checksum)
         except zstandard.ZstdError:
             pass  # not one frame of ``size`` bytes, or damaged: zstd says which
-    return zstd.decompress(data)
+    return zstd.decompress(data), False
 
 
 def decompress(data: bytes | memoryview, compression: str, size: int, crc: int) -> bytes:
-    """Return a chunk's records, checked against their size and CRC."""
+    """Return a chunk's records, checked against their size and CRC.
+
+    The CRC is not computed again for a zstd frame that zstd checked against its checksum.
+    """
+    checked = False
     try:
         if compression == 'zstd':
-            raw = _unzstd(data, size)
+            raw, checked = _unzstd(data, size)
         elif compression == 'lz4':
             import lz4.frame
             raw = lz4.frame.decompress(bytes(data))
@@ -402,7 +411,7 @@ def decompress(data: bytes | memoryview, compression: str, size: int, crc: int) 
         raise McapFormatError(f'a chunk does not decompress ({compression}: {err})') from None
     if len(raw) != size:
         raise McapFormatError(f'a chunk holds {len(raw)} bytes, its header says {size}')
-    if crc and zlib.crc32(raw) != crc:
+    if crc and not checked and zlib.crc32(raw) != crc:
         raise McapFormatError('a chunk fails its CRC check')
     return raw
 

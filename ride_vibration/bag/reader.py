@@ -95,7 +95,7 @@ class _Columns:
         if not self.times:
             return {'timestamp': np.zeros(0, np.int64), **self.empty}
         stamp = np.concatenate(self.times)
-        order = np.argsort(stamp, kind='stable') if np.any(np.diff(stamp) < 0) else None
+        order = np.argsort(stamp, kind='stable') if np.any(stamp[1:] < stamp[:-1]) else None
         result = {'timestamp': stamp if order is None else stamp[order]}
         for name in self.fields:
             column = np.concatenate(self.parts[name])
