@@ -46,7 +46,7 @@ from ride_vibration.model.points import (POINTS, harmonic_system_inputs, point_p
                                          point_weights)
 from ride_vibration.model.response import band_rms
 from ride_vibration.params import VehicleParams, reference_params
-from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+from ride_vibration.track.spectra import track_spectrum
 
 #: Objectives, their units, and the point choices ('all': the largest of the three points).
 OBJECTIVES = {'rms': 'm/s²', 'n_mv_z': '1', 'wz': '1'}
@@ -76,9 +76,7 @@ class Objective:
         if self.point not in POINT_CHOICES:
             raise RideVibrationError(f'unknown point {self.point!r}; choose one of '
                                      f'{", ".join(POINT_CHOICES)}')
-        if self.track not in TRACK_NAMES:
-            raise RideVibrationError(f'unknown track {self.track!r}; choose one of '
-                                     f'{", ".join(TRACK_NAMES)}')
+        track_spectrum(self.track)  # raises naming the valid choices
         low, high = self.band_hz
         if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
             raise RideVibrationError(f'the band must satisfy 0 < fmin < fmax, got {low}..{high}')

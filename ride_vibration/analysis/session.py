@@ -39,7 +39,7 @@ from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import VehicleParams
 from ride_vibration.pipeline import NS, PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
-from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+from ride_vibration.track.spectra import track_spectrum
 
 #: Stamp of the first speed message of a simulated session: 2024-01-01T00:00:00Z, fixed so
 #: that one set of options always gives the same bag.
@@ -258,9 +258,7 @@ def _check(opt: SessionOptions) -> None:
     if not (math.isfinite(opt.duration_s) and opt.duration_s * opt.model_rate >= 1):
         raise RideVibrationError(f'duration must be at least one model step, got '
                                  f'{opt.duration_s!r} s')
-    if opt.track not in TRACK_NAMES:
-        raise RideVibrationError(f'unknown track {opt.track!r}; choose one of '
-                                 f'{", ".join(TRACK_NAMES)}')
+    track_spectrum(opt.track)  # raises naming the valid choices
     if opt.profile_form not in PROFILE_FORMS:
         raise RideVibrationError(f'profile form must be one of {PROFILE_FORMS}, got '
                                  f'{opt.profile_form!r}')
