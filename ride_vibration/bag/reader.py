@@ -435,10 +435,12 @@ class BagReader:
             if records is not None:
                 chosen = {topic: records.select(topic_ids) for topic, topic_ids in ids.items()}
             else:
-                chosen = {topic: mcapfile.join_messages([mcapfile.indexed_messages(
-                    raw, mcapfile.read_message_index(f.handle, offsets[c])[:, 1], c)
-                    for c in topic_ids if c in offsets]) for topic, topic_ids in ids.items()
-                    if any(c in offsets for c in topic_ids)}
+                chosen = {}
+                for topic, topic_ids in ids.items():
+                    parts = [mcapfile.indexed_messages(raw, mcapfile.read_message_index(
+                        f.handle, offsets[c])[:, 1], c) for c in topic_ids if c in offsets]
+                    if parts:
+                        chosen[topic] = mcapfile.join_messages(parts)
         except mcapfile.McapFormatError as err:
             raise RideVibrationError(f'{f.path}: chunk at byte {ref.offset}: {err}') from None
         buf = np.frombuffer(raw, np.uint8)
