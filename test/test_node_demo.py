@@ -1,4 +1,4 @@
-"""``ride-vibration demo``: both processes live, comfort printed, clean exit, no orphans."""
+"""``ride-vibration demo``: three processes live, comfort printed, the bag analysed, no orphans."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def _alive(pid: int) -> bool:
 def test_demo_runs_and_leaves_no_orphans(sig, tmp_path, ros_env):
     out = tmp_path / 'demo'
     demo = start_process(python_module('ride_vibration', 'demo', '--out', str(out),
-                                       '--duration', '3'), ros_env)
+                                       '--duration', '6'), ros_env)
     if sig is None:
         try:
             stdout, stderr = demo.communicate(timeout=90)
@@ -46,10 +46,30 @@ def test_demo_runs_and_leaves_no_orphans(sig, tmp_path, ros_env):
         assert 'interrupted' in stdout
     assert 'Traceback' not in stderr
     summary = json.loads((out / 'summary.json').read_text())
-    assert summary['exit_codes'] == {'telemetry_sim': 0, 'ride_vibration_node': 0}
+    assert summary['exit_codes'] == {'telemetry_sim': 0, 'ride_vibration_node': 0,
+                                     'record': 0}
     assert not any(_alive(pid) for pid in summary['pids'].values())
     rows = (out / 'comfort.csv').read_text().splitlines()
     assert rows[0].startswith('time_s,point,Cc_z')
+    # The recorder was stopped cleanly either way: its bag is closed (metadata.yaml).
+    bag = out / 'session_bag'
+    assert summary['session_bag'] == str(bag)
+    assert (bag / 'metadata.yaml').is_file() and list(bag.glob('*.mcap'))
     if sig is None:
-        assert summary['comfort_updates'] >= 3
-        assert stdout.count('center:') >= 3 and 'rear:' in stdout
+        assert summary['comfort_updates'] >= 6
+        assert stdout.count('center:') >= 6 and 'rear:' in stdout
+        analysis = out / 'analysis'
+        report = json.loads((analysis / 'summary.json').read_text())
+        assert report['duration_s'] > 6.0 and report['speed']['mean_kmh'] == pytest.approx(200)
+        for point in ('center', 'front', 'rear'):
+            comfort = report['points'][point]['comfort']
+            assert comfort['weighted_rms_mps2'] > 0 and comfort['sperling_wz'] > 0
+            png = analysis / f'psd_{point}.png'
+            assert png.stat().st_size > 1000 and str(png) in stdout
+            line = next(x for x in stdout.splitlines() if x.strip().startswith(f'{point}: Cc_z'))
+            assert 'weighted rms 0.' in line and 'Sperling Wz' in line, line
+        assert str(analysis / 'comfort.png') in stdout
+        assert summary['analysis']['summary.json'] == str(analysis / 'summary.json')
+    else:
+        assert 'analysis skipped' in stdout and not (out / 'analysis').exists()
+        assert summary['analysis'] is None

@@ -1,12 +1,18 @@
-"""``ride-vibration demo``: the node and the telemetry simulator live, comfort printed as it goes.
+"""
+``ride-vibration demo``: a live session recorded, then analysed offline.
 
-Starts ``telemetry_sim`` (200 km/h, high-quality ORE track) and ``ride_vibration_node`` (with
-``config/ride_vibration.yaml``) as separate processes on this machine only
+Starts ``ride_vibration_node`` (with ``config/ride_vibration.yaml``), ``record`` (the node's
+inputs and outputs, into ``--out``/session_bag) and ``telemetry_sim`` (200 km/h,
+high-quality ORE track) as separate processes on this machine only
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``), on ``ROS_DOMAIN_ID`` (if set to 10..99, else
 one derived from the process id) with a temporary ``ROS_LOG_DIR`` unless one is set, listens
-to ``ride_comfort`` and prints each point's comfort once a second. After ``--duration`` seconds
-(or Ctrl-C / SIGTERM) it stops both processes (SIGINT, then SIGKILL of their process group if
-they hang) and writes ``comfort.csv`` and ``summary.json`` to ``--out``.
+to ``ride_comfort`` and prints each point's comfort once a second. After ``--duration``
+seconds it stops the three (SIGINT to each process group, the recorder last so that it
+closes its bag on the last outputs; SIGKILL if one hangs), analyses the bag as ``analyze``
+does into ``--out``/analysis (Welch PSD against eq 45, comfort, plots) and prints each
+point's comfort summary and the plots. ``comfort.csv`` and ``summary.json`` in ``--out`` hold
+the live comfort and the run's record. Ctrl-C / SIGTERM stops the processes (the bag is
+still closed) and skips the analysis.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import json
 import math
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
@@ -29,6 +36,13 @@ from ride_vibration.errors import RideVibrationError
 SPEED_KMH = 200.0
 TRACK = 'ore-good'
 POINTS = ('carbody_center', 'carbody_front', 'carbody_rear')
+#: Children, in the order they are stopped (the recorder last: it closes the bag on the
+#: node's last outputs, and stops draining once nothing comes any more).
+CHILDREN = ('ride_vibration_node', 'telemetry_sim', 'record')
+#: Seconds a child may take to exit after SIGINT (the recorder drains for up to 10 s).
+STOP_TIMEOUT_S = {'ride_vibration_node': 10.0, 'telemetry_sim': 10.0, 'record': 20.0}
+BAG_NAME = 'session_bag'
+ANALYSIS_NAME = 'analysis'
 COLUMNS = ('time_s', 'point', 'Cc_z', 'N_MV_z', 'N_MV_z_partial', 'Sperling_Wz',
            'rms_weighted', 'en12299_class', 'warming_up')
 
@@ -36,7 +50,7 @@ COLUMNS = ('time_s', 'point', 'Cc_z', 'N_MV_z', 'N_MV_z_partial', 'Sperling_Wz',
 def add_parser(subparsers) -> None:
     """Register ``demo``."""
     parser = add_command(subparsers, 'demo', run,
-                         'run telemetry_sim and ride_vibration_node live and print comfort',
+                         'run the node live, record the session, analyse it',
                          __doc__.split('\n\n')[1].replace('\n', ' '))
     parser.add_argument('--out', default='demo_output', help='output folder (default '
                         'demo_output)')
@@ -45,7 +59,8 @@ def add_parser(subparsers) -> None:
 
 
 class _StopFlag:
-    """Record SIGINT/SIGTERM; the main loop then stops the children and returns.
+    """
+    Record SIGINT/SIGTERM; the main loop then stops the children and returns.
 
     A flag, not an exception: nothing is raised inside rclpy's executor.
     """
@@ -84,15 +99,32 @@ def _start(module: str, args: list[str], env: dict[str, str],
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
-    """SIGINT, wait; SIGKILL the process group if it hangs. Return the exit code."""
+    """SIGINT the process group, wait; SIGKILL it if it hangs. Return the exit code."""
     if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+        except ProcessLookupError:
+            pass
     try:
         return proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
         return -9
+
+
+def _fresh_bag_path(out: pathlib.Path) -> pathlib.Path:
+    """Return ``out``/session_bag, removing an earlier demo's bag there (nothing else)."""
+    bag = out / BAG_NAME
+    if bag.is_dir():
+        names = [p.name for p in bag.iterdir()]
+        if not all(n == 'metadata.yaml' or n.endswith('.mcap') for n in names):
+            raise RideVibrationError(f'{bag} exists and is not a bag: remove it or choose '
+                                     'another --out')
+        shutil.rmtree(bag)
+    elif bag.exists():
+        raise RideVibrationError(f'{bag} exists and is not a bag directory')
+    return bag
 
 
 def _row(t: float, name: str, values: dict[str, str]) -> dict[str, str]:
@@ -123,7 +155,7 @@ def _num(text: str, digits: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the live demo; 0 when both processes ran and stopped cleanly."""
+    """Run the live demo, then the analysis; 0 when all went through and stopped cleanly."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -132,6 +164,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    bag = _fresh_bag_path(out)
     params_file = config_dir() / 'ride_vibration.yaml'
     if not params_file.is_file():
         raise RideVibrationError(f'missing node parameter file {params_file}')
@@ -153,24 +186,38 @@ def run(args: argparse.Namespace) -> int:
         procs['ride_vibration_node'] = _start(
             'ride_vibration.ros.node', ['--ros-args', '--params-file', str(params_file)],
             env, out / 'ride_vibration_node.log')
-        procs['telemetry_sim'] = _start(
-            'ride_vibration.ros.telemetry_sim',
-            ['--ros-args', '-p', f'speed:={speed}', '-p', f'track:={TRACK}',
-             '-p', 'profile_form:=segments'], env, out / 'telemetry_sim.log')
+        procs['record'] = _start('ride_vibration.ros.recorder', ['--out', str(bag)], env,
+                                 out / 'record.log')
         rclpy.init(context=context)
         listener = rclpy.create_node('ride_vibration_demo', context=context)
         inbox: list = []
         listener.create_subscription(DiagnosticArray, 'ride_comfort', inbox.append, STATUS_QOS)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(listener)
-        start = None
-        deadline = time.monotonic() + 60.0
-        while stop.signal is None:
+
+        def spin() -> None:
             executor.spin_once(timeout_sec=0.1)
             for name, proc in procs.items():
                 if proc.poll() is not None:
                     raise RideVibrationError(f'{name} exited early with code {proc.returncode}'
                                              f' (see {out / (name + ".log")})')
+
+        # The recorder subscribes to the node's outputs once it runs: then it also finds
+        # telemetry_sim's topics as they appear, so the bag holds the whole session.
+        deadline = time.monotonic() + 60.0
+        while stop.signal is None and listener.count_subscribers('/carbody/accel/center') == 0:
+            spin()
+            if time.monotonic() > deadline:
+                raise RideVibrationError('record did not subscribe to the node within 60 s')
+        if stop.signal is None:
+            procs['telemetry_sim'] = _start(
+                'ride_vibration.ros.telemetry_sim',
+                ['--ros-args', '-p', f'speed:={speed}', '-p', f'track:={TRACK}',
+                 '-p', 'profile_form:=segments'], env, out / 'telemetry_sim.log')
+        start = None
+        deadline = time.monotonic() + 60.0
+        while stop.signal is None:
+            spin()
             while inbox:
                 statuses = {s.hardware_id: values_of(s) for s in inbox.pop(0).status}
                 if not all(point in statuses and statuses[point] for point in POINTS):
@@ -191,26 +238,74 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if interrupted:
             print('ride-vibration demo: interrupted, stopping', flush=True)
-        for name in ('telemetry_sim', 'ride_vibration_node'):
+        for name in CHILDREN:
             if name in procs:
-                codes[name] = _stop(procs[name])
+                codes[name] = _stop(procs[name], STOP_TIMEOUT_S[name])
         rclpy.try_shutdown(context=context)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        _write(out, rows, codes, {name: proc.pid for name, proc in procs.items()},
-               args.duration)
+        pids = {name: proc.pid for name, proc in procs.items()}
+        _write(out, rows, codes, pids, args.duration, bag, None)
         temp.cleanup()
     clean = all(code == 0 for code in codes.values())
     print(f'ride-vibration demo: {len(rows) // 3} comfort updates; exit codes '
           + ', '.join(f'{name} {code}' for name, code in codes.items())
-          + f'; wrote {out}/comfort.csv and {out}/summary.json', flush=True)
+          + f'; wrote {out}/comfort.csv, {out}/summary.json and the bag {bag}', flush=True)
     if interrupted:
+        print('ride-vibration demo: analysis skipped (interrupted)', flush=True)
         return 130
-    return 0 if clean and rows else 1
+    if not (clean and rows):
+        return 1
+    files = _analyse(bag, out / ANALYSIS_NAME)
+    _write(out, rows, codes, pids, args.duration, bag, files)
+    return 0
+
+
+def _analyse(bag: pathlib.Path, where: pathlib.Path) -> dict[str, str]:
+    """Analyse the recorded bag as ``analyze`` does; print the comfort and the plots."""
+    from ride_vibration.analysis.report import analyze_bag
+    from ride_vibration.analysis.report_files import write_outputs
+
+    print(f'ride-vibration demo: analysing {bag} into {where}/', flush=True)
+    analysis = analyze_bag(str(bag))
+    files = write_outputs(analysis, where)
+    s = analysis.summary
+    weighting = (s['points']['center']['comfort'] or {}).get('weighting', '-')
+    print(f'{bag}: {s["duration_s"]:.1f} s of model output at {s["output_rate_hz"]:g} Hz, '
+          f'speed {s["speed"]["mean_kmh"]:.1f} km/h; comfort ({weighting}):')
+    for point, p in s['points'].items():
+        c = {key: _num(str(value), 3) for key, value in (p['comfort'] or {}).items()
+             if not isinstance(value, (list, str))}
+        text = p['comfort'] or {}
+        blocks = text.get('n_mv_z') or []
+        nmv = f'{blocks[-1]:.2f}' if blocks else f'~{_num(str(text.get("n_mv_z_partial")), 2)}'
+        print(f'  {point:>6}: Cc_z mean {c.get("cc_z_mean_mps2", "-")} max '
+              f'{c.get("cc_z_max_mps2", "-")} m/s2, N_MV,z {nmv} '
+              f'({text.get("en12299_class") or "-"}), Sperling Wz '
+              f'{_num(str(text.get("sperling_wz")), 2)} ({text.get("sperling_class") or "-"}),'
+              f' weighted rms {c.get("weighted_rms_mps2", "-")} m/s2, band rms '
+              f'{p["band_rms_measured_mps2"]:.4f} m/s2 ({_signed_db(p.get("band_rms_db"))} vs '
+              'eq 45)')
+    for warning in s['warnings']:
+        print(f'  note: {warning}')
+    print('plots:')
+    for name, path in files.items():
+        if name.endswith('.png'):
+            print(f'  {path}')
+    print(f'tables: {where}/ (summary.json, psd.csv, third_octave.csv, comfort.csv, '
+          'comfort_blocks.csv)', flush=True)
+    return files
+
+
+def _signed_db(value: float | None) -> str:
+    if value is None or not math.isfinite(value):
+        return '- dB'
+    return f'{value:+.2f} dB'
 
 
 def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
-           pids: dict[str, int], duration: float) -> None:
+           pids: dict[str, int], duration: float, bag: pathlib.Path,
+           analysis: dict[str, str] | None) -> None:
     with open(out / 'comfort.csv', 'w', newline='') as handle:
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
         writer.writeheader()
@@ -220,5 +315,5 @@ def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
         final[row['point']] = {key: row[key] for key in COLUMNS if key != 'point'}
     summary = {'speed_kmh': SPEED_KMH, 'track': TRACK, 'duration_s': duration,
                'comfort_updates': len(rows) // 3, 'final': final, 'exit_codes': codes,
-               'pids': pids}
+               'pids': pids, 'session_bag': str(bag), 'analysis': analysis}
     (out / 'summary.json').write_text(json.dumps(summary, indent=1) + '\n')
