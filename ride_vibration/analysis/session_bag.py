@@ -180,8 +180,10 @@ def read_outputs(reader: BagReader, progress: Callable[[float], None] | None = N
     found = tp.require_topics(bag_topics(reader), {**{tp.ACCEL[p]: tp.ACCEL_TYPE for p in POINTS},
                                                    tp.SPEED: tp.TWIST_TYPE}, reader.path)
     series, notes = [], []
-    for i, point in enumerate(POINTS):
-        cols = reader.read_arrays(found[tp.ACCEL[point]], ['header.stamp', 'accel.linear.z'])
+    fields = ['header.stamp', 'accel.linear.z']
+    read = reader.read_arrays_many({found[tp.ACCEL[p]]: fields for p in POINTS}, progress)
+    for point in POINTS:
+        cols = read[found[tp.ACCEL[point]]]
         stamps, values = cols['header.stamp'], cols['accel.linear.z']
         if stamps.size > 1 and np.any(np.diff(stamps) <= 0):
             order = np.argsort(stamps, kind='stable')
@@ -191,8 +193,6 @@ def read_outputs(reader: BagReader, progress: Callable[[float], None] | None = N
                 notes.append(f'{point}: {int(np.count_nonzero(~keep))} duplicate stamps dropped')
             stamps, values = stamps[keep], values[keep]
         series.append((stamps, values))
-        if progress:
-            progress((i + 1) / len(POINTS))
     stamps = series[0][0]
     if any(s.size != stamps.size or not np.array_equal(s, stamps) for s, _ in series[1:]):
         common = series[0][0]

@@ -374,12 +374,14 @@ class BagReader:
         """
         return self.read_arrays_many({topic: fields})[topic]
 
-    def read_arrays_many(self, requests: Mapping[str, Sequence[str]]
+    def read_arrays_many(self, requests: Mapping[str, Sequence[str]],
+                         progress: Callable[[float], None] | None = None
                          ) -> dict[str, dict[str, np.ndarray]]:
         """Return ``read_arrays(topic, fields)`` of each topic -> fields in ``requests``.
 
         Each chunk is read, decompressed and decoded once for all the topics, a few chunks
         ahead on worker threads (decompression and CRC checks release the GIL).
+        ``progress(fraction)`` is called after each chunk (fraction of the chunks to read).
         """
         self._wanted(requests)
         columns: dict[str, _Columns] = {}
@@ -389,19 +391,26 @@ class BagReader:
                                          f'{self.report.skipped_topics[topic]}')
             msgtype = self.topics[topic].msgtype
             columns[topic] = _Columns(msgtype, self._stores[msgtype], list(fields))
+        plan = []
         for index, f in enumerate(self._files):
             ids: dict[str, list[int]] = {}
             for (i, cid), name in self._channel_topic.items():
                 if i == index and name in columns:
                     ids.setdefault(name, []).append(cid)
             channels = [cid for topic_ids in ids.values() for cid in topic_ids]
-            if not channels:
-                continue
             refs = [ref for ref in f.chunks if ref.message_index_offsets is None
                     or any(c in ref.message_index_offsets for c in channels)]
+            plan.append((f, ids, refs if channels else []))
+        total, done = max(1, sum(len(refs) for _, _, refs in plan)), 0
+        for f, ids, refs in plan:
+            if not ids:
+                continue
             for parts in _ahead(functools.partial(self._decode_chunk, f, ids, columns), refs):
                 for topic, stamps, values in parts:
                     columns[topic].add(stamps, values)
+                done += 1
+                if progress:
+                    progress(done / total)
             for topic, topic_ids in ids.items():
                 loose = [(t, pos, n) for t, cid, pos, n in f.loose if cid in topic_ids]
                 if loose:
