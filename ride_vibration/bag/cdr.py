@@ -1,4 +1,5 @@
-"""CDR (little-endian XCDR1, as ROS 2 serializes) without rclpy: generic and vectorized paths.
+"""
+CDR (little-endian XCDR1, as ROS 2 serializes) without rclpy: generic and vectorized paths.
 
 - ``serialize(msgtype, value)`` turns plain Python values (nested dicts, numbers, strings,
   lists, numpy arrays) into CDR bytes through rosbags' Jazzy typestore; ``deserialize`` is the
@@ -81,7 +82,8 @@ def _convert(store: Typestore, desc: tuple[int, Any], value: Any, path: str) -> 
 
 def build(msgtype: str, value: Mapping[str, Any] | Any, store: Typestore | None = None,
           path: str = '') -> Any:
-    """Return a typestore message of ``msgtype`` from nested dicts; missing fields default.
+    """
+    Return a typestore message of ``msgtype`` from nested dicts; missing fields default.
 
     A ``builtin_interfaces/msg/Time`` or ``Duration`` may also be given as integer ns.
     """
@@ -133,7 +135,8 @@ def _align(offset: Any, size: int) -> Any:
 
 def fixed_layout(msgtype: str, frame_id: str = '',
                  store: Typestore | None = None) -> tuple[int, list[tuple[str, str, int]]]:
-    """Return (payload size, [(field path, dtype, offset)]) of a type made of scalars.
+    """
+    Return (payload size, [(field path, dtype, offset)]) of a type made of scalars.
 
     Every string field holds ``frame_id`` (a stamped type has one: ``header.frame_id``).
     Offsets count from the start of the message bytes (encapsulation header included).
@@ -168,7 +171,8 @@ def fixed_layout(msgtype: str, frame_id: str = '',
 def encode_rows(msgtype: str, stamps_ns: Sequence[int] | np.ndarray,
                 values: Mapping[str, Sequence[float] | np.ndarray | float],
                 frame_id: str = '', store: Typestore | None = None) -> np.ndarray:
-    """Return N messages of a fixed-layout type as an (N, size) uint8 array of CDR bytes.
+    """
+    Return N messages of a fixed-layout type as an (N, size) uint8 array of CDR bytes.
 
     ``stamps_ns`` fills the type's header stamp (or, for rosgraph_msgs/Clock, ``clock``);
     ``values`` maps field paths (``'accel.linear.z'``) to arrays or scalars; other fields are 0.
@@ -221,7 +225,8 @@ def _steady(values: np.ndarray) -> int | np.ndarray:
 
 def _take(buf: np.ndarray, starts: np.ndarray | range, stride: int | None,
           offset: int | np.ndarray, dtype: str, copy: bool = True) -> np.ndarray:
-    """Return the ``dtype`` value at ``offset`` (one for all messages, or one each) of each.
+    """
+    Return the ``dtype`` value at ``offset`` (one for all messages, or one each) of each.
 
     Evenly spaced messages with a common offset are read through one strided view (copied
     unless ``copy`` is false); else through a view with a ``dtype`` item at every byte,
@@ -245,7 +250,8 @@ def _take(buf: np.ndarray, starts: np.ndarray | range, stride: int | None,
 def decode_columns(buf: np.ndarray, starts: np.ndarray | range, msgtype: str,
                    fields: Sequence[str], store: Typestore | None = None,
                    sizes: np.ndarray | int | None = None) -> dict[str, np.ndarray]:
-    """Return the chosen fields of the messages at ``starts`` (byte offsets into ``buf``).
+    """
+    Return the chosen fields of the messages at ``starts`` (byte offsets into ``buf``).
 
     A field is a dotted path to a scalar, or to a Time/Duration (returned as int64 ns). The
     messages must be little-endian CDR; a field after a sequence of non-scalars, or a string

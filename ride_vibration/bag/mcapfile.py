@@ -1,4 +1,5 @@
-"""MCAP records: a chunked file writer and the readers of a file's summary and data section.
+"""
+MCAP records: a chunked file writer and the readers of a file's summary and data section.
 
 The layout follows the MCAP specification (https://mcap.dev/spec) as rosbag2's MCAP plugin
 writes it: profile ``ros2``, schemas and channels in the data section, messages in chunks
@@ -392,7 +393,8 @@ def _unzstd(data: bytes | memoryview, size: int) -> tuple[bytes, bool]:
 
 
 def decompress(data: bytes | memoryview, compression: str, size: int, crc: int) -> bytes:
-    """Return a chunk's records, checked against their size and CRC.
+    """
+    Return a chunk's records, checked against their size and CRC.
 
     The CRC is not computed again for a zstd frame that zstd checked against its checksum.
     """
@@ -457,7 +459,8 @@ def _read_record_head(f: BinaryIO) -> tuple[int, int]:
 
 
 def read_summary(f: BinaryIO, size: int) -> Summary | None:
-    """Read the footer and summary; None if the file has no summary (data must be scanned).
+    """
+    Read the footer and summary; None if the file has no summary (data must be scanned).
 
     Raise McapFormatError if the file has no footer (truncated) or a summary that is broken.
     """
@@ -535,7 +538,8 @@ class ScanResult:
 
 
 def scan(f: BinaryIO, size: int) -> ScanResult:
-    """Read a file's data section record by record, stopping at the first incomplete record.
+    """
+    Read a file's data section record by record, stopping at the first incomplete record.
 
     Chunks are checked (decompressed, size and CRC): a chunk that a killed writer left half
     written ends the scan there; everything before it is usable.
@@ -610,7 +614,8 @@ def iter_records(raw: bytes) -> Iterator[tuple[int, memoryview]]:
 
 @dataclasses.dataclass
 class MessageRecords:
-    """A chunk's message records: channel ids, log times (int64), data offsets and lengths.
+    """
+    A chunk's message records: channel ids, log times (int64), data offsets and lengths.
 
     ``start`` is a range and ``size`` one int where the records are messages of one length,
     back to back (what a chunk of one fixed-size type holds).
@@ -660,7 +665,8 @@ def _records(heads: np.ndarray, positions: np.ndarray) -> MessageRecords:
 
 
 def uniform_messages(raw: bytes) -> MessageRecords | None:
-    """Return the records of a chunk of message records of one length, else None.
+    """
+    Return the records of a chunk of message records of one length, else None.
 
     Vectorized: the record headers are read through one strided view of the chunk.
     """
@@ -678,7 +684,8 @@ def uniform_messages(raw: bytes) -> MessageRecords | None:
 
 
 def indexed_messages(raw: bytes, positions: np.ndarray, channel_id: int) -> MessageRecords:
-    """Return the records at ``positions`` (from the message index of ``channel_id``).
+    """
+    Return the records at ``positions`` (from the message index of ``channel_id``).
 
     Raise McapFormatError unless each is a whole message record of ``channel_id``.
     """
@@ -710,7 +717,8 @@ def join_messages(parts: list[MessageRecords]) -> MessageRecords:
 
 
 def chunk_messages(raw: bytes) -> MessageRecords:
-    """Return the message records of a chunk, in the order of the records.
+    """
+    Return the message records of a chunk, in the order of the records.
 
     Vectorized where the chunk holds message records of one length only, else record by record.
     """
@@ -754,7 +762,8 @@ def read_chunk(f: BinaryIO, ref: ChunkRef) -> bytes:
 
 
 def read_message_index(f: BinaryIO, offset: int) -> np.ndarray:
-    """Return the (log time, record offset) pairs of a message index record as uint64 (N, 2).
+    """
+    Return the (log time, record offset) pairs of a message index record as uint64 (N, 2).
 
     Positioned reads: safe from threads.
     """

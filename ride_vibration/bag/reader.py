@@ -1,4 +1,5 @@
-"""Read rosbag2 MCAP bags (any metadata version, split or not, complete or cut short).
+"""
+Read rosbag2 MCAP bags (any metadata version, split or not, complete or cut short).
 
 ``open_bag(path)`` takes a bag directory (or one ``.mcap`` file) and returns a ``BagReader``:
 ``topics`` (name -> TopicInfo: type, count, QoS), ``start_ns``/``end_ns``/``duration``,
@@ -343,7 +344,8 @@ class BagReader:
             yield topic, t, data
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
-        """Yield (topic, log time ns, decoded message) in log-time order.
+        """
+        Yield (topic, log time ns, decoded message) in log-time order.
 
         Messages are rosbags typestore objects (``msg.accel.linear.z``). Topics whose type
         cannot be decoded are left out (``report.skipped_topics`` says why); naming one in
@@ -365,7 +367,8 @@ class BagReader:
                                          f'{t} ns does not decode ({err})') from None
 
     def read_arrays(self, topic: str, fields: Sequence[str]) -> dict[str, np.ndarray]:
-        """Return the log times (key ``'timestamp'``, int64 ns) and chosen fields of a topic.
+        """
+        Return the log times (key ``'timestamp'``, int64 ns) and chosen fields of a topic.
 
         Fields are dotted paths to scalars (``'accel.linear.z'``) or to a Time
         (``'header.stamp'``, int64 ns). Arrays are in log-time order. Vectorized: an hour
@@ -377,7 +380,8 @@ class BagReader:
     def read_arrays_many(self, requests: Mapping[str, Sequence[str]],
                          progress: Callable[[float], None] | None = None
                          ) -> dict[str, dict[str, np.ndarray]]:
-        """Return ``read_arrays(topic, fields)`` of each topic -> fields in ``requests``.
+        """
+        Return ``read_arrays(topic, fields)`` of each topic -> fields in ``requests``.
 
         Each chunk is read, decompressed and decoded once for all the topics, a few chunks
         ahead on worker threads (decompression and CRC checks release the GIL).
@@ -430,7 +434,8 @@ class BagReader:
     def _decode_chunk(self, f: _File, ids: dict[str, list[int]], columns: dict[str, _Columns],
                       ref: mcapfile.ChunkRef
                       ) -> list[tuple[str, np.ndarray, dict[str, np.ndarray]]]:
-        """Return (topic, log times, fields) of each topic's messages in a chunk.
+        """
+        Return (topic, log times, fields) of each topic's messages in a chunk.
 
         A chunk of messages of one length is parsed vectorized; another through the message
         indexes of the topics' channels where the file has them, else record by record.
@@ -509,7 +514,8 @@ def bag_files(path: pathlib.Path) -> tuple[list[pathlib.Path], BagMetadata | Non
 
 
 def open_bag(path: os.PathLike | str, recover: bool = True) -> BagReader:
-    """Open a bag directory (or a single .mcap file) for reading.
+    """
+    Open a bag directory (or a single .mcap file) for reading.
 
     An incomplete bag (writer killed: no metadata.yaml or no MCAP footer) is read by a
     streaming scan with a ``BagRecoveryWarning``; with ``recover=False`` it raises instead.
