@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import threading
 import time
 
 import numpy as np
@@ -44,6 +45,49 @@ def publish(publisher, start: int, count: int, rate_hz: float) -> None:
             delay = t0 + (i + 1) / rate_hz - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+
+
+def test_stop_is_prompt_while_publishers_run(ros_env, ros_context, tmp_path):
+    """A live 500 Hz publisher does not keep the recorder running after SIGINT.
+
+    Everything published before the signal is in the bag (a gap-free prefix), and the
+    recorder exits within two seconds although the publisher never stops.
+    """
+    out = tmp_path / 'bag'
+    proc = start_recorder(ros_env, out, '--topics', TOPIC)
+    node = rclpy.create_node('record_live_publisher', context=ros_context)
+    running, sent = threading.Event(), [0]
+    running.set()
+
+    def publish_forever(publisher) -> None:
+        msg = AccelStamped()
+        while running.is_set():
+            msg.accel.linear.z = float(sent[0])
+            publisher.publish(msg)
+            sent[0] += 1
+            time.sleep(0.002)
+
+    try:
+        accel = node.create_publisher(AccelStamped, TOPIC, QoSProfile(depth=1000))
+        wait_for(lambda: accel.get_subscription_count() > 0, 20, 'the recorder to subscribe')
+        thread = threading.Thread(target=publish_forever, args=(accel,), daemon=True)
+        thread.start()
+        wait_for(lambda: sent[0] > 1000, 20, '1000 messages')
+        before = sent[0]
+        start = time.monotonic()
+        code, _, err = stop_process(proc, signal.SIGINT)
+        took = time.monotonic() - start
+    finally:
+        running.clear()
+        node.destroy_node()
+        if proc.poll() is None:
+            stop_process(proc, signal.SIGKILL)
+    assert code == 0, err
+    assert took < 2.0, f'the recorder took {took:.1f} s to stop'
+    with open_bag(out, recover=False) as bag:
+        z = bag.read_arrays('/' + TOPIC, ['accel.linear.z'])['accel.linear.z']
+    assert z.size >= before
+    np.testing.assert_array_equal(z, np.arange(z.size))  # a gap-free prefix
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

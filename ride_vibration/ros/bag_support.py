@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import signal
 import sys
+import time
 from typing import Any
 
 from rclpy.duration import Duration
@@ -90,6 +91,7 @@ class StopSignals:
     def __init__(self) -> None:
         """Install the handlers."""
         self.received: int | None = None
+        self.at_ns: int | None = None   # system time of the first signal, ns
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._handle)
 
@@ -98,6 +100,7 @@ class StopSignals:
             sys.stderr.write('second SIGINT: stopping now\n')
             raise SystemExit(130)
         self.received = signum
+        self.at_ns = time.time_ns()
 
     def __bool__(self) -> bool:
         """Return whether a stop signal arrived."""

@@ -44,7 +44,8 @@ QUEUE_DEPTH = 10000
 CHUNK_SIZE = 256 * 1024
 DISCOVERY_PERIOD_S = 0.25
 STATUS_PERIOD_S = 1.0
-#: On a stop signal, keep taking what the middleware holds until no message came for
+#: On a stop signal, keep taking what the middleware holds that was published before the
+#: signal: a topic's drain ends at its first later message, or when nothing came for
 #: DRAIN_QUIET_S (at most DRAIN_MAX_S; a second SIGINT stops at once).
 DRAIN_QUIET_S = 0.3
 DRAIN_MAX_S = 10.0
@@ -116,6 +117,38 @@ class Recorder(Node):
             self.received += 1
         return write
 
+    def drain(self, published_before_ns: int) -> None:
+        """Write what the subscriptions still hold that was published before a stop signal.
+
+        Publishers that keep running do not keep the recorder alive: a message published
+        after ``published_before_ns`` (system time, the DDS source timestamp) ends the drain
+        of its topic and is not written.
+        """
+        clock = self.get_clock()
+        pending = dict(self._recording)
+        start = quiet_since = time.monotonic()
+        while pending and time.monotonic() - start < DRAIN_MAX_S:
+            took = False
+            for topic, sub in list(pending.items()):
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    continue
+                data, info = taken
+                if info['source_timestamp'] > published_before_ns:
+                    del pending[topic]
+                    continue
+                self.bag.write(topic, clock.now().nanoseconds, data)
+                self.received += 1
+                took = True
+            now = time.monotonic()
+            if took:
+                quiet_since = now
+            elif now - quiet_since >= DRAIN_QUIET_S:
+                break
+            else:
+                time.sleep(0.005)
+
     def status(self) -> str:
         """Return a one-line status: messages per topic and bytes written."""
         counts = self.bag.counts()
@@ -179,12 +212,7 @@ def main(args: Sequence[str] | None = None) -> int:
                 _status(node.status())
                 next_status = now + STATUS_PERIOD_S
             executor.spin_once(timeout_sec=0.05)
-        deadline = time.monotonic() + DRAIN_MAX_S
-        quiet_since, seen = time.monotonic(), node.received
-        while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S:
-            executor.spin_once(timeout_sec=0.02)
-            if node.received != seen:
-                quiet_since, seen = time.monotonic(), node.received
+        node.drain(stop.at_ns)
     finally:
         bag.close()
         _status(node.status(), final=True)
