@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import os
 import pathlib
-import random
-import signal
 import subprocess
 import sys
 import tempfile
@@ -17,6 +14,8 @@ import numpy as np
 from ride_vibration.bag.cdr import encode_rows
 from ride_vibration.bag.reader import open_bag
 from ride_vibration.bag.writer import BagWriter
+from ride_vibration.processes import (python_module, requested_domain, ros_domain,
+                                      ros_environment, start_process, stop_process)
 
 ACCEL = 'geometry_msgs/msg/AccelStamped'
 POINTS = ('/carbody/accel/center', '/carbody/accel/front', '/carbody/accel/rear')
@@ -59,28 +58,18 @@ def _rate(count: int, seconds: float) -> float:
 
 def _recorder_process(directory: pathlib.Path, count: int, rate_hz: float) -> dict:
     """Record ``count`` AccelStamped that another process sends reliably at ``rate_hz``."""
-    env = dict(os.environ)
-    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
-    env.pop('LD_LIBRARY_PATH', None)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_LOG_DIR=str(directory / 'log'),
-               ROS_DOMAIN_ID=str(random.Random(os.getpid()).randrange(10, 100)))
     out = directory / 'recorded'
-    recorder = subprocess.Popen(
-        [sys.executable, '-m', 'ride_vibration.ros.recorder', '--out', str(out), '--topics',
-         '/carbody/accel/center'], env=env, stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
-        publisher = subprocess.run(
-            [sys.executable, '-c', _PUBLISHER, str(count), str(rate_hz)], env=env,
-            capture_output=True, text=True, timeout=60)
-        acked = publisher.stdout.strip() == 'True'
-    finally:
-        recorder.send_signal(signal.SIGINT)
+    with ros_domain(requested_domain()) as domain:
+        env = ros_environment(domain, directory / 'log')
+        recorder = start_process(python_module('ride_vibration.ros.recorder', '--out', str(out),
+                                               '--topics', '/carbody/accel/center'), env)
         try:
-            recorder.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(recorder.pid, signal.SIGKILL)
-            recorder.wait()
+            publisher = subprocess.run(
+                [sys.executable, '-c', _PUBLISHER, str(count), str(rate_hz)], env=env,
+                capture_output=True, text=True, timeout=60)
+            acked = publisher.stdout.strip() == 'True'
+        finally:
+            stop_process(recorder, timeout=30)
     with open_bag(out) as bag:
         stamps = bag.read_arrays('/carbody/accel/center', [])['timestamp']
     span = (stamps[-1] - stamps[0]) / 1e9 if stamps.size > 1 else float('nan')

@@ -4,8 +4,9 @@
 Starts ``ride_vibration_node`` (with ``config/ride_vibration.yaml``), ``record`` (the node's
 inputs and outputs, into ``--out``/session_bag) and ``telemetry_sim`` (200 km/h,
 high-quality ORE track) as separate processes on this machine only
-(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``), on ``ROS_DOMAIN_ID`` (if set to 10..99, else
-one derived from the process id) with a temporary ``ROS_LOG_DIR`` unless one is set, listens
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``), on ``ROS_DOMAIN_ID`` (if set to 10..99 and
+free, else a free one: ``processes.ros_domain``) with a temporary ``ROS_LOG_DIR`` unless one
+is set, listens
 to ``ride_comfort`` and prints each point's comfort once a second. After ``--duration``
 seconds it stops the three (SIGINT to each process group, the recorder last so that it
 closes its bag on the last outputs; SIGKILL if one hangs), analyses the bag as ``analyze``
@@ -18,6 +19,7 @@ still closed) and skips the analysis.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import math
@@ -26,12 +28,13 @@ import pathlib
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 
 from ride_vibration.cli.common import add_command, positive_float
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.processes import (python_module, requested_domain, ros_domain,
+                                      ros_environment, start_process, stop_process)
 
 SPEED_KMH = 200.0
 TRACK = 'ore-good'
@@ -70,47 +73,6 @@ class _StopFlag:
 
     def __call__(self, signum, frame) -> None:
         self.signal = signum
-
-
-def _environment(log_dir: str) -> dict[str, str]:
-    env = dict(os.environ)
-    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
-    env.pop('LD_LIBRARY_PATH', None)
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    try:
-        domain = int(env.get('ROS_DOMAIN_ID', ''))
-    except ValueError:
-        domain = -1
-    if not 10 <= domain <= 99:
-        domain = 10 + os.getpid() % 90
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain),
-               PYTHONUNBUFFERED='1')
-    env.setdefault('ROS_LOG_DIR', log_dir)
-    return env
-
-
-def _start(module: str, args: list[str], env: dict[str, str],
-           log: pathlib.Path) -> subprocess.Popen:
-    handle = open(log, 'w')
-    proc = subprocess.Popen([sys.executable, '-m', module, *args], env=env, stdout=handle,
-                            stderr=subprocess.STDOUT, start_new_session=True)
-    handle.close()
-    return proc
-
-
-def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
-    """SIGINT the process group, wait; SIGKILL it if it hangs. Return the exit code."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-        except ProcessLookupError:
-            pass
-    try:
-        return proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-        return -9
 
 
 def _fresh_bag_path(out: pathlib.Path) -> pathlib.Path:
@@ -168,8 +130,10 @@ def run(args: argparse.Namespace) -> int:
     params_file = config_dir() / 'ride_vibration.yaml'
     if not params_file.is_file():
         raise RideVibrationError(f'missing node parameter file {params_file}')
-    temp = tempfile.TemporaryDirectory(prefix='ride_vibration_demo_')
-    env = _environment(temp.name)
+    resources = contextlib.ExitStack()
+    temp = resources.enter_context(tempfile.TemporaryDirectory(prefix='ride_vibration_demo_'))
+    domain = resources.enter_context(ros_domain(requested_domain()))
+    env = ros_environment(domain, os.environ.get('ROS_LOG_DIR') or temp)
     for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
         os.environ[key] = env[key]
     speed = SPEED_KMH / 3.6
@@ -183,11 +147,11 @@ def run(args: argparse.Namespace) -> int:
     interrupted = False
     context = rclpy.Context()
     try:
-        procs['ride_vibration_node'] = _start(
-            'ride_vibration.ros.node', ['--ros-args', '--params-file', str(params_file)],
+        procs['ride_vibration_node'] = start_process(python_module(
+            'ride_vibration.ros.node', '--ros-args', '--params-file', str(params_file)),
             env, out / 'ride_vibration_node.log')
-        procs['record'] = _start('ride_vibration.ros.recorder', ['--out', str(bag)], env,
-                                 out / 'record.log')
+        procs['record'] = start_process(python_module(
+            'ride_vibration.ros.recorder', '--out', str(bag)), env, out / 'record.log')
         rclpy.init(context=context)
         listener = rclpy.create_node('ride_vibration_demo', context=context)
         inbox: list = []
@@ -210,10 +174,10 @@ def run(args: argparse.Namespace) -> int:
             if time.monotonic() > deadline:
                 raise RideVibrationError('record did not subscribe to the node within 60 s')
         if stop.signal is None:
-            procs['telemetry_sim'] = _start(
-                'ride_vibration.ros.telemetry_sim',
-                ['--ros-args', '-p', f'speed:={speed}', '-p', f'track:={TRACK}',
-                 '-p', 'profile_form:=segments'], env, out / 'telemetry_sim.log')
+            procs['telemetry_sim'] = start_process(python_module(
+                'ride_vibration.ros.telemetry_sim', '--ros-args', '-p', f'speed:={speed}',
+                '-p', f'track:={TRACK}', '-p', 'profile_form:=segments'),
+                env, out / 'telemetry_sim.log')
         start = None
         deadline = time.monotonic() + 60.0
         while stop.signal is None:
@@ -240,13 +204,13 @@ def run(args: argparse.Namespace) -> int:
             print('ride-vibration demo: interrupted, stopping', flush=True)
         for name in CHILDREN:
             if name in procs:
-                codes[name] = _stop(procs[name], STOP_TIMEOUT_S[name])
+                codes[name] = stop_process(procs[name], timeout=STOP_TIMEOUT_S[name])[0]
         rclpy.try_shutdown(context=context)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         pids = {name: proc.pid for name, proc in procs.items()}
         _write(out, rows, codes, pids, args.duration, bag, None)
-        temp.cleanup()
+        resources.close()
     clean = all(code == 0 for code in codes.values())
     print(f'ride-vibration demo: {len(rows) // 3} comfort updates; exit codes '
           + ', '.join(f'{name} {code}' for name, code in codes.items())

@@ -27,8 +27,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -36,49 +34,12 @@ from typing import Sequence
 
 import numpy as np
 
+from ride_vibration.processes import (python_module, requested_domain, ros_domain,
+                                      ros_environment, start_process, stop_process)
+
 SPEED = 200.0 / 3.6
 PROFILE_RATE_HZ = 500.0
 TARGETS = {'node_cpu_percent': 25.0, 'lag_p99_ms': 20.0, 'inputs_dropped': 0}
-
-
-def ros_environment(domain: int, log_dir: str) -> dict[str, str]:
-    """Return an environment for child ROS processes: localhost only, ``domain``, logs."""
-    env = dict(os.environ)
-    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
-    env.pop('LD_LIBRARY_PATH', None)
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain),
-               ROS_LOG_DIR=log_dir, PYTHONUNBUFFERED='1')
-    return env
-
-
-def pick_domain() -> int:
-    """Return ROS_DOMAIN_ID if set to 10..99, else one derived from the process id."""
-    try:
-        domain = int(os.environ.get('ROS_DOMAIN_ID', ''))
-    except ValueError:
-        domain = -1
-    return domain if 10 <= domain <= 99 else 10 + os.getpid() % 90
-
-
-def start(module: str, args: Sequence[str], env: dict[str, str]) -> subprocess.Popen:
-    """Start ``python -m module args`` in its own process group."""
-    return subprocess.Popen([sys.executable, '-m', module, *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-
-
-def stop(proc: subprocess.Popen, timeout: float = 10.0) -> tuple[int, str, str]:
-    """SIGINT the process, wait; kill its group if it hangs. Return (code, out, err)."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        out, err = proc.communicate()
-        return -9, out, err
-    return proc.returncode, out, err
 
 
 def cpu_seconds(pid: int) -> float:
@@ -97,17 +58,19 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
 
     from ride_vibration.ros.conversions import ACCEL_QOS, stamp_to_ns, values_of
 
-    with tempfile.TemporaryDirectory(prefix='ride_vibration_bench_') as log_dir:
-        env = ros_environment(pick_domain(), log_dir)
+    with tempfile.TemporaryDirectory(prefix='ride_vibration_bench_') as log_dir, \
+            ros_domain(requested_domain()) as domain:
+        env = ros_environment(domain, log_dir)
         for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
             os.environ[key] = env[key]
-        node = start('ride_vibration.ros.node', [
-            '--ros-args', '-p', 'model_rate:=1000', '-p', 'output_rate:=200',
-            '-p', f'tick_rate:={tick_rate}'], env)
-        sim = start('ride_vibration.ros.telemetry_sim', [
-            '--ros-args', '-p', f'speed:={SPEED}', '-p', 'speed_rate:=50.0',
-            '-p', 'profile_form:=samples', '-p', f'profile_spacing:={SPEED / PROFILE_RATE_HZ}',
-            '-p', 'profile_length:=5000.0'], env)
+        node = start_process(python_module(
+            'ride_vibration.ros.node', '--ros-args', '-p', 'model_rate:=1000',
+            '-p', 'output_rate:=200', '-p', f'tick_rate:={tick_rate}'), env)
+        sim = start_process(python_module(
+            'ride_vibration.ros.telemetry_sim', '--ros-args', '-p', f'speed:={SPEED}',
+            '-p', 'speed_rate:=50.0', '-p', 'profile_form:=samples',
+            '-p', f'profile_spacing:={SPEED / PROFILE_RATE_HZ}',
+            '-p', 'profile_length:=5000.0'), env)
         context = rclpy.Context()
         rclpy.init(context=context)
         probe = rclpy.create_node('ride_vibration_bench', context=context)
@@ -149,7 +112,7 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
                 executor.spin_once(timeout_sec=0.05)
             cpu1, t1 = cpu_seconds(node.pid), time.monotonic()
             measuring[0] = False
-            _, sim_out, _ = stop(sim)
+            _, sim_out, _ = stop_process(sim)
             sent = {}
             for line in sim_out.splitlines():
                 if line.startswith('{'):
@@ -188,8 +151,8 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
                 and result['lag_p99_ms'] is not None
                 and result['lag_p99_ms'] <= TARGETS['lag_p99_ms'] and dropped <= 0)
         finally:
-            stop(sim)
-            stop(node)
+            stop_process(sim)
+            stop_process(node)
             executor.shutdown()
             probe.destroy_node()
             rclpy.try_shutdown(context=context)
