@@ -75,7 +75,8 @@ def python_module(module: str, *args: str) -> list[str]:
 
 def start_process(args: Sequence[str], env: dict[str, str],
                   log: str | os.PathLike | None = None, **kwargs) -> subprocess.Popen:
-    """Start ``args`` in its own process group (so signals reach it and its children).
+    """
+    Start ``args`` in its own process group (so signals reach it and its children).
 
     Output goes to ``log`` (stdout and stderr together) if given, else to text pipes that
     :func:`stop_process` returns.
@@ -91,7 +92,8 @@ def start_process(args: Sequence[str], env: dict[str, str],
 
 def stop_process(proc: subprocess.Popen, sig: int = signal.SIGINT,
                  timeout: float = 15.0) -> tuple[int, str, str]:
-    """Send ``sig`` to the process group, wait; SIGKILL the group if it hangs.
+    """
+    Send ``sig`` to the process group, wait; SIGKILL the group if it hangs.
 
     Return (exit code, stdout, stderr); -9 for a process that had to be killed, '' for output
     that went to a log file.

@@ -48,7 +48,8 @@ def publish(publisher, start: int, count: int, rate_hz: float) -> None:
 
 
 def test_stop_is_prompt_while_publishers_run(ros_env, ros_context, tmp_path):
-    """A live 500 Hz publisher does not keep the recorder running after SIGINT.
+    """
+    A live 500 Hz publisher does not keep the recorder running after SIGINT.
 
     Everything published before the signal is in the bag (a gap-free prefix), and the
     recorder exits within two seconds although the publisher never stops.

@@ -175,5 +175,6 @@ def _plot_comfort(analysis: Analysis, path: str) -> None:
     axes[2].set(ylabel='Sperling Wz per block', xlabel='time from the first sample (s)')
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize='small')
+        if ax.get_legend_handles_labels()[0]:  # nothing to label before a full window
+            ax.legend(fontsize='small')
     fig.savefig(path, dpi=100)

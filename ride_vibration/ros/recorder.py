@@ -118,7 +118,8 @@ class Recorder(Node):
         return write
 
     def drain(self, published_before_ns: int) -> None:
-        """Write what the subscriptions still hold that was published before a stop signal.
+        """
+        Write what the subscriptions still hold that was published before a stop signal.
 
         Publishers that keep running do not keep the recorder alive: a message published
         after ``published_before_ns`` (system time, the DDS source timestamp) ends the drain
