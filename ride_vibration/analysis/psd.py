@@ -19,6 +19,7 @@ import dataclasses
 import math
 
 import numpy as np
+import scipy.fft
 import scipy.signal
 
 from ride_vibration.errors import RideVibrationError
@@ -28,6 +29,7 @@ from ride_vibration.params import VehicleParams
 #: The band compared against the theory (carbody ride range), Hz.
 COMPARISON_BAND_HZ = (0.5, 20.0)
 WINDOW = 'hann'
+WELCH_BATCH = 16
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,10 +75,23 @@ def welch_psd(a: np.ndarray, fs: float, segment_s: float = 20.0) -> WelchPSD:
     if n < nperseg:
         raise RideVibrationError(f'record of {n} samples is too short for a PSD')
     noverlap = nperseg // 2
-    f, psd = scipy.signal.welch(a - a.mean(axis=0), fs=fs, window=WINDOW, nperseg=nperseg,
-                                noverlap=noverlap, detrend=False, scaling='density', axis=0)
-    averages = (n - noverlap) // (nperseg - noverlap)
-    return WelchPSD(f, psd.T, float(fs), nperseg, noverlap, averages)
+    step = nperseg - noverlap
+    averages = (n - noverlap) // step
+    x = a - a.mean(axis=0)
+    window = scipy.signal.get_window(WINDOW, nperseg)
+    power = np.zeros((a.shape[1], nperseg // 2 + 1))
+    offsets = np.arange(nperseg)
+    # Segments in batches (bounded memory), FFTs on both cores: scipy.signal.welch's
+    # arithmetic (Hann, density scaling, one-sided), about twice as fast on long records.
+    for first in range(0, averages, WELCH_BATCH):
+        starts = np.arange(first, min(averages, first + WELCH_BATCH))[:, None] * step
+        spectra = scipy.fft.rfft(x[starts + offsets] * window[None, :, None], axis=1,
+                                 workers=-1)
+        power += (spectra.real ** 2 + spectra.imag ** 2).sum(axis=0).T
+    psd = power / (averages * fs * np.sum(window ** 2))
+    psd[:, 1:-1 if nperseg % 2 == 0 else None] *= 2.0   # one-sided: all but DC (and Nyquist)
+    return WelchPSD(np.fft.rfftfreq(nperseg, 1.0 / fs), psd, float(fs), nperseg, noverlap,
+                    averages)
 
 
 def third_octave_bands(fmin: float, fmax: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -11,6 +11,7 @@ The theory overlay assumes the chosen spectrum and vehicle: it is a reference, n
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import math
 from typing import Callable
@@ -204,25 +205,34 @@ def _comfort_summary(rep: ComfortReport) -> dict:
 def _comfort(a: np.ndarray, fs: float, weighting: str,
              warnings: list[str]) -> tuple[dict[str, ComfortReport], list[dict]]:
     """Return the comfort report per point and the per-block table (N_MV,z, Wz)."""
+    def point_comfort(i: int) -> tuple[ComfortReport, list[float]]:
+        rep = comfort_report(a[:, i], fs, weighting)
+        block_n = int(round(rep.n_mv_z_block_s * fs))
+        wz = []
+        for start in range(0, a.shape[0], block_n):
+            est = sperling_estimator(rep.sperling_method, fs)
+            est.push(a[start:start + block_n, i])
+            wz.append(est.wz())
+        return rep, wz
+
     try:
-        reports = {point: comfort_report(a[:, i], fs, weighting) for i, point in enumerate(POINTS)}
+        # One thread per point: the weighting filters release the GIL.
+        with concurrent.futures.ThreadPoolExecutor(len(POINTS)) as pool:
+            results = dict(zip(POINTS, pool.map(point_comfort, range(len(POINTS)))))
     except ValueError as err:
         warnings.append(f'no comfort indices: {err}')
         return {}, []
+    reports = {point: rep for point, (rep, _) in results.items()}
     first = reports[POINTS[0]]
     block_n = int(round(first.n_mv_z_block_s * fs))
     blocks = []
-    for start in range(0, a.shape[0], block_n):
+    for index, start in enumerate(range(0, a.shape[0], block_n)):
         stop = min(start + block_n, a.shape[0])
-        index = start // block_n
         complete = index < len(first.n_mv_z)
         row = {'block': index, 'start_s': start / fs, 'end_s': stop / fs, 'complete': complete}
-        for i, point in enumerate(POINTS):
-            rep = reports[point]
+        for point, (rep, wz) in results.items():
             row[f'{point}_n_mv_z'] = rep.n_mv_z[index] if complete else rep.n_mv_z_partial
-            est = sperling_estimator(rep.sperling_method, fs)
-            est.push(a[start:stop, i])
-            row[f'{point}_sperling_wz'] = est.wz()
+            row[f'{point}_sperling_wz'] = wz[index]
         blocks.append(row)
     return reports, blocks
 

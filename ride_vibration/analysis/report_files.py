@@ -19,7 +19,7 @@ import math
 import pathlib
 
 import numpy as np
-from matplotlib.ticker import NullLocator
+from matplotlib.ticker import LogFormatter, NullLocator
 
 from ride_vibration.analysis.report import Analysis
 from ride_vibration.errors import RideVibrationError
@@ -145,6 +145,7 @@ def _plot_psd(analysis: Analysis, i: int, point: str, path: str) -> None:
     peak = float(np.nanmax(analysis.welch.psd[i][keep]))
     ax.set_ylim(peak * 10.0 ** -PLOT_DECADES, peak * 3.0)
     ax.yaxis.set_minor_locator(NullLocator())
+    ax.yaxis.set_major_formatter(LogFormatter())  # plain '1e-05' labels: no mathtext parsing
     ax.set(xlabel='frequency (Hz)', ylabel='acceleration PSD ((m/s²)²/Hz)',
            title=f'Carbody {point}: PSD, Welch {summary["psd"]["nperseg"]} samples '
                  f'({summary["psd"]["resolution_hz"]:.3g} Hz), {summary["psd"]["window"]}')
