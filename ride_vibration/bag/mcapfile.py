@@ -563,12 +563,8 @@ def scan(f: BinaryIO, size: int) -> ScanResult:
             return result
         body = f.read(length)
         try:
-            if opcode == OP_SCHEMA:
-                schema = parse_schema(body)
-                result.schemas[schema.id] = schema
-            elif opcode == OP_CHANNEL:
-                channel = parse_channel(body)
-                result.channels[channel.id] = channel
+            if opcode in (OP_SCHEMA, OP_CHANNEL):
+                _register(result, opcode, body)
             elif opcode == OP_CHUNK:
                 start, end, usize, crc, compression, data_at, data_size = (
                     parse_chunk_header(body))
@@ -578,12 +574,8 @@ def scan(f: BinaryIO, size: int) -> ScanResult:
                     if op == OP_MESSAGE:
                         channel_id = _U16.unpack_from(rec_body)[0]
                         result.counts[channel_id] = result.counts.get(channel_id, 0) + 1
-                    elif op == OP_SCHEMA:
-                        schema = parse_schema(rec_body)
-                        result.schemas[schema.id] = schema
-                    elif op == OP_CHANNEL:
-                        channel = parse_channel(rec_body)
-                        result.channels[channel.id] = channel
+                    elif op in (OP_SCHEMA, OP_CHANNEL):
+                        _register(result, op, rec_body)
                 result.chunks.append(ChunkRef(pos, 9 + length, start, end, compression,
                                               data_size, usize))
             elif opcode == OP_MESSAGE:
@@ -596,6 +588,16 @@ def scan(f: BinaryIO, size: int) -> ScanResult:
             result.problem = f'record at byte {pos} is damaged: {err}'
             return result
         result.good_bytes = pos + 9 + length
+
+
+def _register(result: ScanResult, opcode: int, body: bytes | memoryview) -> None:
+    """Add a schema or channel record (in a chunk or not) to a scan's tables."""
+    if opcode == OP_SCHEMA:
+        schema = parse_schema(body)
+        result.schemas[schema.id] = schema
+    else:
+        channel = parse_channel(body)
+        result.channels[channel.id] = channel
 
 
 def iter_records(raw: bytes) -> Iterator[tuple[int, memoryview]]:
