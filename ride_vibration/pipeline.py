@@ -29,11 +29,13 @@ NS = 1_000_000_000
 #: Why a speed sample is rejected.
 SPEED_REASONS = ('non_finite', 'negative', 'above_max', 'duplicate_stamp', 'out_of_order')
 #: Why a profile sample is rejected (ProfileBuffer.add's counts).
-PROFILE_REASONS = ('non_finite', 'duplicate', 'behind')
+PROFILE_REASONS = ('non_finite', 'absurd', 'duplicate', 'behind', 'ahead')
 #: A clock that goes back by more than this restarts the model (bag loop); less: it waits.
 CLOCK_JUMP_BACK_NS = NS // 10
 #: Profile kept behind the rear axle, m.
 KEEP_BEHIND_M = 5.0
+#: A vertical irregularity beyond this is not track geometry but a corrupt value, m.
+MAX_ABS_ETA_M = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,7 +118,9 @@ class Pipeline:
         self._speed_stamp: int | None = None
         self._speed_arrival: int | None = None
         self._buffer = ProfileBuffer(max_gap_m=self.config.profile_max_gap,
-                                     max_length_m=self.config.profile_max_length)
+                                     max_length_m=self.config.profile_max_length,
+                                     max_abs_eta_m=MAX_ABS_ETA_M)
+        self._limit_profile_ahead(self._s_next)
         self._pending_x: list[np.ndarray] = []
         self._pending_z: list[np.ndarray] = []
         self._pending_n = 0
@@ -249,6 +253,10 @@ class Pipeline:
         for reason in PROFILE_REASONS:
             self.counts['profile_rejected_' + reason] += getattr(result, reason)
 
+    def _limit_profile_ahead(self, s_center: float) -> None:
+        """Refuse profile samples more than profile_max_length ahead of the leading axle."""
+        self._buffer.refuse_beyond(s_center + self._lead + self.config.profile_max_length)
+
     # -- model ------------------------------------------------------------------------------
     def advance(self, now_ns: int) -> Block | None:
         """Run every model step whose time is <= ``now_ns``; return the output samples."""
@@ -301,6 +309,7 @@ class Pipeline:
         self.counts['outputs'] += int(stamps.size)
         self._last_output_ns = int(stamps[-1])
         self._buffer.discard_before(float(s[-1]) + self._rear - KEEP_BEHIND_M)
+        self._limit_profile_ahead(float(s[-1]))
         return block
 
     def note_lag(self, now_ns: int) -> None:

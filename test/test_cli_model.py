@@ -72,6 +72,8 @@ def test_csv_and_plot(capsys, tmp_path):
     (['psd', '--speed-kmh', '200', '--config', '/nonexistent.yaml'], 'cannot read'),
     (['response', '--speed-kmh', '200', '--zeta-c', '-1'], 'must be >= 0'),
     (['modes', '--jsn'], 'unrecognized'),
+    (['response', '--speed-kmh', '200', '--plot', '/proc/no/such/dir/r.png'], '/proc/no'),
+    (['paper', '--out', '/proc/no/such/dir'], '/proc/no'),
 ])
 def test_bad_arguments_one_line_exit_2(capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:

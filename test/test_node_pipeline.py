@@ -157,3 +157,25 @@ def test_damping_change_keeps_the_state(params, profile):
     assert pipe.stepper.params.zeta_c == pytest.approx(0.4)
     block = pipe.advance(T0 + 302 * MS)
     assert block is None or np.all(np.isfinite(block.accel))
+
+
+def test_corrupt_profile_values_cannot_break_the_model(params, profile):
+    """
+    |η| of 1e307 m (finite, absurd) and one wild chainage are refused, not stored.
+
+    Stored, the first would drive the state to inf/NaN (and the comfort monitor refuses
+    non-finite samples); the second would become the front of the buffer and trim every real
+    sample behind it through profile_max_length.
+    """
+    pipe = _pipeline(params)
+    pipe.offer_profile(*profile, T0)
+    pipe.offer_profile(np.array([5.0, 6.0, 1e9]), np.array([1e307, -3.0, 0.001]), T0)
+    pipe.offer_speed(T0, 40.0, T0)
+    outputs = [pipe.advance(T0 + i * 10 * MS) for i in range(1, 200)]
+    accel = np.concatenate([b.accel for b in outputs if b is not None])
+    assert np.all(np.isfinite(accel)) and np.abs(accel).max() < 50.0
+    assert pipe.counts['profile_rejected_absurd'] == 2
+    assert pipe.counts['profile_rejected_ahead'] == 1
+    assert pipe.counts['profile_dropped'] == 0
+    assert all(b.covered.all() for b in outputs if b is not None)
+    assert 'rejected_absurd' in _health(pipe, T0 + 2 * NS)['track profile input'].values

@@ -63,6 +63,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RideVibrationError as exc:
         sys.stderr.write(f'ride-vibration {args.command}: error: {exc}\n')
         return 2
+    except OSError as exc:  # an output file or folder that cannot be written
+        where = f'{exc.filename}: ' if exc.filename else ''
+        sys.stderr.write(f'ride-vibration {args.command}: error: {where}'
+                         f'{exc.strerror or exc}\n')
+        return 2
     except KeyboardInterrupt:
         sys.stderr.write('ride-vibration: interrupted\n')
         return 130

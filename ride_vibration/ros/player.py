@@ -30,6 +30,7 @@ from rosgraph_msgs.msg import Clock
 
 from ride_vibration.bag import open_bag
 from ride_vibration.bag.reader import BagReader
+from ride_vibration.cli.common import non_negative_float, positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.ros.bag_support import StopSignals, message_class, rclpy_qos
 
@@ -142,28 +143,22 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     """Parse the command line (ROS arguments already removed)."""
     parser = argparse.ArgumentParser(prog='replay', description=__doc__.splitlines()[0])
     parser.add_argument('bag', help='bag directory (or .mcap file)')
-    parser.add_argument('--rate', '-r', type=float, default=1.0,
+    parser.add_argument('--rate', '-r', type=positive_float, default=1.0,
                         help='playback speed factor (default 1)')
     parser.add_argument('--loop', '-l', action='store_true', help='play again and again')
     parser.add_argument('--topics', nargs='+', metavar='T', help='topics to replay '
                         '(default: all)')
-    parser.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+    parser.add_argument('--start-offset', type=non_negative_float, default=0.0, metavar='S',
                         help='start this many seconds into the bag')
-    parser.add_argument('--clock', nargs='?', type=float, const=100.0, metavar='HZ',
+    parser.add_argument('--clock', nargs='?', type=positive_float, const=100.0, metavar='HZ',
                         help='publish /clock following the bag time, HZ times a second of wall '
                         'time (default 100)')
-    parser.add_argument('--delay', '-d', type=float, default=0.0, metavar='S',
+    parser.add_argument('--delay', '-d', type=non_negative_float, default=0.0, metavar='S',
                         help='sleep this long after creating the publishers')
-    parser.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
+    parser.add_argument('--wait-for-subscribers', type=non_negative_float, default=0.0,
+                        metavar='S',
                         help='wait up to S seconds until every topic has a subscriber')
-    options = parser.parse_args(argv)
-    if not options.rate > 0:
-        parser.error(f'--rate must be positive, not {options.rate}')
-    if options.clock is not None and not options.clock > 0:
-        parser.error(f'--clock rate must be positive, not {options.clock}')
-    if options.start_offset < 0 or options.delay < 0:
-        parser.error('--start-offset and --delay must not be negative')
-    return options
+    return parser.parse_args(argv)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -31,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from ride_vibration.bag import BagWriter, default_bag_name
+from ride_vibration.cli.common import positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.ros.bag_support import StopSignals, bag_qos, message_class
 
@@ -167,9 +168,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                         help='topics to record (default: the node\'s inputs and outputs)')
     parser.add_argument('--compression', choices=('zstd', 'none'), default='none',
                         help='MCAP chunk compression')
-    parser.add_argument('--split-size', type=float, metavar='MB',
+    parser.add_argument('--split-size', type=positive_float, metavar='MB',
                         help='start a new file after this many MB (10^6 bytes)')
-    parser.add_argument('--split-duration', type=float, metavar='S',
+    parser.add_argument('--split-duration', type=positive_float, metavar='S',
                         help='start a new file after this many seconds of messages')
     return parser.parse_args(argv)
 

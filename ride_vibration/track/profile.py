@@ -147,11 +147,13 @@ class AddResult:
     duplicate: int  # rejected: a later sample of the same block had the same chainage
     behind: int  # rejected: chainage behind the last discard_before() limit
     dropped: int  # samples (stored or just accepted) removed from the rear for max_length_m
+    absurd: int = 0  # rejected: |η| above max_abs_eta_m
+    ahead: int = 0  # rejected: chainage beyond the refuse_beyond() limit
 
     @property
     def rejected(self) -> int:
-        """Return the number of samples not stored (non-finite, duplicate, behind)."""
-        return self.non_finite + self.duplicate + self.behind
+        """Return the number of samples not stored (non-finite, absurd, duplicate, ...)."""
+        return self.non_finite + self.absurd + self.duplicate + self.behind + self.ahead
 
 
 class ProfileBuffer:
@@ -175,9 +177,16 @@ class ProfileBuffer:
       (the train runs towards increasing chainage).
     """
 
-    def __init__(self, max_gap_m: float = 1.0, max_length_m: float | None = None) -> None:
-        """Create an empty buffer; max_gap_m (m) is the widest gap still interpolated."""
+    def __init__(self, max_gap_m: float = 1.0, max_length_m: float | None = None,
+                 max_abs_eta_m: float | None = None) -> None:
+        """
+        Create an empty buffer; max_gap_m (m) is the widest gap still interpolated.
+
+        Samples with |η| above max_abs_eta_m (m), if given, are refused as absurd (corrupt).
+        """
         self._max_gap = _positive(max_gap_m, 'max_gap_m')
+        self._max_abs_eta = (math.inf if max_abs_eta_m is None
+                             else _positive(max_abs_eta_m, 'max_abs_eta_m'))
         self._max_length = (None if max_length_m is None
                             else _positive(max_length_m, 'max_length_m'))
         self.clear()
@@ -201,6 +210,7 @@ class ProfileBuffer:
         self._x = np.empty(0)
         self._z = np.empty(0)
         self._floor = -math.inf
+        self._ceiling = math.inf
         self._gaps: tuple[np.ndarray, np.ndarray] | None = None
 
     def add(self, chainage: ArrayLike, eta: ArrayLike) -> AddResult:
@@ -217,7 +227,9 @@ class ProfileBuffer:
                 f'chainage and eta must be 1-D and of one length, got shapes {x.shape} '
                 f'and {z.shape}')
         finite = np.isfinite(x) & np.isfinite(z)
-        fresh = finite & (x >= self._floor)
+        sane = finite & (np.abs(z) <= self._max_abs_eta)
+        within = sane & (x <= self._ceiling)
+        fresh = within & (x >= self._floor)
         new_x, new_z = x[fresh], z[fresh]
         accepted = replaced = 0
         if new_x.size:
@@ -248,7 +260,9 @@ class ProfileBuffer:
         return AddResult(
             received=int(x.size), accepted=accepted, replaced=replaced,
             non_finite=int(np.count_nonzero(~finite)), duplicate=int(new_x.size) - accepted,
-            behind=int(np.count_nonzero(finite & ~fresh)), dropped=dropped)
+            behind=int(np.count_nonzero(within & ~fresh)), dropped=dropped,
+            absurd=int(np.count_nonzero(finite & ~sane)),
+            ahead=int(np.count_nonzero(sane & ~within)))
 
     def sample(self, chainage: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -315,6 +329,18 @@ class ProfileBuffer:
             self._x, self._z = self._x[cut:].copy(), self._z[cut:].copy()
             self._gaps = None
         return cut
+
+    def refuse_beyond(self, chainage: float) -> None:
+        """
+        Refuse samples ahead of a chainage (m) from now on (counted as ahead).
+
+        One wild chainage (a corrupt message) would otherwise become the front of the buffer
+        and, with max_length_m, trim every real sample behind it.
+        """
+        c = float(chainage)
+        if math.isnan(c):
+            raise RideVibrationError('refuse_beyond needs a chainage, got NaN')
+        self._ceiling = c
 
     def _gap_index(self) -> tuple[np.ndarray, np.ndarray]:
         """
