@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from ride_vibration.comfort import ComfortMonitor
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
@@ -67,6 +68,11 @@ class PipelineConfig:
     def decimation(self) -> int:
         """Return the model steps per output sample."""
         return self.model_rate // self.output_rate
+
+    def comfort_monitor(self) -> ComfortMonitor:
+        """Return a comfort monitor of one point, at the output rate, with these settings."""
+        return ComfortMonitor(fs=float(self.output_rate), weighting=self.weighting,
+                              window_s=self.comfort_window, step_s=self.comfort_period)
 
 
 @dataclasses.dataclass

@@ -21,7 +21,12 @@ def _core_objective(zeta_c, speed, f, point=0):
     return float(band_rms(f, psd[point], 0.5, 20.0)[0])
 
 
-def test_modal_transfer_matches_the_direct_solve():
+def test_batched_point_responses_equal_the_core_response():
+    """
+    The optimiser's reuse of one transfer per damping pair over speeds changes nothing.
+
+    (The transfer itself is checked against a direct solve in test_model_modes.py.)
+    """
     f = np.geomspace(0.3, 30.0, 200)
     pairs = [(0.22, 0.12), (0.05, 0.6)]
     h = point_responses(PARAMS, carbody_transfer(PARAMS, pairs, f), [30.0, 61.0])

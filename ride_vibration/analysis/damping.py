@@ -40,11 +40,11 @@ import scipy.optimize
 from ride_vibration.comfort.sperling import sperling_filter_response
 from ride_vibration.comfort.weighting import weighting_response
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.assembly import Subsystem, antisymmetric_system, symmetric_system
+from ride_vibration.model.assembly import antisymmetric_system, symmetric_system
 from ride_vibration.model.beam import carbody_modes
 from ride_vibration.model.points import (POINTS, harmonic_system_inputs, point_positions,
                                          point_weights)
-from ride_vibration.model.response import band_rms
+from ride_vibration.model.response import band_rms, system_transfer
 from ride_vibration.params import VehicleParams, reference_params
 from ride_vibration.track.spectra import track_spectrum
 
@@ -124,24 +124,6 @@ class CarbodyTransfer:
     weights: tuple[np.ndarray, np.ndarray]   #: eq 41 point weights (3, 2) of each system
 
 
-def _transfer(system: Subsystem, omega: np.ndarray) -> np.ndarray:
-    """
-    Return p₁, p₂ per unit system input, (n, 2, 2), by modal superposition.
-
-    ẋ = A x + B u with x = [p, ṗ]; A = V Λ V⁻¹ gives p(ω) = V₁₂ (iω − Λ)⁻¹ V⁻¹B: one 2n × 2n
-    eigenproblem instead of a solve per frequency (the direct solve of ``model.response`` is
-    the independent check in the tests).
-    """
-    n = system.size
-    mass_inv = np.linalg.inv(system.M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-mass_inv @ system.K, -mass_inv @ system.C]])
-    B = np.vstack([np.zeros_like(system.E), mass_inv @ system.E])
-    eigenvalues, vectors = np.linalg.eig(A)
-    modal_inputs = np.linalg.solve(vectors, B)
-    poles = 1.0 / (1j * omega[:, None] - eigenvalues[None, :])
-    return (poles[:, None, :] * vectors[None, :2]) @ modal_inputs
-
-
 def carbody_transfer(params: VehicleParams, pairs: Sequence[tuple[float, float]],
                      f_hz: np.ndarray) -> CarbodyTransfer:
     """Solve the two systems once per (ζ_b, ζ_c) pair, batched over frequency (eqs 14-33)."""
@@ -150,8 +132,8 @@ def carbody_transfer(params: VehicleParams, pairs: Sequence[tuple[float, float]]
     sym, anti = [], []
     for zeta_b, zeta_c in pairs:
         damped = params.with_damping(zeta_b=zeta_b, zeta_c=zeta_c)
-        sym.append(_transfer(symmetric_system(damped), omega))
-        anti.append(_transfer(antisymmetric_system(damped), omega))
+        sym.append(system_transfer(symmetric_system(damped), omega))
+        anti.append(system_transfer(antisymmetric_system(damped), omega))
     weights = point_weights(params, carbody_modes(params), point_positions(params))
     return CarbodyTransfer(f_hz, np.array(sym), np.array(anti), weights)
 

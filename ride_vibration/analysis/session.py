@@ -32,7 +32,7 @@ import pathlib
 
 import numpy as np
 
-from ride_vibration.comfort.monitor import ComfortMonitor, ComfortSnapshot
+from ride_vibration.comfort.monitor import ComfortSnapshot
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
 from ride_vibration.model.statespace import BlockSimulator
@@ -304,9 +304,7 @@ def _profile_schedule(opt: SessionOptions, x: np.ndarray, steps_ns: np.ndarray,
 def _comfort(opt: SessionOptions, config: PipelineConfig, run: ModelRun, steps_ns: np.ndarray,
              s: np.ndarray) -> tuple[np.ndarray, list[dict], np.ndarray, np.ndarray]:
     """Return the ride_comfort stamps and snapshots, with the chainage and steps then."""
-    monitors = {point: ComfortMonitor(fs=float(config.output_rate), weighting=config.weighting,
-                                      window_s=config.comfort_window,
-                                      step_s=config.comfort_period) for point in POINTS}
+    monitors = {point: config.comfort_monitor() for point in POINTS}
     t0, end_ns = int(steps_ns[0]), int(steps_ns[-1])
     count = int((end_ns - t0) // round(config.comfort_period * NS))
     stamps = t0 + np.arange(1, count + 1, dtype=np.int64) * round(config.comfort_period * NS)

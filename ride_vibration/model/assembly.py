@@ -55,6 +55,13 @@ class Subsystem:
         """Return the number of degrees of freedom."""
         return len(self.dofs)
 
+    def first_order(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return A, B of ẋ = A x + B u with x = [p, ṗ] and u = [η₁, η₂] of this system."""
+        n = self.size
+        minv = np.linalg.inv(self.M)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ self.K, -minv @ self.C]])
+        return A, np.vstack([np.zeros_like(self.E), minv @ self.E])
+
 
 @dataclasses.dataclass(frozen=True)
 class _Level:

@@ -19,22 +19,25 @@ from ride_vibration.model.points import (harmonic_system_inputs, point_positions
 from ride_vibration.params import VehicleParams
 
 
-def _carbody_response(system: Subsystem, omega: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+def system_transfer(system: Subsystem, omega: np.ndarray) -> np.ndarray:
     """
-    Return p₁, p₂ of (K − ω²M + iωC) p = E u(ω) for every ω, shaped (n, 2).
+    Return p₁, p₂ per unit system input [η₁, η₂] at each ω, shaped (n, 2, 2).
 
-    Solved through the eigenvectors of the first-order form [[0, I], [−M⁻¹K, −M⁻¹C]], once
-    per call, so each frequency costs a diagonal scaling instead of a 10×10 solve.
+    The solution of (K − ω²M + iωC) p = E u, through the eigenvectors of the first-order form
+    (A = V Λ V⁻¹: p(ω) = V₁₂ (iω − Λ)⁻¹ V⁻¹ B), once per call, so each frequency costs a
+    diagonal scaling instead of a 10×10 solve. An undamped pole hit exactly gives inf.
     """
-    n = system.size
-    minv = np.linalg.inv(system.M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ system.K, -minv @ system.C]])
+    A, B = system.first_order()
     eigenvalues, vectors = np.linalg.eig(A)
-    modal_input = np.linalg.solve(vectors, np.vstack([np.zeros((n, 2)), minv @ system.E]))
-    modal_forcing = inputs @ modal_input.T                     # (n_freq, 2n)
-    with np.errstate(divide='ignore', invalid='ignore'):        # ω on an undamped pole: inf
-        modal = modal_forcing / (1j * omega[:, None] - eigenvalues[None, :])
-    return modal @ vectors[:2].T
+    modal_input = np.linalg.solve(vectors, B)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        poles = 1.0 / (1j * omega[:, None] - eigenvalues[None, :])
+    return (poles[:, None, :] * vectors[None, :2]) @ modal_input
+
+
+def _carbody_response(system: Subsystem, omega: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """Return p₁, p₂ for the system inputs ``inputs`` (n, 2) at each ω, shaped (n, 2)."""
+    return np.einsum('fij,fj->fi', system_transfer(system, omega), inputs)
 
 
 def _check(speed: float, f_hz: np.ndarray) -> np.ndarray:

@@ -68,9 +68,8 @@ def _subsystem_model(system: Subsystem, inputs: np.ndarray,
                      weights: np.ndarray) -> tuple[np.ndarray, ...]:
     """Return A, B (on the four axle inputs), C, D of one system's carbody accelerations."""
     n = system.size
-    minv = np.linalg.inv(system.M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ system.K, -minv @ system.C]])
-    B = np.vstack([np.zeros((n, N_INPUTS)), minv @ system.E @ inputs])
+    A, B_system = system.first_order()
+    B = B_system @ inputs
     # p̈ = A[n:] x + B[n:] u; the points read p̈₁, p̈₂ with the weights of eq 41.
     C = weights @ A[n:n + 2]
     D = weights @ B[n:n + 2]

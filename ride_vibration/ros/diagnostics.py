@@ -18,14 +18,9 @@ from ride_vibration.topics import comfort_content, comfort_status_name
 
 
 def comfort_factory(config: PipelineConfig) -> Callable[[], object]:
-    """Return a function that makes one comfort monitor at the output rate."""
-    from ride_vibration.comfort import ComfortMonitor
-
-    def make() -> object:
-        return ComfortMonitor(fs=float(config.output_rate), weighting=config.weighting,
-                              window_s=config.comfort_window, step_s=config.comfort_period)
-    make()  # fail at start-up, not at the first sample, on a bad weighting or window
-    return make
+    """Return a function that makes one comfort monitor, checking the settings now."""
+    config.comfort_monitor()  # fail at start-up, not at the first sample
+    return config.comfort_monitor
 
 
 def comfort_status(frame: str, monitor: object | None, started: bool) -> DiagnosticStatus:

@@ -167,7 +167,7 @@ class RideVibrationNode(Node):
         # Single profile samples come at hundreds per second: a wake-up of the Python
         # executor per message would cost more than the model. They are drained at each tick.
         self._point_sub = self.create_subscription(
-            PointStamped, 'track/vertical_irregularity', self._on_point, conv.PROFILE_QOS,
+            PointStamped, 'track/vertical_irregularity', lambda msg: None, conv.PROFILE_QOS,
             event_callbacks=sub_events, callback_group=PolledCallbackGroup())
         self.create_subscription(PointCloud2, 'track/vertical_profile', self._on_cloud,
                                  conv.CLOUD_QOS, event_callbacks=sub_events)
@@ -224,10 +224,6 @@ class RideVibrationNode(Node):
                 self.pipeline.counts['speed_rejected_' + reason]
             self._warn('speed_' + reason, f'speed sample rejected ({reason}): {speed!r} m/s '
                        f'stamped {stamp / NS:.6f} s')
-
-    def _on_point(self, msg: PointStamped) -> None:
-        chainage, eta = conv.sample_from_point(msg)
-        self.pipeline.offer_profile(np.array([chainage]), np.array([eta]), self._now())
 
     def _drain_points(self) -> None:
         """Take every queued ``track/vertical_irregularity`` sample (at most MAX_DRAIN)."""

@@ -325,8 +325,13 @@ class ProfileBuffer:
             raise RideVibrationError(f'discard_before needs a finite chainage, got {chainage!r}')
         self._floor = c
         cut = max(0, int(np.searchsorted(self._x, c, 'right')) - 1)
-        if cut:  # copies, so that the memory behind is freed
-            self._x, self._z = self._x[cut:].copy(), self._z[cut:].copy()
+        if cut:
+            # A view is free; copy (freeing the memory behind) only once the part cut away
+            # outweighs what is kept, so that a long look-ahead is not copied every tick.
+            compact = 2 * cut > self._x.size
+            self._x, self._z = self._x[cut:], self._z[cut:]
+            if compact:
+                self._x, self._z = self._x.copy(), self._z.copy()
             self._gaps = None
         return cut
 
