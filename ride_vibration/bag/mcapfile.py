@@ -600,9 +600,8 @@ def _register(result: ScanResult, opcode: int, body: bytes | memoryview) -> None
         result.channels[channel.id] = channel
 
 
-def iter_records(raw: bytes) -> Iterator[tuple[int, memoryview]]:
-    """Yield (opcode, body) of each record in a chunk's records."""
-    view = memoryview(raw)
+def _record_spans(raw: bytes) -> Iterator[tuple[int, int, int]]:
+    """Yield (opcode, offset, body length) of each record in a chunk's records."""
     pos, end = 0, len(raw)
     while pos < end:
         if pos + 9 > end:
@@ -610,8 +609,15 @@ def iter_records(raw: bytes) -> Iterator[tuple[int, memoryview]]:
         opcode, length = _REC.unpack_from(raw, pos)
         if pos + 9 + length > end:
             raise McapFormatError('a chunk ends inside a record')
-        yield opcode, view[pos + 9:pos + 9 + length]
+        yield opcode, pos, length
         pos += 9 + length
+
+
+def iter_records(raw: bytes) -> Iterator[tuple[int, memoryview]]:
+    """Yield (opcode, body) of each record in a chunk's records."""
+    view = memoryview(raw)
+    for opcode, pos, length in _record_spans(raw):
+        yield opcode, view[pos + 9:pos + 9 + length]
 
 
 @dataclasses.dataclass
@@ -728,20 +734,13 @@ def chunk_messages(raw: bytes) -> MessageRecords:
     if uniform is not None:
         return uniform
     rows = []
-    pos, end = 0, len(raw)
     unpack = _MSG.unpack_from
-    while pos < end:
-        if pos + 9 > end:
-            raise McapFormatError('a chunk ends inside a record')
-        opcode, length = _REC.unpack_from(raw, pos)
-        if pos + 9 + length > end:
-            raise McapFormatError('a chunk ends inside a record')
+    for opcode, pos, length in _record_spans(raw):
         if opcode == OP_MESSAGE:
             if length < 22:
                 raise McapFormatError(f'the message record at byte {pos} of a chunk is short')
             _, _, channel_id, _, log_time, _ = unpack(raw, pos)
             rows.append((channel_id, log_time, pos + MESSAGE_HEADER, length - 22))
-        pos += 9 + length
     table = np.array(rows, dtype=np.int64).reshape(-1, 4)
     return MessageRecords(table[:, 0], table[:, 1], table[:, 2], table[:, 3])
 
