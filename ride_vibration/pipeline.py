@@ -132,7 +132,6 @@ class Pipeline:
         self._pending_n = 0
         self._last_output_ns: int | None = None
         self.lag_ns: int | None = None
-        self._lag_max_ns = 0
         self._lags: list[int] = []
         self.comfort = ({point: self._comfort_factory() for point in POINTS}
                         if self._comfort_factory else {})
@@ -322,7 +321,6 @@ class Pipeline:
         """Record the lag from the clock to the last published sample (call after publishing)."""
         if self._last_output_ns is not None:
             self.lag_ns = now_ns - self._last_output_ns
-            self._lag_max_ns = max(self._lag_max_ns, self.lag_ns)
             self._lags.append(self.lag_ns)
 
     # -- health -----------------------------------------------------------------------------
@@ -334,7 +332,6 @@ class Pipeline:
         statuses = [self._speed_health(now_ns), self._profile_health(),
                     self._model_health(now_ns)]
         self._reported = collections.Counter(self.counts)
-        self._lag_max_ns = 0
         self._lags = []
         return statuses
 
@@ -414,13 +411,14 @@ class Pipeline:
 
     def _model_health(self, now_ns: int) -> Health:
         model_time = self.model_time_ns()
+        lag_max_ns = max(self._lags, default=0)
         values = {'model_rate_hz': self.config.model_rate,
                   'output_rate_hz': self.config.output_rate,
                   'zeta_b': self._stepper.params.zeta_b, 'zeta_c': self._stepper.params.zeta_c,
                   'steps': self.counts['steps'], 'outputs': self.counts['outputs'],
                   'chainage_m': self._s_next,
                   'lag_ms': self.lag_ns / 1e6 if self.lag_ns is not None else float('nan'),
-                  'lag_max_ms': self._lag_max_ns / 1e6,
+                  'lag_max_ms': lag_max_ns / 1e6,
                   'lag_median_ms': (float(np.median(self._lags)) / 1e6 if self._lags
                                     else float('nan')),
                   'lag_p99_ms': (float(np.percentile(self._lags, 99)) / 1e6 if self._lags
@@ -444,9 +442,9 @@ class Pipeline:
         if self._delta('clock_jump_forward'):
             level = max(level, WARN)
             parts.append(f'clock jump forward x{self._delta("clock_jump_forward")}: restarted')
-        if self._lag_max_ns > 0.1 * NS:
+        if lag_max_ns > 0.1 * NS:
             level = max(level, WARN)
-            parts.append(f'real-time lag up to {self._lag_max_ns / 1e6:.0f} ms')
+            parts.append(f'real-time lag up to {lag_max_ns / 1e6:.0f} ms')
         if not parts:
             parts.append(f'running, lag {values["lag_ms"]:.1f} ms')
         return Health('model and clock', level, '; '.join(parts), values)
