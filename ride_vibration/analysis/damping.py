@@ -46,6 +46,7 @@ from ride_vibration.model.points import (POINTS, harmonic_system_inputs, point_p
                                          point_weights)
 from ride_vibration.model.response import band_rms, system_transfer
 from ride_vibration.params import VehicleParams, reference_params
+from ride_vibration.plotting import figure
 from ride_vibration.track.spectra import track_spectrum
 
 #: Objectives, their units, and the point choices ('all': the largest of the three points).
@@ -296,15 +297,12 @@ def optimise_damping(params: VehicleParams, speeds_mps: Sequence[float],
 
 def plot_damping_map(study: DampingStudy, path: str) -> None:
     """Write a PNG map of the objective over speed × ζ_c with the optimum at each speed."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     # A 2-D study shows, at each (speed, ζ_c), the best value over ζ_b.
     values = study.values if study.zeta_b is None else study.values.min(axis=0)
     kmh = study.speeds_mps * 3.6
     objective = study.objective
-    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    fig = figure(figsize=(8, 5), layout='constrained')
+    ax = fig.add_subplot()
     # Speed dominates the level; relative to each speed's minimum the ζ_c structure shows.
     mesh = ax.pcolormesh(kmh, study.zeta_c, values / values.min(axis=0), shading='nearest',
                          cmap='viridis', vmin=1.0, vmax=1.5)
@@ -326,7 +324,6 @@ def plot_damping_map(study: DampingStudy, path: str) -> None:
            title=f'{objective.kind}, {objective.track}, {low:g}–{high:g} Hz, {held}')
     ax.legend(loc='upper right', fontsize=8)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def bench_damping() -> dict:

@@ -34,6 +34,7 @@ from ride_vibration.model.points import POINTS, point_positions, point_weights
 from ride_vibration.model.response import (acceleration_psd, acceleration_response, band_rms,
                                            displacement_response)
 from ride_vibration.params import VehicleParams
+from ride_vibration.plotting import figure
 from ride_vibration.track.spectra import track_spectrum
 
 REFERENCE = (0.22, 0.12)            #: (ζ_b, ζ_c)
@@ -303,13 +304,6 @@ def frequency_table(params: VehicleParams) -> list[dict]:
     return rows
 
 
-def _pyplot():
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    return plt
-
-
 _LABELS = {'center': 'in the centre', 'front': 'above the front bogie',
            'rear': 'above the rear bogie'}
 _RESPONSE = 'response factor |H̄_c| (m/m)'
@@ -321,16 +315,15 @@ _FREQUENCY = 'frequency (Hz)'
 def _save(fig, path: pathlib.Path) -> str:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    _pyplot().close(fig)
     return str(path)
 
 
 def plot_fig2(params: VehicleParams, path: pathlib.Path) -> str:
     """Fig 2: |H̄_c| at 200 km/h, undamped vs reference, (a) centre, (b) above the bogies."""
-    plt = _pyplot()
     undamped = np.abs(displacement_response(params.undamped(), _kmh(200), _FIG_F))
     damped = np.abs(displacement_response(params.with_damping(*REFERENCE), _kmh(200), _FIG_F))
-    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
+    fig = figure(figsize=(8, 8))
+    a, b = fig.subplots(2, 1, sharex=True)
     a.semilogy(_FIG_F, undamped[0], 'k:', label='ζ_c = 0, ζ_b = 0')
     a.semilogy(_FIG_F, damped[0], 'k-', label='ζ_c = 0.12, ζ_b = 0.22')
     b.semilogy(_FIG_F, undamped[1], 'k:', label='ζ_c = 0, ζ_b = 0')
@@ -346,8 +339,8 @@ def plot_fig2(params: VehicleParams, path: pathlib.Path) -> str:
 
 def plot_fig3(params: VehicleParams, path: pathlib.Path) -> str:
     """Fig 3: |ω²H̄| at 100 and 200 km/h, reference vs doubled damping, three points."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(3, 2, figsize=(11, 10), sharex=True)
+    fig = figure(figsize=(11, 10))
+    axes = fig.subplots(3, 2, sharex=True)
     for col, v in enumerate(SPEEDS_KMH):
         ref = np.abs(acceleration_response(params.with_damping(*REFERENCE), _kmh(v), _FIG_F))
         dbl = np.abs(acceleration_response(params.with_damping(*DOUBLED), _kmh(v), _FIG_F))
@@ -367,9 +360,9 @@ def plot_fig3(params: VehicleParams, path: pathlib.Path) -> str:
 
 def plot_fig4(params: VehicleParams, path: pathlib.Path) -> str:
     """Fig 4: centre |ω²H̄| at 1.17 Hz and 8.2 Hz against ζ_c (ζ_b = 0.22)."""
-    plt = _pyplot()
     curves = fig4_curves(params)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig = figure(figsize=(11, 4.5))
+    axes = fig.subplots(1, 2)
     for k, (axis, f, tag) in enumerate(zip(axes, FIG4_FREQUENCIES_HZ,
                                            ('low resonance bounce', 'symmetrical bending'))):
         for v, style in zip(SPEEDS_KMH, ('k-', 'k--')):
@@ -388,11 +381,11 @@ def plot_fig4(params: VehicleParams, path: pathlib.Path) -> str:
 
 def plot_fig5(params: VehicleParams, path: pathlib.Path) -> str:
     """Fig 5: acceleration PSD at 100 and 200 km/h on the ORE high-quality track."""
-    plt = _pyplot()
     spectrum = track_spectrum(TRACK)
     f = _FIG_F[_FIG_F >= 0.2]
     psd = {v: acceleration_psd(params, _kmh(v), f, spectrum) for v in SPEEDS_KMH}
-    fig, axes = plt.subplots(3, 2, figsize=(11, 10))
+    fig = figure(figsize=(11, 10))
+    axes = fig.subplots(3, 2)
     for row, point in enumerate(POINTS):
         for col, (log, prime) in enumerate(((True, ''), (False, "'"))):
             axis = axes[row, col]
@@ -412,9 +405,9 @@ def plot_fig5(params: VehicleParams, path: pathlib.Path) -> str:
 
 def plot_sweep(sweep: dict[str, np.ndarray], path: pathlib.Path) -> str:
     """Plot the speed sweep behind the geometric-filtering findings."""
-    plt = _pyplot()
     v = sweep['speed_kmh']
-    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
+    fig = figure(figsize=(8, 8))
+    a, b = fig.subplots(2, 1, sharex=True)
     a.semilogy(v, sweep['bending_to_bounce'], 'k-')
     a.axhline(1.0, color='r', lw=0.8)
     for low, high in speed_window(v, sweep['bending_to_bounce']):
