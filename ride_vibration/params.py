@@ -5,7 +5,9 @@ A parameter file is YAML with sections of ``{value, unit, provenance}`` entries 
 ``config/reference_vehicle.yaml``). Units are checked, every value must be finite and
 positive (``c_thc`` may be zero), and unknown names are errors, so a typo never silently
 falls back to a default. Vertical damping is given either by the paper's ratios (eq 46) or
-by explicit c-values.
+by explicit c-values. An optional ``rear_bogie`` section gives the rear bogie's suspension
+values where they differ from the front's (a worn damper, a repaired bogie); the model then
+uses the coupled assembly (``model/coupled.py``) instead of the symmetric/antisymmetric split.
 """
 
 from __future__ import annotations
@@ -35,6 +37,15 @@ OPTIONAL: dict[str, dict[str, str]] = {
     'carbody': {'J_c': 'kg*m^2'},
     'damping': {'zeta_c': '1', 'zeta_b': '1', 'c_zc': 'N*s/m', 'c_zb': 'N*s/m'},
 }
+#: Suspension values that may differ between the front (bogie 1) and rear (bogie 2) bogie.
+BOGIE_FIELDS = ('k_zc', 'c_zc', 'k_xc', 'c_xc', 'k_thc', 'c_thc', 'k_zb', 'c_zb', 'k_xb',
+                'c_xb')
+#: The optional ``rear_bogie`` section: the rear bogie's values where they differ (units as in
+#: the front's sections; damping as a ratio of eq 46 with the rear's stiffness, or as c).
+REAR_SECTION = 'rear_bogie'
+REAR_OPTIONAL = {**{name: unit for name, unit in {**SCHEMA['secondary_suspension'],
+                                                  **SCHEMA['primary_suspension']}.items()},
+                 **OPTIONAL['damping']}
 #: Parameters allowed to be zero (an undamped element).
 MAY_BE_ZERO = frozenset({'c_thc', 'c_xc', 'c_xb', 'c_zs', 'zeta_m', 'zeta_c', 'zeta_b',
                          'c_zc', 'c_zb'})
@@ -94,6 +105,9 @@ class VehicleParams:
     c_zs: float
     k_H: float
     name: str = 'vehicle'
+    #: The rear bogie's suspension values, (name, value) pairs of :data:`BOGIE_FIELDS`, where
+    #: they may differ from the front's (the plain fields); empty for identical bogies.
+    rear: tuple[tuple[str, float], ...] = ()
 
     @property
     def a_c(self) -> float:
@@ -112,35 +126,83 @@ class VehicleParams:
 
     @property
     def zeta_c(self) -> float:
-        """Secondary vertical damping ratio, eq 46: ζ_c = c_zc / √(k_zc m_c)."""
+        """Secondary damping ratio of the front bogie (both if identical), eq 46."""
         return self.c_zc / math.sqrt(self.k_zc * self.m_c)
 
     @property
     def zeta_b(self) -> float:
-        """Primary vertical damping ratio, eq 46: ζ_b = c_zb / √(k_zb m_b)."""
+        """Primary damping ratio of the front bogie (both if identical), eq 46."""
         return self.c_zb / math.sqrt(self.k_zb * self.m_b)
+
+    def suspension(self, bogie: int) -> dict[str, float]:
+        """Return the :data:`BOGIE_FIELDS` values of bogie 1 (front) or 2 (rear)."""
+        front = {name: getattr(self, name) for name in BOGIE_FIELDS}
+        if bogie == 1:
+            return front
+        if bogie != 2:
+            raise ParameterError(f'bogie must be 1 (front) or 2 (rear), got {bogie!r}')
+        return {**front, **dict(self.rear)}
+
+    def bogie_zeta(self, bogie: int) -> tuple[float, float]:
+        """Return (ζ_b, ζ_c) of bogie 1 or 2 by eq 46 with that bogie's stiffnesses."""
+        s = self.suspension(bogie)
+        return (s['c_zb'] / math.sqrt(s['k_zb'] * self.m_b),
+                s['c_zc'] / math.sqrt(s['k_zc'] * self.m_c))
+
+    @property
+    def is_symmetric(self) -> bool:
+        """Return True when both bogies have the same suspension (the eq 14-33 split holds)."""
+        return self.suspension(1) == self.suspension(2)
 
     def with_damping(self, zeta_b: float | None = None,
                      zeta_c: float | None = None) -> 'VehicleParams':
-        """Return a copy with c_zb and/or c_zc set from damping ratios by eq 46."""
+        """Return a copy with c_zb and/or c_zc of both bogies set from ratios by eq 46."""
+        params = self
+        for bogie in (1, 2):
+            params = params.with_bogie_damping(bogie, zeta_b=zeta_b, zeta_c=zeta_c)
+        return params
+
+    def with_bogie_damping(self, bogie: int, zeta_b: float | None = None,
+                           zeta_c: float | None = None) -> 'VehicleParams':
+        """Return a copy with one bogie's c_zb and/or c_zc set from ratios by eq 46."""
+        s = self.suspension(bogie)
         changes = {}
         if zeta_b is not None:
-            changes['c_zb'] = _ratio(zeta_b, 'zeta_b') * math.sqrt(self.k_zb * self.m_b)
+            changes['c_zb'] = _ratio(zeta_b, 'zeta_b') * math.sqrt(s['k_zb'] * self.m_b)
         if zeta_c is not None:
-            changes['c_zc'] = _ratio(zeta_c, 'zeta_c') * math.sqrt(self.k_zc * self.m_c)
-        return dataclasses.replace(self, **changes)
+            changes['c_zc'] = _ratio(zeta_c, 'zeta_c') * math.sqrt(s['k_zc'] * self.m_c)
+        return self.with_bogie(bogie, **changes)
+
+    def with_bogie(self, bogie: int, **values: float) -> 'VehicleParams':
+        """Return a copy with :data:`BOGIE_FIELDS` values of bogie 1 or 2 changed."""
+        unknown = set(values) - set(BOGIE_FIELDS)
+        if bogie not in (1, 2):
+            raise ParameterError(f'bogie must be 1 (front) or 2 (rear), got {bogie!r}')
+        if unknown:
+            raise ParameterError(f'not a bogie suspension value: {sorted(unknown)}')
+        front, rear = self.suspension(1), self.suspension(2)
+        (front if bogie == 1 else rear).update(values)
+        differs = tuple((name, rear[name]) for name in BOGIE_FIELDS if rear[name] != front[name])
+        return dataclasses.replace(self, rear=differs, **front)
 
     def undamped(self) -> 'VehicleParams':
         """Return a copy with every damper (suspension, track, structural) set to zero."""
+        rear = tuple((name, value) for name, value in self.rear if not name.startswith('c_'))
         return dataclasses.replace(self, c_zc=0.0, c_zb=0.0, c_xc=0.0, c_thc=0.0, c_xb=0.0,
-                                   c_zs=0.0, zeta_m=0.0)
+                                   c_zs=0.0, zeta_m=0.0, rear=rear)
 
     def __post_init__(self) -> None:
         """Validate that geometry is consistent (bogies inside the carbody, axles apart)."""
         for field in dataclasses.fields(self):
-            if field.name == 'name':
+            if field.name in ('name', 'rear'):
                 continue
             _check_value(field.name, getattr(self, field.name))
+        rear = dict(self.rear)
+        for name, value in rear.items():
+            if name not in BOGIE_FIELDS:
+                raise ParameterError(f'rear bogie: {name!r} is not one of {BOGIE_FIELDS}')
+            _check_value(name, value, f'{REAR_SECTION}.{name}')
+        object.__setattr__(self, 'rear', tuple(sorted(rear.items())))
         if not self.two_a_c + self.two_a_b < self.L:
             raise ParameterError('geometry: the axles must lie under the carbody (2a_c + 2a_b '
                                  f'= {self.two_a_c + self.two_a_b} m, L = {self.L} m)')
@@ -193,7 +255,7 @@ def params_from_mapping(data: Mapping[str, Any]) -> VehicleParams:
     if not isinstance(data, Mapping):
         raise ParameterError('parameter file: expected a mapping of sections at the top level')
     sections = set(SCHEMA) | set(OPTIONAL)
-    unknown = set(data) - sections - {'name'}
+    unknown = set(data) - sections - {'name', REAR_SECTION}
     if unknown:
         raise ParameterError(f'parameter file: unknown section(s) {sorted(unknown)}; '
                              f'expected {sorted(sections)}')
@@ -225,7 +287,33 @@ def params_from_mapping(data: Mapping[str, Any]) -> VehicleParams:
     c_zb = damping.get('c_zb', 0.0)
     params = VehicleParams(c_zc=c_zc, c_zb=c_zb, name=str(data.get('name', 'vehicle')),
                            **values)
-    return params.with_damping(zeta_b=damping.get('zeta_b'), zeta_c=damping.get('zeta_c'))
+    params = params.with_damping(zeta_b=damping.get('zeta_b'), zeta_c=damping.get('zeta_c'))
+    return _with_rear(params, data.get(REAR_SECTION))
+
+
+def _with_rear(params: VehicleParams, block: Any) -> VehicleParams:
+    """
+    Apply the ``rear_bogie`` section: the rear's values where given, the front's elsewhere.
+
+    A rear damper not given keeps the front's c (the same part); a rear ratio ζ is turned
+    into c by eq 46 with the rear's stiffness.
+    """
+    if block is None:
+        return params
+    if not isinstance(block, Mapping):
+        raise ParameterError(f'{REAR_SECTION}: expected a mapping, got {block!r}')
+    extra = set(block) - set(REAR_OPTIONAL)
+    if extra:
+        raise ParameterError(f'{REAR_SECTION}: unknown parameter(s) {sorted(extra)}; '
+                             f'expected some of {sorted(REAR_OPTIONAL)}')
+    values = {name: _entry(REAR_SECTION, name, block[name], unit)
+              for name, unit in REAR_OPTIONAL.items() if name in block}
+    for level in ('c', 'b'):
+        if f'zeta_{level}' in values and f'c_z{level}' in values:
+            raise ParameterError(f'{REAR_SECTION}: give zeta_{level} or c_z{level}, not both')
+    ratios = {name: values.pop(name) for name in ('zeta_b', 'zeta_c') if name in values}
+    params = params.with_bogie(2, **values)
+    return params.with_bogie_damping(2, **ratios)
 
 
 def load_params(path: str | pathlib.Path | None = None) -> VehicleParams:

@@ -103,25 +103,26 @@ def elements(params: VehicleParams) -> list[Element]:
              'T_2': float(X2.shape(l_i)), 'T_3': float(X3.shape(l_i))}
         phi = {'θ_c': 1.0, 'T_2': -float(X2.shape(l_i, 1)), 'T_3': -float(X3.shape(l_i, 1))}
         z_b, th_b, x_b = f'z_b{i}', f'θ_b{i}', f'x_b{i}'
+        s = p.suspension(i)  # this bogie's springs and dampers (per-bogie values, params.py)
         # Secondary vertical: carbody at l_i against the bogie centre (eqs 3, 7).
-        out.append(Element(f'secondary vertical {i}', 2, p.k_zc, p.c_zc,
+        out.append(Element(f'secondary vertical {i}', 2, s['k_zc'], s['c_zc'],
                            _vector(w) - _vector({z_b: 1.0}), no_eta))
         # Secondary longitudinal link: bogie point h_b2 above its centre moves x_b + h_b2·θ_b,
         # carbody point h_c below the neutral fibre moves −h_c·φ (eqs 3, 8, 9).
-        out.append(Element(f'secondary longitudinal {i}', 2, p.k_xc, p.c_xc,
+        out.append(Element(f'secondary longitudinal {i}', 2, s['k_xc'], s['c_xc'],
                            _vector({x_b: 1.0, th_b: p.h_b2})
                            + p.h_c * _vector(phi), no_eta))
         # Secondary pitch: carbody section rotation against bogie pitch (eqs 3, 8).
-        out.append(Element(f'secondary pitch {i}', 2, p.k_thc, p.c_thc,
+        out.append(Element(f'secondary pitch {i}', 2, s['k_thc'], s['c_thc'],
                            _vector(phi) - _vector({th_b: 1.0}), no_eta))
         for j, sign in ((2 * i - 1, 1.0), (2 * i, -1.0)):
             z_o, x_o, z_s = f'z_o{j}', f'x_o{j}', f'z_s{j}'
             # Primary vertical: axle box at z_b ± a_b·θ_b against the wheelset (eqs 7, 8, 10).
-            out.append(Element(f'primary vertical {j}', 2, p.k_zb, p.c_zb,
+            out.append(Element(f'primary vertical {j}', 2, s['k_zb'], s['c_zb'],
                                _vector({z_b: 1.0, th_b: sign * p.a_b, z_o: -1.0}), no_eta))
             # Primary longitudinal guidance in the axle plane, h_b1 below the bogie centre
             # (eqs 8, 9, 11): the wheelset against the bogie point at x_b − h_b1·θ_b.
-            out.append(Element(f'primary longitudinal {j}', 2, p.k_xb, p.c_xb,
+            out.append(Element(f'primary longitudinal {j}', 2, s['k_xb'], s['c_xb'],
                                _vector({x_o: 1.0, x_b: -1.0, th_b: p.h_b1}), no_eta))
             # Wheel-rail contact, compression z_o − z_s − η_j (eq 12), one per wheel.
             out.append(Element(f'contact {j}', 2, p.k_H, 0.0,

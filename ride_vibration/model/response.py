@@ -12,11 +12,13 @@ from __future__ import annotations
 import numpy as np
 
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.model import coupled
 from ride_vibration.model.assembly import Subsystem, antisymmetric_system, symmetric_system
 from ride_vibration.model.beam import carbody_modes
 from ride_vibration.model.points import (harmonic_system_inputs, point_positions,
                                          point_weights)
 from ride_vibration.params import VehicleParams
+from ride_vibration.track.profile import axle_offsets
 
 
 def system_transfer(system: Subsystem, omega: np.ndarray) -> np.ndarray:
@@ -55,11 +57,16 @@ def displacement_response(params: VehicleParams, speed: float, f_hz: np.ndarray,
     Return H̄_c(x, ω) of eq 41, complex, shaped (len(x), len(f)); m per m of η₀.
 
     ``x`` defaults to the centre, the front and the rear bogie (eqs 43, 44). Eq 45's ω⁴
-    and the PSD follow from this; the antisymmetric part vanishes at the centre.
+    and the PSD follow from this; the antisymmetric part vanishes at the centre. Bogies that
+    differ couple the two systems: the coupled assembly (``coupled.py``) with the delays of
+    eq 2 on each axle's input.
     """
     f_hz = _check(speed, f_hz)
     x = point_positions(params) if x is None else np.atleast_1d(np.asarray(x, dtype=float))
     omega = 2 * np.pi * f_hz
+    if not params.is_symmetric:
+        delays = np.exp(1j * omega[:, None] * axle_offsets(params.a_c, params.a_b)[None] / speed)
+        return np.einsum('fxj,fj->xf', coupled.axle_transfer(params, omega, x), delays)
     modes = carbody_modes(params)
     sym_in, anti_in = harmonic_system_inputs(params, omega, speed)
     sym = _carbody_response(symmetric_system(params), omega, sym_in)

@@ -22,6 +22,7 @@ import scipy.signal
 
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.assembly import Subsystem, antisymmetric_system, symmetric_system
+from ride_vibration.model import coupled
 from ride_vibration.model.beam import carbody_modes
 from ride_vibration.model.points import (ANTISYMMETRIC_INPUTS, POINTS, SYMMETRIC_INPUTS,
                                          point_positions, point_weights)
@@ -45,7 +46,7 @@ def _flush_negligible(x: np.ndarray) -> None:
 
 @dataclasses.dataclass(frozen=True)
 class ContinuousModel:
-    """ẋ = A x + B u, y = C x + D u for both systems together (40 states)."""
+    """ẋ = A x + B u, y = C x + D u: 40 states (both systems), 44 if the bogies differ."""
 
     A: np.ndarray
     B: np.ndarray
@@ -77,7 +78,16 @@ def _subsystem_model(system: Subsystem, inputs: np.ndarray,
 
 
 def continuous_model(params: VehicleParams) -> ContinuousModel:
-    """Return the continuous model: symmetric states first, then antisymmetric."""
+    """
+    Return the continuous model: symmetric states first, then antisymmetric.
+
+    Bogies that differ (``params.is_symmetric`` false) couple the two systems: the model is
+    then the 44-state assembly of ``coupled.py``, whose first 40 states mean the same.
+    """
+    if not params.is_symmetric:
+        A, B = coupled.first_order(params)
+        C, D = coupled.output_rows(params, A, B, point_positions(params))
+        return ContinuousModel(A, B, C, D)
     modes = carbody_modes(params)
     w_sym, w_anti = point_weights(params, modes, point_positions(params))
     parts = [_subsystem_model(symmetric_system(params), SYMMETRIC_INPUTS, w_sym),
@@ -123,12 +133,20 @@ class StreamingStepper:
 
     def __init__(self, params: VehicleParams, dt: float) -> None:
         self._dt = float(dt)
-        self._v = np.zeros(2 * 2 * 10 + N_INPUTS)   # [x; u], x the physical state
+        self._v = np.zeros(N_INPUTS)   # [x; u], x the physical state, sized by _configure
         self._steps = 0
         self._configure(params)
 
     def _configure(self, params: VehicleParams) -> None:
         model = _discrete(params, self._dt)
+        n = model.Ad.shape[0]
+        if n + N_INPUTS != self._v.size:
+            # Decoupled (40) and coupled (44) states share their first 40 entries; eq 34's
+            # four, never excited, start from rest or are dropped.
+            x = np.zeros(n + N_INPUTS)
+            keep = min(n, self._v.size - N_INPUTS)
+            x[:keep] = self._v[:keep]
+            self._v = x
         self._params = params
         self._model = model
         # One product [[Ad, Bd], [C, D]]·[x; u] gives the next state and this output.
@@ -153,7 +171,7 @@ class StreamingStepper:
 
     @property
     def state(self) -> np.ndarray:
-        """Return a copy of the physical state x = [p⁺, ṗ⁺, p⁻, ṗ⁻]."""
+        """Return a copy of the physical state x = [p⁺, ṗ⁺, p⁻, ṗ⁻] (+ eq 34's if coupled)."""
         return self._v[:self._n].copy()
 
     @state.setter
