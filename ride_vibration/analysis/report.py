@@ -20,8 +20,8 @@ import numpy as np
 
 from ride_vibration.analysis import psd as psdmod
 from ride_vibration.analysis.resimulate import Resimulation, resimulate
-from ride_vibration.analysis.session_bag import (model_settings, read_outputs, read_speed,
-                                                 simulated_settings)
+from ride_vibration.analysis.session_bag import (RecordedOutputs, model_settings, read_outputs,
+                                                 read_speed, simulated_settings)
 from ride_vibration.bag import open_bag
 from ride_vibration.comfort import ComfortReport, comfort_report
 from ride_vibration.comfort.sperling import sperling_estimator
@@ -64,6 +64,9 @@ class Analysis:
     band_powers: dict[str, np.ndarray]
     blocks: list[dict]
     t0_ns: int
+    #: The recorded accelerations and the speed (stamps ns, m/s) the figures came from.
+    outputs: RecordedOutputs
+    speed: tuple[np.ndarray, np.ndarray]
 
 
 def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
@@ -144,7 +147,8 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
     }
     report(0.85, 'writing')
     return Analysis(summary, welch, theory_psd, resim_welch, comfort, resim_comfort,
-                    (centres, lo, hi), powers, blocks, int(outputs.stamps_ns[0]))
+                    (centres, lo, hi), powers, blocks, int(outputs.stamps_ns[0]), outputs,
+                    (speed_ns, speed))
 
 
 def _speed_summary(held: np.ndarray, warnings: list[str]) -> dict:
