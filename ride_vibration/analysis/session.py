@@ -16,11 +16,13 @@ the streaming stepper), with the node's timing rules (``pipeline.py``):
   the output samples stamped up to then (the node's monitors and their parameters).
 
 The profile is published as telemetry_sim does: a seeded synthetic profile from a track
-spectrum, the first part (from ``BEHIND_M`` behind the rear axle to ``lookahead`` ahead of the
-leading one) ``profile_preload`` s before the first speed message, then the samples the
-look-ahead reaches, every ``segment_period`` s as one segment (PointCloud2) or at each speed
-tick as single samples (PointStamped). ``run_model`` is shared with the re-simulation of a
-recorded session (``analyze --resimulate``).
+spectrum, or a surveyed line (``survey``, a :class:`Survey` read by ``track.survey``; the
+session then starts with the carbody centre at ``chainage_origin_m`` on the line). The first
+part (from ``BEHIND_M`` behind the rear axle to ``lookahead`` ahead of the leading one) goes
+out ``profile_preload`` s before the first speed message, then the samples the look-ahead
+reaches, every ``segment_period`` s as one segment (PointCloud2) or at each speed tick as
+single samples (PointStamped). ``run_model`` is shared with the re-simulation of a recorded
+session (``analyze --resimulate``).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from ride_vibration.params import VehicleParams
 from ride_vibration.pipeline import NS, PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
+from ride_vibration.track.survey import Survey
 
 #: Stamp of the first speed message of a simulated session: 2024-01-01T00:00:00Z, fixed so
 #: that one set of options always gives the same bag.
@@ -134,6 +137,7 @@ class SessionOptions:
     comfort_window_s: float = 5.0
     comfort_period_s: float = 1.0
     start_ns: int = START_NS
+    survey: Survey | None = None
 
     def config(self) -> PipelineConfig:
         """Return the node's configuration with these rates, origin and comfort settings."""
@@ -235,8 +239,11 @@ def generate_session(params: VehicleParams, options: SessionOptions) -> Session:
     lead = float(offsets[0]) + opt.lookahead_m
     start_x = opt.chainage_origin_m + float(offsets[-1]) - BEHIND_M
     end_x = float(s[-1]) + opt.speed.speed_mps.max() / opt.model_rate + lead
-    x, z = synthesize_profile(track_spectrum(opt.track), max(end_x - start_x, 1000.0) + 1.0,
-                              opt.profile_spacing_m, opt.seed, start_m=start_x)
+    if opt.survey is not None:
+        x, z = opt.survey.window(start_x, end_x)
+    else:
+        x, z = synthesize_profile(track_spectrum(opt.track), max(end_x - start_x, 1000.0) + 1.0,
+                                  opt.profile_spacing_m, opt.seed, start_m=start_x)
     profile_ns, used = _profile_schedule(opt, x, steps_ns, s, lead)
     buffer = ProfileBuffer(max_gap_m=config.profile_max_gap)
     buffer.add(x, z)
@@ -245,6 +252,11 @@ def generate_session(params: VehicleParams, options: SessionOptions) -> Session:
     return Session(opt, params, speed_ns, speed_mps, x[:used], z[:used], profile_ns[:used],
                    run.stamps_ns, run.accel, comfort_ns, snapshots, chainage, steps,
                    run.uncovered_steps)
+
+
+def survey_start(params: VehicleParams, survey: Survey) -> float:
+    """Return the first carbody-centre chainage (m) with the whole train on the survey."""
+    return survey.start_m - float(axle_offsets(params.a_c, params.a_b)[-1])
 
 
 def _speed(value: float, what: str) -> float:
@@ -268,6 +280,11 @@ def _check(opt: SessionOptions) -> None:
             raise RideVibrationError(f'{name} must be > 0, got {value!r}')
     if opt.lookahead_m < 0:
         raise RideVibrationError(f'lookahead must be >= 0 m, got {opt.lookahead_m!r}')
+    if opt.survey is not None and not (
+            opt.survey.start_m <= opt.chainage_origin_m <= opt.survey.end_m):
+        raise RideVibrationError(
+            f'start chainage {opt.chainage_origin_m:g} m is off the survey '
+            f'{opt.survey.source} ({opt.survey.start_m:g}-{opt.survey.end_m:g} m)')
 
 
 def _profile_schedule(opt: SessionOptions, x: np.ndarray, steps_ns: np.ndarray,

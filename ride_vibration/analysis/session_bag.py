@@ -35,14 +35,16 @@ _SLICE_S = 10.0
 def session_description(session: Session) -> dict:
     """Return the settings that made a session (stored in the bag's custom_data)."""
     opt, params = session.options, session.params
-    return {'track': opt.track, 'seed': opt.seed, 'duration_s': opt.duration_s,
+    return {'track': opt.track if opt.survey is None else 'survey', 'seed': opt.seed,
+            'duration_s': opt.duration_s,
             'speed_profile': {'t_s': opt.speed.t_s.tolist(),
                               'speed_mps': opt.speed.speed_mps.tolist()},
             'vehicle': params.name, 'zeta_b': params.zeta_b, 'zeta_c': params.zeta_c,
             'model_rate_hz': opt.model_rate, 'output_rate_hz': opt.output_rate,
             'speed_rate_hz': opt.speed_rate, 'profile_form': opt.profile_form,
             'profile_spacing_m': opt.profile_spacing_m, 'chainage_origin_m': opt.chainage_origin_m,
-            'weighting': opt.weighting}
+            'weighting': opt.weighting,
+            'track_file': opt.survey.source if opt.survey is not None else None}
 
 
 def write_session(session: Session, path: os.PathLike | str,

@@ -14,11 +14,13 @@ import sys
 import time
 
 from ride_vibration.analysis.session import (PROFILE_FORMS, SessionOptions, SpeedProfile,
-                                             generate_session)
+                                             generate_session, survey_start)
 from ride_vibration.analysis.session_bag import write_session
-from ride_vibration.cli.common import add_command, positive_float, print_json
+from ride_vibration.cli.common import add_command, finite_float, positive_float, print_json
 from ride_vibration.cli.model_options import add_vehicle_arguments, vehicle
+from ride_vibration.errors import RideVibrationError
 from ride_vibration.track.spectra import TRACK_NAMES
+from ride_vibration.track.survey import read_survey
 
 
 def _positive_int(text: str) -> int:
@@ -49,6 +51,13 @@ def add_parser(subparsers) -> None:
                         help='track irregularity spectrum of the synthetic profile '
                              '(default ore-good)')
     parser.add_argument('--seed', type=int, default=1, help='profile seed (default 1)')
+    parser.add_argument('--track-file', metavar='FILE',
+                        help='run on a surveyed line instead of a synthetic one: a survey CSV '
+                             '(chainage_m|chainage_km, eta_m|eta_mm or left_*/right_*) or a bag '
+                             'of track/vertical_profile (replaces --track and --seed)')
+    parser.add_argument('--start-chainage', type=finite_float, metavar='M',
+                        help='carbody-centre chainage on the line at the start, m (default: '
+                             'the first with every axle on the survey)')
     add_vehicle_arguments(parser, speed=False)
     parser.add_argument('--model-rate', type=_positive_int, default=1000, metavar='HZ',
                         help='model steps per second (default 1000)')
@@ -73,23 +82,34 @@ def run(args: argparse.Namespace) -> int:
     speed = (SpeedProfile.from_csv(args.speed_profile) if args.speed_profile
              else SpeedProfile.constant(args.speed_kmh / 3.6))
     params = vehicle(args)
+    survey = read_survey(args.track_file) if args.track_file else None
+    if args.start_chainage is not None and survey is None:
+        raise RideVibrationError('--start-chainage needs --track-file')
+    origin = (0.0 if survey is None else args.start_chainage
+              if args.start_chainage is not None else survey_start(params, survey))
     options = SessionOptions(duration_s=args.duration, speed=speed, track=args.track,
                              seed=args.seed, model_rate=args.model_rate,
                              output_rate=args.output_rate, speed_rate=args.speed_rate,
-                             profile_form=args.profile_form)
+                             profile_form=args.profile_form, chainage_origin_m=origin,
+                             survey=survey)
     session = generate_session(params, options)
+    track = (f'{args.track} seed {args.seed}' if survey is None
+             else f'{survey.source} from {origin:.1f} m')
     counts = write_session(session, args.out,
                            None if args.compression == 'none' else args.compression)
     elapsed = time.perf_counter() - start
     if args.json:
         print_json({'bag': args.out, 'duration_s': args.duration, 'elapsed_s': elapsed,
                     'messages': counts, 'zeta_b': params.zeta_b, 'zeta_c': params.zeta_c,
-                    'track': args.track, 'seed': args.seed})
+                    'track': args.track if survey is None else None,
+                    'seed': args.seed if survey is None else None,
+                    'track_file': survey.describe() if survey else None,
+                    'start_chainage_m': origin})
     else:
         print(f'{args.out}: {args.duration:g} s session ({session.accel.shape[0]} samples per '
               f'point at {args.output_rate} Hz, model {args.model_rate} Hz, '
-              f'zeta_b {params.zeta_b:g}, zeta_c {params.zeta_c:g}, {args.track} seed '
-              f'{args.seed}) in {elapsed:.2f} s')
+              f'zeta_b {params.zeta_b:g}, zeta_c {params.zeta_c:g}, {track}) in '
+              f'{elapsed:.2f} s')
         for topic, count in counts.items():
             print(f'  {topic:<32} {count}')
     if session.uncovered_steps:
