@@ -17,9 +17,8 @@ import math
 import pathlib
 from typing import Any, Mapping
 
-import yaml
-
-from ride_vibration.errors import ParameterError
+from ride_vibration import safe_yaml
+from ride_vibration.errors import ParameterError, RideVibrationError
 
 #: Section -> {name: unit} of every required parameter.
 SCHEMA: dict[str, dict[str, str]] = {
@@ -319,14 +318,18 @@ def _with_rear(params: VehicleParams, block: Any) -> VehicleParams:
 def load_params(path: str | pathlib.Path | None = None) -> VehicleParams:
     """Load a parameter file (default: the packaged reference vehicle)."""
     path = pathlib.Path(path) if path is not None else config_dir() / 'reference_vehicle.yaml'
+    if path.exists() and not path.is_file():  # a FIFO would block the read
+        raise ParameterError(f'parameter file {path} is not a regular file')
     try:
-        text = path.read_text()
+        text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise ParameterError(f'cannot read parameter file {path}: {exc.strerror}') from None
+    except UnicodeDecodeError:
+        raise ParameterError(f'parameter file {path} is not a UTF-8 text file') from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParameterError(f'parameter file {path} is not valid YAML: {exc}') from None
+        data = safe_yaml.load(text, f'parameter file {path}')
+    except RideVibrationError as exc:
+        raise ParameterError(str(exc)) from None
     try:
         return params_from_mapping(data)
     except ParameterError as exc:

@@ -9,6 +9,7 @@ from typing import Any
 
 import yaml
 
+from ride_vibration import safe_yaml
 from ride_vibration.bag.qos import QosProfile, dump_qos, parse_qos
 from ride_vibration.errors import RideVibrationError
 
@@ -105,56 +106,69 @@ def write(directory: os.PathLike | str, meta: BagMetadata) -> None:
 
 
 def _ns(node: Any, key: str, where: str) -> int:
-    try:
-        return int(node[key])
-    except (KeyError, TypeError, ValueError):
-        raise RideVibrationError(f'{where}: missing or bad {key!r}') from None
+    if not isinstance(node, dict) or key not in node:
+        raise RideVibrationError(f'{where}: missing or bad {key!r}')
+    return safe_yaml.finite_int(node[key], f'{where}: {key}', -2 ** 63)
+
+
+def _count(node: dict, key: str, where: str) -> int:
+    return safe_yaml.finite_int(node.get(key, 0), f'{where}: {key}')
+
+
+def _text(node: dict, key: str, default: str = '') -> str:
+    value = node.get(key, default)
+    if isinstance(value, (dict, list)):
+        raise TypeError(f'{key} is not a string')
+    return '' if value is None else str(value)
 
 
 def parse(text: str, where: str) -> BagMetadata:
     """Parse a metadata.yaml of any rosbag2 version (1 to 9); ``where`` names it in errors."""
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        first = str(err).splitlines()[0] if str(err) else 'syntax error'
-        raise RideVibrationError(f'{where}: not valid YAML ({first})') from None
+    doc = safe_yaml.load(text, where)
     info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise RideVibrationError(f'{where}: no rosbag2_bagfile_information mapping')
     try:
-        version = int(info.get('version', 1))
+        version = safe_yaml.finite_int(info.get('version', 1), f'{where}: version')
         topics = []
         for entry in info.get('topics_with_message_count') or []:
             topic = entry['topic_metadata']
             try:
                 qos = parse_qos(topic.get('offered_qos_profiles'))
             except RideVibrationError as err:
-                raise RideVibrationError(f'{where}: topic {topic.get("name")!r}: {err}') from None
+                raise RideVibrationError(f'{where}: topic {_text(topic, "name")[:80]!r}: '
+                                         f'{err}') from None
             topics.append(TopicInfo(
-                name=str(topic['name']), msgtype=str(topic['type']),
-                count=int(entry.get('message_count', 0)), qos=qos,
-                serialization_format=str(topic.get('serialization_format', 'cdr')),
-                type_hash=str(topic.get('type_description_hash', '') or '')))
-        files = [FileInfo(str(f['path']),
-                          _ns(f['starting_time'], 'nanoseconds_since_epoch', where),
-                          _ns(f['duration'], 'nanoseconds', where), int(f['message_count']))
+                name=_text(topic, 'name'), msgtype=_text(topic, 'type'),
+                count=_count(entry, 'message_count', where), qos=qos,
+                serialization_format=_text(topic, 'serialization_format', 'cdr'),
+                type_hash=_text(topic, 'type_description_hash')))
+        files = [FileInfo(_text(f, 'path'),
+                          _ns(f.get('starting_time'), 'nanoseconds_since_epoch', where),
+                          _ns(f.get('duration'), 'nanoseconds', where),
+                          _count(f, 'message_count', where))
                  for f in info.get('files') or []]
         custom = info.get('custom_data')
+        paths = info.get('relative_file_paths') or []
+        if not isinstance(paths, list) or not all(isinstance(p, str) for p in paths):
+            raise TypeError('relative_file_paths is not a list of names')
         return BagMetadata(
             version=version,
-            storage_identifier=str(info.get('storage_identifier', '')),
+            storage_identifier=_text(info, 'storage_identifier'),
             start_ns=_ns(info.get('starting_time') or {}, 'nanoseconds_since_epoch', where),
             duration_ns=_ns(info.get('duration') or {}, 'nanoseconds', where),
-            count=int(info.get('message_count', 0)),
+            count=_count(info, 'message_count', where),
             topics=topics,
-            relative_file_paths=[str(p) for p in info.get('relative_file_paths') or []],
+            relative_file_paths=list(paths),
             files=files,
-            compression_format=str(info.get('compression_format', '') or ''),
-            compression_mode=str(info.get('compression_mode', '') or ''),
+            compression_format=_text(info, 'compression_format'),
+            compression_mode=_text(info, 'compression_mode'),
             custom_data={str(k): str(v) for k, v in custom.items()} if isinstance(
                 custom, dict) else None,
-            ros_distro=str(info.get('ros_distro', '') or ''),
+            ros_distro=_text(info, 'ros_distro'),
         )
+    except RideVibrationError:
+        raise
     except (KeyError, TypeError, ValueError, AttributeError) as err:
         raise RideVibrationError(f'{where}: malformed bag metadata ({type(err).__name__}: '
-                                 f'{err})') from None
+                                 f'{str(err)[:80]})') from None

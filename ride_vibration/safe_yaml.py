@@ -1,0 +1,114 @@
+"""
+YAML from untrusted files (configs, bag metadata) parsed with limits, errors in one line.
+
+PyYAML's ``safe_load`` builds anchors and aliases into shared objects: a 3 KB file of nested
+aliases ("billion laughs") becomes a structure of 10^9 nodes that the first walk over it (or
+an error message that prints it) expands. Deep nesting ends in a RecursionError traceback.
+``load`` refuses aliases (neither rosbag2 nor a vehicle file uses them), nesting deeper than
+``MAX_DEPTH`` and texts longer than ``MAX_BYTES``, and turns every parser error into a
+``RideVibrationError`` of one line. Numbers are left as YAML reads them (``.inf`` and 1e400
+are float inf): ``finite_int`` checks the integer fields of a file.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from typing import Any
+
+import yaml
+
+from ride_vibration.errors import RideVibrationError
+
+#: Deeper than any real metadata.yaml (6 levels) or parameter file (3), far below Python's
+#: recursion limit.
+MAX_DEPTH = 64
+#: A metadata.yaml of a bag of thousands of files is a few hundred kB.
+MAX_BYTES = 8 * 2 ** 20
+
+
+class _LimitedLoader(yaml.SafeLoader):
+    """The safe loader (pure Python: its composer can be limited) without aliases."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.YAMLError(f'aliases (*{event.anchor}) are not accepted, at line '
+                                 f'{event.start_mark.line + 1}')
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            mark = self.peek_event().start_mark
+            raise yaml.YAMLError(f'nested deeper than {MAX_DEPTH} levels, at line '
+                                 f'{mark.line + 1}')
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _one_line(err: yaml.YAMLError) -> str:
+    """Return a parser error as one line: the problem and where it is."""
+    if isinstance(err, yaml.MarkedYAMLError):
+        problem = err.problem or err.context or 'syntax error'
+        mark = err.problem_mark or err.context_mark
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        return f'{problem}{where}'
+    return ' '.join(str(err).split()) or 'syntax error'
+
+
+def load(text: str, where: str) -> Any:
+    """Return the document of ``text``; ``where`` names the file in the one-line errors."""
+    if len(text) > MAX_BYTES:
+        raise RideVibrationError(f'{where}: larger than {MAX_BYTES // 2 ** 20} MiB, not read')
+    if '\x00' in text:
+        raise RideVibrationError(f'{where}: not a text file (it holds NUL bytes)')
+    loader = _LimitedLoader(text)
+    try:
+        return loader.get_single_data()
+    except yaml.YAMLError as err:
+        raise RideVibrationError(f'{where}: not valid YAML ({_one_line(err)})') from None
+    except RecursionError:  # a deep structure the composer's limit did not see (flow keys)
+        raise RideVibrationError(f'{where}: not valid YAML (nested too deep)') from None
+    finally:
+        loader.dispose()
+
+
+def load_file(path: str | pathlib.Path) -> Any:
+    """Read and parse a YAML file (UTF-8, at most ``MAX_BYTES``) with ``load``'s limits."""
+    path = pathlib.Path(path)
+    try:
+        if not path.is_file():
+            raise RideVibrationError(f'{path}: not a regular file')
+        with open(path, 'rb') as f:
+            raw = f.read(MAX_BYTES + 1)
+    except OSError as err:
+        raise RideVibrationError(f'{path}: cannot read ({err.strerror})') from None
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError:
+        raise RideVibrationError(f'{path}: not a UTF-8 text file') from None
+    return load(text, str(path))
+
+
+def finite_int(value: Any, what: str, low: int = 0, high: int = 2 ** 63 - 1) -> int:
+    """Return ``value`` as an int in [low, high]; refuse inf, NaN, fractions, text, bools."""
+    if isinstance(value, bool):
+        raise RideVibrationError(f'{what} {value!r} is not a number')
+    if isinstance(value, float):
+        if not math.isfinite(value) or value != int(value):
+            raise RideVibrationError(f'{what} {value!r} is not a whole finite number')
+        value = int(value)
+    elif isinstance(value, str):
+        try:
+            value = int(value.strip())
+        except ValueError:
+            raise RideVibrationError(f'{what} {value[:40]!r} is not a whole number') from None
+    elif not isinstance(value, int):
+        raise RideVibrationError(f'{what} is not a number ({type(value).__name__})')
+    if not low <= value <= high:
+        raise RideVibrationError(f'{what} {value} is outside [{low}, {high}]')
+    return value
