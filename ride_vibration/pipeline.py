@@ -19,7 +19,7 @@ from typing import Callable
 
 import numpy as np
 
-from ride_vibration.comfort import ComfortMonitor
+from ride_vibration.comfort.monitor import CoveredComfortMonitor
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
@@ -69,10 +69,10 @@ class PipelineConfig:
         """Return the model steps per output sample."""
         return self.model_rate // self.output_rate
 
-    def comfort_monitor(self) -> ComfortMonitor:
-        """Return a comfort monitor of one point, at the output rate, with these settings."""
-        return ComfortMonitor(fs=float(self.output_rate), weighting=self.weighting,
-                              window_s=self.comfort_window, step_s=self.comfort_period)
+    def comfort_monitor(self) -> CoveredComfortMonitor:
+        """Return a comfort monitor of one point (covered samples only), at the output rate."""
+        return CoveredComfortMonitor(fs=float(self.output_rate), weighting=self.weighting,
+                                     window_s=self.comfort_window, step_s=self.comfort_period)
 
 
 @dataclasses.dataclass
@@ -310,7 +310,7 @@ class Pipeline:
         for i, point in enumerate(POINTS):
             monitor = self.comfort.get(point)
             if monitor is not None:
-                monitor.update(block.accel[:, i])
+                monitor.update(block.accel[:, i], block.covered)
         self.counts['outputs'] += int(stamps.size)
         self._last_output_ns = int(stamps[-1])
         self._buffer.discard_before(float(s[-1]) + self._rear - KEEP_BEHIND_M)

@@ -54,7 +54,10 @@ OK, WARN, ERROR, STALE = 0, 1, 2, 3
 COMFORT_FIELDS = (('cc_z', 'Cc_z'), ('n_mv_z', 'N_MV_z'), ('n_mv_z_partial', 'N_MV_z_partial'),
                   ('sperling_wz', 'Sperling_Wz'), ('weighted_rms', 'rms_weighted'),
                   ('duration_s', 'duration_s'), ('warming_up', 'warming_up'),
-                  ('en12299_class', 'en12299_class'), ('sperling_class', 'sperling_class'))
+                  ('en12299_class', 'en12299_class'), ('sperling_class', 'sperling_class'),
+                  ('covered_fraction', 'covered_fraction'), ('uncovered_s', 'uncovered_s'))
+#: Below this share of the comfort window predicted with profile under every axle: STALE.
+MOSTLY_UNCOVERED = 0.5
 #: EN 12299 class -> diagnostic level of a ride_comfort status.
 CLASS_LEVELS = {'very comfortable': OK, 'comfortable': OK, 'medium': WARN,
                 'uncomfortable': ERROR, 'very uncomfortable': ERROR}
@@ -91,18 +94,30 @@ def comfort_content(snapshot: object) -> tuple[int, str, dict]:
     Return (level, message, values) of a ride_comfort status from a ComfortSnapshot.
 
     Level by the EN 12299 class of the snapshot (N_MV,z, partial while warming up): OK below
-    N = 2, WARN for 'medium' (2 <= N < 4), ERROR from N = 4.
+    N = 2, WARN for 'medium' (2 <= N < 4), ERROR from N = 4. While the comfort window holds
+    samples predicted without profile under an axle (``covered_fraction`` < 1) at least WARN,
+    and STALE when less than MOSTLY_UNCOVERED of it is covered: the indices then describe
+    only the covered stretch since the gap, or are withheld (CoveredComfortMonitor).
     """
     values = {key: getattr(snapshot, field) for field, key in COMFORT_FIELDS}
     cls = snapshot.en12299_class
     parts = [cls if cls else 'no comfort class yet']
+    covered = snapshot.covered_fraction
+    if covered < 1.0:
+        parts.insert(0, f'{100 * (1 - covered):.0f} % of the last {snapshot.window_s:g} s '
+                        'predicted without track profile under an axle: comfort '
+                        + ('withheld' if math.isnan(snapshot.cc_z) else
+                           'over the covered stretch since the gap only'))
     if not math.isnan(snapshot.cc_z):
         parts.append(f'Cc_z {snapshot.cc_z:.3f} m/s^2')
     if not math.isnan(snapshot.sperling_wz):
         parts.append(f'Wz {snapshot.sperling_wz:.2f}')
     if snapshot.warming_up:
         parts.append('warming up')
-    return CLASS_LEVELS.get(cls, OK), ', '.join(parts), values
+    level = CLASS_LEVELS.get(cls, OK)
+    if covered < 1.0:
+        level = STALE if covered < MOSTLY_UNCOVERED else max(level, WARN)
+    return level, ', '.join(parts), values
 
 
 def comfort_status(point: str, snapshot: object) -> dict:

@@ -32,6 +32,8 @@ bit-for-bit the values of one call on the whole record.
 
 from __future__ import annotations
 
+import collections
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -71,6 +73,9 @@ class ComfortSnapshot:
     sperling_class: str | None
     warming_up: bool
     warmup_s: float
+    covered_fraction: float = 1.0
+    uncovered_s: float = 0.0
+    window_s: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -198,11 +203,90 @@ class ComfortMonitor:
             sperling_class=sperling_class(wz, self._sperling_rule),
             warming_up=bool(duration < self.warmup_s + self.window_s),
             warmup_s=self.warmup_s,
+            window_s=self.window_s,
         )
 
     def nmv_block_s(self) -> float:
         """Return the length of one N_MV,z block in seconds (300 s, in whole samples)."""
         return NMV_WINDOWS_PER_BLOCK * self._nmv_n / self.fs
+
+
+class CoveredComfortMonitor:
+    """
+    Comfort of the samples predicted with track profile under every axle (issue 14).
+
+    A sample the model computed over a profile gap (zero excitation, ``covered`` False) is no
+    measurement of the ride, so it is **excluded**: the indices are those of a
+    :class:`ComfortMonitor` fed only the current covered stretch. An uncovered sample ends
+    the stretch; the next covered one starts a fresh monitor (its weighting filter warms up
+    again, ``warming_up`` says so), so after a gap Cc_z, N_MV,z and Wz describe the ride since
+    the profile came back, and during a gap they are withheld (nan, none). ``duration_s`` of a
+    snapshot is the current stretch's length. Beside them the snapshot gives
+    ``covered_fraction``, the share of the last ``window_s`` of samples (covered or not) that
+    were covered, and ``uncovered_s``, all uncovered time so far: the ride_comfort status is
+    not OK while the window holds an uncovered sample (``topics.comfort_content``).
+    """
+
+    def __init__(self, fs: float, weighting: str = 'wb-en12299', window_s: float = 5.0,
+                 step_s: float = 1.0, **options) -> None:
+        """Take the arguments of :class:`ComfortMonitor` (checked now)."""
+        self._args = (fs, weighting, window_s, step_s)
+        self._options = options
+        self._monitor: ComfortMonitor | None = self._fresh()
+        self._idle = self._fresh()  # never gets a sample: its snapshot is the withheld values
+        self._window_n = round(self._monitor.window_s * self._monitor.fs)
+        self._runs: collections.deque = collections.deque()  # (samples, covered) runs
+        self._recent = 0
+        self._recent_covered = 0
+        self._uncovered = 0
+
+    def _fresh(self) -> ComfortMonitor:
+        return ComfortMonitor(*self._args, **self._options)
+
+    @property
+    def fs(self) -> float:
+        """Return the sample rate, Hz."""
+        return self._idle.fs
+
+    def update(self, samples: np.ndarray, covered: np.ndarray | None = None) -> None:
+        """Add samples (m/s²) with their coverage flags (None: all covered)."""
+        a = _checked(samples)
+        flags = (np.ones(a.size, bool) if covered is None
+                 else np.asarray(covered, dtype=bool).reshape(-1))
+        if flags.size != a.size:
+            raise RideVibrationError(f'{a.size} samples but {flags.size} coverage flags')
+        edges = np.flatnonzero(np.diff(flags)) + 1
+        for start, stop in zip(np.r_[0, edges].tolist(), np.r_[edges, a.size].tolist()):
+            self._note(stop - start, bool(flags[start]))
+            if flags[start]:
+                if self._monitor is None:
+                    self._monitor = self._fresh()
+                self._monitor.update(a[start:stop])
+            else:
+                self._monitor = None
+                self._uncovered += stop - start
+
+    def _note(self, n: int, covered: bool) -> None:
+        """Keep the runs of the last window of samples."""
+        self._runs.append([n, covered])
+        self._recent += n
+        self._recent_covered += n if covered else 0
+        while self._recent - self._runs[0][0] >= self._window_n:
+            old_n, old_covered = self._runs.popleft()
+            self._recent -= old_n
+            self._recent_covered -= old_n if old_covered else 0
+        excess = self._recent - self._window_n
+        if excess > 0:
+            self._runs[0][0] -= excess
+            self._recent -= excess
+            self._recent_covered -= excess if self._runs[0][1] else 0
+
+    def snapshot(self) -> ComfortSnapshot:
+        """Return the current stretch's estimates with the window coverage."""
+        monitor = self._monitor if self._monitor is not None else self._idle
+        fraction = self._recent_covered / self._recent if self._recent else 1.0
+        return dataclasses.replace(monitor.snapshot(), covered_fraction=fraction,
+                                   uncovered_s=self._uncovered / monitor.fs)
 
 
 def _samples(name: str, seconds: float, fs: float) -> int:
