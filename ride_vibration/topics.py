@@ -30,12 +30,20 @@ SPEED = '/speed'
 PROFILE_SAMPLES = '/track/vertical_irregularity'
 PROFILE_SEGMENTS = '/track/vertical_profile'
 ACCEL = {point: f'/carbody/accel/{point}' for point in POINTS}
+#: Measured carbody accelerometers (optional inputs, issue 10): vertical is
+#: ``linear_acceleration.z``, z up, and it includes gravity, as REP 145 says an accelerometer
+#: reports it (``GRAVITY`` is removed unless the sensor already removes it).
+IMU_TYPE = 'sensor_msgs/msg/Imu'
+IMU = {point: f'/carbody/imu/{point}' for point in POINTS}
+IMU_FRAMES = {point: f'carbody_{point}_imu' for point in POINTS}
+GRAVITY = 9.80665
 RIDE_COMFORT = '/ride_comfort'
 DIAGNOSTICS = '/diagnostics'
 
 #: topic -> message type, every topic of a session.
 TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD_TYPE,
          **{topic: ACCEL_TYPE for topic in ACCEL.values()},
+         **{topic: IMU_TYPE for topic in IMU.values()},
          RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE}
 
 #: Frame ids (ros/conversions.py): speed, profile, and the AccelStamped of each point.

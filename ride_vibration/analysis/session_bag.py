@@ -28,6 +28,8 @@ from ride_vibration.model.points import POINTS
 
 #: metadata.yaml custom_data key of a simulated session's settings (JSON).
 SESSION_KEY = 'ride_vibration.simulate'
+#: custom_data key of the true vehicle and sensors behind simulated IMU topics (JSON).
+MEASURED_KEY = 'ride_vibration.measured'
 #: Seconds of session written per slice.
 _SLICE_S = 10.0
 
@@ -48,28 +50,36 @@ def session_description(session: Session) -> dict:
 
 
 def write_session(session: Session, path: os.PathLike | str,
-                  compression: str | None = 'zstd') -> dict[str, int]:
+                  compression: str | None = 'zstd', measured=None) -> dict[str, int]:
     """
     Write a session as the rosbag2 bag that recording telemetry_sim and the node would give.
 
+    ``measured`` (an ``analysis.measured.MeasuredImu``) adds its ``carbody/imu/*`` topics.
     Return the message count per topic.
     """
     opt = session.options
     profile_topic = tp.PROFILE_SEGMENTS if opt.profile_form == 'segments' else tp.PROFILE_SAMPLES
     names = [tp.SPEED, profile_topic, *tp.ACCEL.values(), tp.RIDE_COMFORT, tp.DIAGNOSTICS]
     custom = {SESSION_KEY: json.dumps(session_description(session))}
+    if measured is not None:
+        custom[MEASURED_KEY] = json.dumps(measured.description())
     with BagWriter(path, compression=compression, custom_data=custom) as bag:
         for name in names:
             qos = tp.INPUT_QOS if name in (tp.SPEED, profile_topic) else (
                 tp.ACCEL_QOS if name in tp.ACCEL.values() else tp.STATUS_QOS)
             bag.add_topic(name, tp.TYPES[name], qos)
+        if measured is not None:
+            measured.add_topics(bag)
         first = int(session.profile_ns[0]) if session.profile_ns.size else int(
             session.speed_ns[0])
-        last = max(int(session.accel_ns[-1]), int(session.speed_ns[-1]))
+        last = max(int(session.accel_ns[-1]), int(session.speed_ns[-1]),
+                   int(measured.stamps_ns[-1]) if measured is not None else 0)
         edges = np.arange(first, last + 1, int(_SLICE_S * NS), dtype=np.int64)
         edges = np.append(edges, last + 1)
         for lo, hi in zip(edges[:-1].tolist(), edges[1:].tolist()):
             _write_slice(bag, session, profile_topic, lo, hi)
+            if measured is not None:
+                measured.write_slice(bag, lo, hi)
         return bag.counts()
 
 

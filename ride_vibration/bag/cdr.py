@@ -160,6 +160,14 @@ def fixed_layout(msgtype: str, frame_id: str = '',
                 offset = _align(offset, 4)
                 leaves.append((path, 'string', 4 + offset))
                 offset += 4 + len(text)
+            elif kind == _ARRAY and spec[0][0] == _BASE and spec[0][1][0] in SCALARS:
+                # A fixed-size array of scalars (Imu's covariances): no length prefix.
+                dtype = SCALARS[spec[0][1][0]]
+                size = np.dtype(dtype).itemsize
+                offset = _align(offset, size)
+                for i in range(spec[1]):
+                    leaves.append((f'{path}[{i}]', dtype, 4 + offset + i * size))
+                offset += spec[1] * size
             else:
                 raise RideVibrationError(f'{msgtype} has a sequence or array ({path}): not a '
                                          'fixed layout')

@@ -17,6 +17,7 @@ from ride_vibration.analysis.session import (PROFILE_FORMS, SessionOptions, Spee
                                              generate_session, survey_start)
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.cli.common import add_command, finite_float, positive_float, print_json
+from ride_vibration.cli.measured_options import add_measured_arguments, measurement
 from ride_vibration.cli.model_options import add_vehicle_arguments, vehicle
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.track.spectra import TRACK_NAMES
@@ -74,6 +75,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--out', required=True, metavar='BAG',
                         help='bag directory to create (must not exist)')
     parser.add_argument('--json', action='store_true', help='print what was written as JSON')
+    add_measured_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
     session = generate_session(params, options)
     track = (f'{args.track} seed {args.seed}' if survey is None
              else f'{survey.source} from {origin:.1f} m')
+    measured = measurement(args, session, params)
     counts = write_session(session, args.out,
-                           None if args.compression == 'none' else args.compression)
+                           None if args.compression == 'none' else args.compression, measured)
     elapsed = time.perf_counter() - start
     if args.json:
         print_json({'bag': args.out, 'duration_s': args.duration, 'elapsed_s': elapsed,
@@ -104,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
                     'track': args.track if survey is None else None,
                     'seed': args.seed if survey is None else None,
                     'track_file': survey.describe() if survey else None,
-                    'start_chainage_m': origin})
+                    'start_chainage_m': origin,
+                    'measured': measured.description() if measured else None})
     else:
         print(f'{args.out}: {args.duration:g} s session ({session.accel.shape[0]} samples per '
               f'point at {args.output_rate} Hz, model {args.model_rate} Hz, '

@@ -1,0 +1,168 @@
+"""
+Measured carbody accelerations: what three IMUs on a *true* vehicle would report, and back.
+
+``simulate --measured`` runs a true vehicle (it may differ from the nominal one the node
+models: a worn damper on one bogie, another coach) on the session's recorded inputs and
+samples it as accelerometers do: at the IMU rate, with white sensor noise, a constant bias per
+sensor, and gravity included (REP 145: an accelerometer at rest reports +9.80665 m/s² up).
+``read_measured`` reads such topics from any bag, removes gravity and the bias (the mean: a
+dynamic carbody acceleration has none) and returns the vertical signals per point.
+
+The sensor model is simple on purpose: no anti-alias filter before the sampler (the carbody
+passes nothing near the IMU rate), no scale-factor error, no cross-axis coupling; the
+sensors share the model's clock (stamps on the model's step grid).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ride_vibration import topics as tp
+from ride_vibration.analysis.session import NS, Session, run_model, step_chainage, step_times
+from ride_vibration.bag import BagReader, BagWriter, encode_rows
+from ride_vibration.errors import RideVibrationError
+from ride_vibration.model.points import POINTS
+from ride_vibration.params import VehicleParams
+from ride_vibration.pipeline import PipelineConfig
+from ride_vibration.track.profile import ProfileBuffer
+
+#: Default IMU rate (Hz), white noise r.m.s. (m/s², issue 10's test level) and the r.m.s. of
+#: each sensor's constant bias (m/s²).
+IMU_RATE = 500
+IMU_NOISE = 0.02
+IMU_BIAS = 0.05
+#: Rates the node accepts for a measured input (issue 10), Hz.
+IMU_RATE_RANGE = (100.0, 2000.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class ImuOptions:
+    """The sensors: rate (Hz, must divide the model rate), noise and bias r.m.s. (m/s²)."""
+
+    rate_hz: int = IMU_RATE
+    noise_rms: float = IMU_NOISE
+    bias_rms: float = IMU_BIAS
+    seed: int = 1
+    points: tuple[str, ...] = POINTS
+
+    def __post_init__(self) -> None:
+        """Validate rate, noise and points (one-line errors)."""
+        lo, hi = IMU_RATE_RANGE
+        if not lo <= self.rate_hz <= hi:
+            raise RideVibrationError(f'IMU rate must be {lo:g}..{hi:g} Hz, got {self.rate_hz!r}')
+        for name in ('noise_rms', 'bias_rms'):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise RideVibrationError(f'IMU {name} must be finite and >= 0, got {value!r}')
+        unknown = set(self.points) - set(POINTS)
+        if unknown or not self.points:
+            raise RideVibrationError(f'IMU points must be some of {POINTS}, got {self.points}')
+
+
+@dataclasses.dataclass
+class MeasuredImu:
+    """IMU samples: stamps (ns) and linear_acceleration.z (n, points), gravity included."""
+
+    options: ImuOptions
+    true_params: VehicleParams
+    stamps_ns: np.ndarray
+    accel_z: np.ndarray
+    bias: np.ndarray
+
+    def description(self) -> dict:
+        """Return what made these measurements (for the bag's custom_data; not read back)."""
+        p, o = self.true_params, self.options
+        return {'true_vehicle': p.name, 'rate_hz': o.rate_hz, 'noise_rms': o.noise_rms,
+                'bias_rms': o.bias_rms, 'seed': o.seed, 'points': list(o.points),
+                'true_zeta': {side: dict(zip(('zeta_b', 'zeta_c'), p.bogie_zeta(bogie)))
+                              for side, bogie in (('front', 1), ('rear', 2))}}
+
+    def add_topics(self, bag: BagWriter) -> None:
+        """Declare the ``carbody/imu/*`` topics of the measured points."""
+        for point in self.options.points:
+            bag.add_topic(tp.IMU[point], tp.IMU_TYPE, tp.INPUT_QOS)
+
+    def write_slice(self, bag: BagWriter, lo: int, hi: int) -> None:
+        """Write the IMU messages stamped in [lo, hi) (sensor_msgs/Imu, only z measured)."""
+        a, b = np.searchsorted(self.stamps_ns, [lo, hi], 'left')
+        if b <= a:
+            return
+        stamps = self.stamps_ns[a:b]
+        variance = self.options.noise_rms ** 2
+        for i, point in enumerate(self.options.points):
+            # Covariance element 0 = −1: no orientation, no angular rate (sensor_msgs/Imu).
+            bag.write_rows(tp.IMU[point], stamps, encode_rows(
+                tp.IMU_TYPE, stamps, {'linear_acceleration.z': self.accel_z[a:b, i],
+                                      'orientation_covariance[0]': -1.0,
+                                      'angular_velocity_covariance[0]': -1.0,
+                                      'linear_acceleration_covariance[8]': variance},
+                tp.IMU_FRAMES[point]))
+
+
+def measure(session: Session, true_params: VehicleParams, options: ImuOptions) -> MeasuredImu:
+    """Run the true vehicle on the session's published inputs; sample it as the IMUs do."""
+    opt = session.options
+    config = PipelineConfig(model_rate=opt.model_rate, output_rate=options.rate_hz) \
+        if opt.model_rate % options.rate_hz == 0 else None
+    if config is None:
+        raise RideVibrationError(f'IMU rate {options.rate_hz} Hz must divide the model rate '
+                                 f'{opt.model_rate} Hz')
+    steps_ns = step_times(int(opt.start_ns), int(round(opt.duration_s * opt.model_rate)),
+                          opt.model_rate)
+    s = step_chainage(steps_ns, session.speed_ns, session.speed_mps, opt.chainage_origin_m,
+                      opt.model_rate)
+    buffer = ProfileBuffer(max_gap_m=config.profile_max_gap)
+    buffer.add(session.profile_x, session.profile_z)
+    run = run_model(true_params, config, steps_ns, s, buffer)
+    columns = [POINTS.index(point) for point in options.points]
+    rng = np.random.default_rng([options.seed, 10])
+    bias = rng.normal(scale=options.bias_rms, size=len(columns))
+    noise = rng.normal(scale=options.noise_rms, size=(run.stamps_ns.size, len(columns)))
+    accel = run.accel[:, columns] + tp.GRAVITY + bias + noise
+    return MeasuredImu(options, true_params, run.stamps_ns, accel, bias)
+
+
+@dataclasses.dataclass
+class MeasuredSignals:
+    """Vertical dynamic accelerations per measured point: stamps (ns), values (m/s²)."""
+
+    stamps_ns: dict[str, np.ndarray]
+    accel: dict[str, np.ndarray]
+    rate_hz: dict[str, float]
+    notes: list[str]
+
+
+def read_measured(reader: BagReader, gravity_included: bool = True) -> MeasuredSignals:
+    """
+    Return the measured points of a bag: gravity and the sensor bias removed (the mean).
+
+    Samples are ordered by header stamp; non-finite ones and stamps going back are dropped
+    and counted in ``notes``. A point without a topic is absent; none at all is an error.
+    """
+    topics = {name: info.msgtype for name, info in reader.topics.items()}
+    found = {point: tp.find_topic(topics, tp.IMU[point]) for point in POINTS}
+    found = {p: name for p, name in found.items() if name and topics[name] == tp.IMU_TYPE}
+    if not found:
+        raise RideVibrationError(f'{reader.path}: no measured accelerations (carbody/imu/* as '
+                                 f'{tp.IMU_TYPE})')
+    data = reader.read_arrays_many({name: ['header.stamp', 'linear_acceleration.z']
+                                    for name in found.values()})
+    stamps, accel, rates, notes = {}, {}, {}, []
+    for point, name in found.items():
+        t = data[name]['header.stamp'].astype(np.int64)
+        z = data[name]['linear_acceleration.z'].astype(float)
+        order = np.argsort(t, kind='stable')
+        t, z = t[order], z[order]
+        keep = np.isfinite(z) & np.concatenate(([True], np.diff(t) > 0))
+        if not keep.all():
+            notes.append(f'{point}: {int((~keep).sum())} samples dropped (not finite or '
+                         'repeated stamps)')
+        t, z = t[keep], z[keep]
+        if t.size < 2:
+            raise RideVibrationError(f'{reader.path}: {name} has fewer than two samples')
+        rate = NS / float(np.median(np.diff(t)))
+        z = z - (tp.GRAVITY if gravity_included else 0.0)
+        stamps[point], accel[point], rates[point] = t, z - z.mean(), rate
+    return MeasuredSignals(stamps, accel, rates, notes)
