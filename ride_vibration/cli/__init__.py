@@ -26,6 +26,7 @@ SUBCOMMANDS = (
     'bench',
     'simulate',
     'analyze',
+    'track_psd',
     'paper',
     'optimize_damping',
     'demo',
