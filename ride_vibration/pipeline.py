@@ -8,6 +8,16 @@ reading after the first accepted speed); every ``model_rate // output_rate``-th 
 with k = 0, is an output sample stamped t_k. Chainage of the carbody centre: s_0 = origin,
 s_{k+1} = s_k + v·dt with v the last accepted speed (zero-order hold). The vehicle physics is
 the core's (:class:`StreamingStepper`, :class:`ProfileBuffer`, the comfort monitor).
+
+Rejections and handled conditions are :class:`~ride_vibration.events.Event` s: counted in
+``counts`` under the event (whose value is the count's name) and returned, with what the last
+one was, by :meth:`Pipeline.take_notices` for the node to log.
+
+Memory is bounded by the parameters, not by the input: the profile buffer keeps at most one
+sample per ``profile_resolution`` over at most ``profile_max_length``
+(:meth:`PipelineConfig.max_profile_samples`, 16 bytes each), queued profile samples reach the
+buffer at every ``MAX_PENDING_PROFILE`` samples, and the node takes a bounded number of
+messages per tick (the rest is shed by the middleware's history and counted).
 """
 
 from __future__ import annotations
@@ -21,22 +31,28 @@ import numpy as np
 
 from ride_vibration.comfort.monitor import CoveredComfortMonitor
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.events import PROFILE_REJECTIONS, SPEED_REJECTIONS, Event, Notice
 from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
 from ride_vibration.topics import ERROR, OK, WARN
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
 
 NS = 1_000_000_000
-#: Why a speed sample is rejected.
-SPEED_REASONS = ('non_finite', 'negative', 'above_max', 'duplicate_stamp', 'out_of_order')
-#: Why a profile sample is rejected (ProfileBuffer.add's counts).
-PROFILE_REASONS = ('non_finite', 'absurd', 'duplicate', 'behind', 'ahead')
 #: A clock that goes back by more than this restarts the model (bag loop); less: it waits.
 CLOCK_JUMP_BACK_NS = NS // 10
+#: A clock that has not moved for this long (steady time) is reported as stopped, s.
+CLOCK_STOPPED_S = 1.0
 #: Profile kept behind the rear axle, m.
 KEEP_BEHIND_M = 5.0
 #: A vertical irregularity beyond this is not track geometry but a corrupt value, m.
 MAX_ABS_ETA_M = 0.5
+#: Queued profile samples are moved into the buffer at least every this many.
+MAX_PENDING_PROFILE = 20000
+#: Bytes per stored profile sample (chainage and η, float64).
+PROFILE_SAMPLE_BYTES = 16
+_PROFILE_EVENTS = {'non_finite': Event.PROFILE_NON_FINITE, 'absurd': Event.PROFILE_ABSURD,
+                   'duplicate': Event.PROFILE_DUPLICATE, 'behind': Event.PROFILE_BEHIND,
+                   'ahead': Event.PROFILE_AHEAD}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +67,7 @@ class PipelineConfig:
     max_catchup: float = 1.0
     profile_max_gap: float = 1.0
     profile_max_length: float = 20000.0
+    profile_resolution: float = 0.01
     min_lookahead: float = 10.0
     comfort_window: float = 5.0
     comfort_period: float = 1.0
@@ -63,6 +80,10 @@ class PipelineConfig:
         if self.model_rate % self.output_rate:
             raise RideVibrationError(f'output_rate ({self.output_rate} Hz) must divide '
                                      f'model_rate ({self.model_rate} Hz)')
+
+    def max_profile_samples(self) -> int:
+        """Return the most profile samples the buffer can hold (the memory bound / 16 B)."""
+        return int(math.ceil(self.profile_max_length / self.profile_resolution)) + 2
 
     @property
     def decimation(self) -> int:
@@ -106,12 +127,36 @@ class Pipeline:
         self._lead = float(self._offsets[0])
         self._rear = float(self._offsets[-1])
         self._comfort_factory = comfort_factory
+        #: Event -> occurrences, and tallies by name (received, accepted, steps, outputs...).
         self.counts: collections.Counter = collections.Counter()
         self._reported: collections.Counter = collections.Counter()
+        self._notices: dict[Event, list] = {}
         self._last_now: int | None = None
+        self._clock_moved_steady: int | None = None
+        self._steady_ns: int | None = None
         self.last_reset = ''
         self.damping_changed_ns: int | None = None
         self._restart()
+
+    # -- events -----------------------------------------------------------------------------
+    def note(self, event: Event, count: int = 1, detail: str = '') -> None:
+        """Count ``count`` occurrences of ``event``; ``detail`` says what the last one was."""
+        if count <= 0:
+            return
+        self.counts[event] += count
+        pending = self._notices.get(event)
+        if pending is None:
+            self._notices[event] = [count, detail]
+        else:
+            pending[0] += count
+            pending[1] = detail or pending[1]
+
+    def take_notices(self) -> list[Notice]:
+        """Return the events counted since the last call (one notice per event), and forget."""
+        notices = [Notice(event, count, detail)
+                   for event, (count, detail) in self._notices.items()]
+        self._notices = {}
+        return notices
 
     # -- state ------------------------------------------------------------------------------
     def _restart(self) -> None:
@@ -123,9 +168,11 @@ class Pipeline:
         self._speed: float | None = None
         self._speed_stamp: int | None = None
         self._speed_arrival: int | None = None
+        self._was_stale = False
         self._buffer = ProfileBuffer(max_gap_m=self.config.profile_max_gap,
                                      max_length_m=self.config.profile_max_length,
-                                     max_abs_eta_m=MAX_ABS_ETA_M)
+                                     max_abs_eta_m=MAX_ABS_ETA_M,
+                                     resolution_m=self.config.profile_resolution)
         self._limit_profile_ahead(self._s_next)
         self._pending_x: list[np.ndarray] = []
         self._pending_z: list[np.ndarray] = []
@@ -156,6 +203,11 @@ class Pipeline:
         """Return the speed held, m/s (None before the first accepted one)."""
         return self._speed
 
+    @property
+    def stored_profile_samples(self) -> int:
+        """Return the profile samples in the buffer (at most config.max_profile_samples())."""
+        return len(self._buffer)
+
     def model_time_ns(self) -> int | None:
         """Return the time of the last computed model step, ns (None before the start)."""
         if self._t0 is None or self._k_next == 0:
@@ -177,45 +229,76 @@ class Pipeline:
             else None
         return self.damping_changed_ns
 
-    def observe_clock(self, now_ns: int) -> bool:
-        """Note the clock; on a jump back (bag loop) restart the session. Return True if so."""
+    def observe_clock(self, now_ns: int, steady_ns: int | None = None) -> bool:
+        """
+        Note the clock; on a jump back (bag loop) restart the session. Return True if so.
+
+        ``steady_ns`` (a monotonic wall clock, if given) tells when the clock last moved, so
+        that a stopped clock (``/clock`` paused or ended) is reported.
+        """
         last = self._last_now
         self._last_now = now_ns
+        if steady_ns is not None:
+            self._steady_ns = steady_ns
+            if now_ns != last or self._clock_moved_steady is None:
+                self._clock_moved_steady = steady_ns
         if last is not None and now_ns < last - CLOCK_JUMP_BACK_NS:
-            self.counts['clock_jump_back'] += 1
             self.last_reset = (f'clock jumped back by {(last - now_ns) / NS:.3f} s: model, '
                                'speed, profile and comfort restarted')
+            self.note(Event.CLOCK_JUMP_BACK, detail=self.last_reset)
             self._restart()
             return True
         return False
 
+    def clock_stopped_s(self) -> float:
+        """Return for how long (steady time, s) the clock has not moved; 0 if unknown."""
+        if self._steady_ns is None or self._clock_moved_steady is None:
+            return 0.0
+        return (self._steady_ns - self._clock_moved_steady) / NS
+
     # -- inputs -----------------------------------------------------------------------------
-    def offer_speed(self, stamp_ns: int, speed: float, now_ns: int) -> str | None:
-        """Take a speed sample (m/s); return None if accepted, else the rejection reason."""
+    def offer_speed(self, stamp_ns: int, speed: float, now_ns: int) -> Event | None:
+        """
+        Take a speed sample (m/s); return None if accepted, else the rejection.
+
+        A zero stamp (``ros2 topic pub`` leaves the header empty) is taken as ``now_ns``
+        (counted as Event.SPEED_ZERO_STAMP), so hand-made messages are not duplicates.
+        """
         self.observe_clock(now_ns)
         self.counts['speed_received'] += 1
+        if stamp_ns == 0 and now_ns > 0:
+            stamp_ns = now_ns
+            self.note(Event.SPEED_ZERO_STAMP)
         reason = None
         if not math.isfinite(speed):
-            reason = 'non_finite'
+            reason = Event.SPEED_NON_FINITE
         elif speed < 0.0:
-            reason = 'negative'
+            reason = Event.SPEED_NEGATIVE
         elif speed > self.config.max_speed:
-            reason = 'above_max'
+            reason = Event.SPEED_ABOVE_MAX
         elif self._speed_stamp is not None and stamp_ns <= self._speed_stamp:
             if self.speed_stale(now_ns):
                 # The source restarted its stamps (e.g. a replayed bag without /clock): after
                 # the hold has gone stale, re-anchor on the new sequence instead of refusing.
-                self.counts['speed_stamp_restart'] += 1
+                self.note(Event.SPEED_STAMP_RESTART)
             else:
-                reason = 'duplicate_stamp' if stamp_ns == self._speed_stamp else 'out_of_order'
+                reason = (Event.SPEED_DUPLICATE_STAMP if stamp_ns == self._speed_stamp
+                          else Event.SPEED_OUT_OF_ORDER)
         if reason is not None:
-            self.counts['speed_rejected_' + reason] += 1
+            self.note(reason, detail=f'{speed!r} m/s stamped {stamp_ns / NS:.6f} s')
             return reason
         self.counts['speed_accepted'] += 1
         self._speed = float(speed)
         self._speed_stamp = int(stamp_ns)
         self._speed_arrival = int(now_ns)
+        self._was_stale = False
         return None
+
+    def shed(self, event: Event, count: int) -> None:
+        """Count input the node could not take (received and rejected as shed)."""
+        if count > 0:
+            self.counts[event.source + '_received'] += count
+            self.note(event, count)
 
     def speed_stale(self, now_ns: int) -> bool:
         """Return whether no speed was accepted within ``speed_timeout``."""
@@ -229,19 +312,19 @@ class Pipeline:
         chainage = np.asarray(chainage, dtype=float).ravel()
         eta = np.asarray(eta, dtype=float).ravel()
         if chainage.shape != eta.shape:
-            self.counts['profile_received'] += max(chainage.size, eta.size)
-            self.counts['profile_rejected_malformed'] += max(chainage.size, eta.size)
+            self.reject_profile_message(max(chainage.size, eta.size),
+                                        'chainage and irregularity of different lengths')
             return
         self._pending_x.append(chainage)
         self._pending_z.append(eta)
         self._pending_n += chainage.size
-        if self._pending_n >= 20000:
+        if self._pending_n >= MAX_PENDING_PROFILE:
             self.flush_profile()
 
-    def reject_profile_message(self, count: int = 1) -> None:
-        """Count a profile message that could not be read at all."""
+    def reject_profile_message(self, count: int = 1, detail: str = '') -> None:
+        """Count a profile message that could not be read at all (``count`` samples)."""
         self.counts['profile_received'] += count
-        self.counts['profile_rejected_malformed'] += count
+        self.note(Event.PROFILE_MALFORMED, count, detail)
 
     def flush_profile(self) -> None:
         """Move the queued profile samples into the buffer, counting what it refused."""
@@ -255,20 +338,23 @@ class Pipeline:
         self.counts['profile_accepted'] += result.accepted
         self.counts['profile_replaced'] += result.replaced
         self.counts['profile_dropped'] += result.dropped
-        for reason in PROFILE_REASONS:
-            self.counts['profile_rejected_' + reason] += getattr(result, reason)
+        for reason, event in _PROFILE_EVENTS.items():
+            self.note(event, getattr(result, reason))
 
     def _limit_profile_ahead(self, s_center: float) -> None:
         """Refuse profile samples more than profile_max_length ahead of the leading axle."""
         self._buffer.refuse_beyond(s_center + self._lead + self.config.profile_max_length)
 
     # -- model ------------------------------------------------------------------------------
-    def advance(self, now_ns: int) -> Block | None:
+    def advance(self, now_ns: int, steady_ns: int | None = None) -> Block | None:
         """Run every model step whose time is <= ``now_ns``; return the output samples."""
-        self.observe_clock(now_ns)
+        self.observe_clock(now_ns, steady_ns)
         self.flush_profile()
         if now_ns <= 0 or self._speed is None:
             return None
+        if self.speed_stale(now_ns) and not self._was_stale:
+            self._was_stale = True
+            self.note(Event.SPEED_STALE, detail=f'{self._speed:.2f} m/s')
         rate = self.config.model_rate
         if self._t0 is None:
             self._t0 = now_ns
@@ -281,9 +367,9 @@ class Pipeline:
             # The clock leapt ahead (a stall or a sim-time jump): do not compute minutes of
             # steps; move the train on with the held speed and restart the model from rest.
             gap_s = (now_ns - self._step_time(self._k_next)) / NS
-            self.counts['clock_jump_forward'] += 1
             self.last_reset = (f'clock jumped ahead by {gap_s:.3f} s (> max_catchup): '
                                'model restarted from rest')
+            self.note(Event.CLOCK_JUMP_FORWARD, detail=self.last_reset)
             self._s_next += self._speed * gap_s
             self._stepper.reset()
             self._t0, self._k_next, n = now_ns, 0, 1
@@ -297,7 +383,7 @@ class Pipeline:
         self.counts['steps'] += n
         uncovered = ~covered
         if uncovered.any():
-            self.counts['steps_uncovered'] += int(np.count_nonzero(~all_covered))
+            self.note(Event.STEPS_UNCOVERED, int(np.count_nonzero(~all_covered)))
             for axle in range(4):
                 self.counts[f'steps_uncovered_axle{axle + 1}'] += int(
                     np.count_nonzero(uncovered[:, axle]))
@@ -335,21 +421,21 @@ class Pipeline:
         self._lags = []
         return statuses
 
-    def _rejections(self, prefix: str, reasons: tuple[str, ...]) -> tuple[dict, list[str]]:
+    def _rejections(self, events: tuple[Event, ...]) -> tuple[dict, list[str]]:
         values, recent = {}, []
-        for reason in reasons:
-            key = f'{prefix}_rejected_{reason}'
-            values[f'rejected_{reason}'] = self.counts[key]
-            if self._delta(key):
-                recent.append(f'{reason} x{self._delta(key)}')
+        for event in events:
+            values[f'rejected_{event.reason}'] = self.counts[event]
+            if self._delta(event):
+                recent.append(f'{event.reason} x{self._delta(event)}')
         return values, recent
 
     def _speed_health(self, now_ns: int) -> Health:
         values = {'received': self.counts['speed_received'],
                   'accepted': self.counts['speed_accepted']}
-        rejected, recent = self._rejections('speed', SPEED_REASONS)
+        rejected, recent = self._rejections(SPEED_REJECTIONS)
         values.update(rejected)
-        values['stamp_restarts'] = self.counts['speed_stamp_restart']
+        values['stamp_restarts'] = self.counts[Event.SPEED_STAMP_RESTART]
+        values['zero_stamps_taken_as_now'] = self.counts[Event.SPEED_ZERO_STAMP]
         values['speed_mps'] = self._speed if self._speed is not None else float('nan')
         age = (now_ns - self._speed_arrival) / NS if self._speed_arrival is not None else None
         values['age_s'] = age if age is not None else float('nan')
@@ -377,15 +463,16 @@ class Pipeline:
         values = {'received': self.counts['profile_received'],
                   'accepted': self.counts['profile_accepted'],
                   'replaced': self.counts['profile_replaced']}
-        rejected, recent = self._rejections('profile', PROFILE_REASONS + ('malformed',))
+        rejected, recent = self._rejections(PROFILE_REJECTIONS)
         values.update(rejected)
         values['dropped_over_max_length'] = self.counts['profile_dropped']
         values['stored_samples'] = len(self._buffer)
+        values['max_stored_samples'] = self.config.max_profile_samples()
         values['coverage_start_m'] = coverage[0] if coverage else float('nan')
         values['coverage_end_m'] = coverage[1] if coverage else float('nan')
         values['leading_axle_chainage_m'] = lead
         values['coverage_ahead_of_leading_axle_m'] = ahead
-        values['steps_uncovered'] = self.counts['steps_uncovered']
+        values['steps_uncovered'] = self.counts[Event.STEPS_UNCOVERED]
         for axle in range(1, 5):
             values[f'steps_uncovered_axle{axle}'] = self.counts[f'steps_uncovered_axle{axle}']
         gap_axles = [str(a) for a in range(1, 5) if self._delta(f'steps_uncovered_axle{a}')]
@@ -398,7 +485,8 @@ class Pipeline:
         elif gap_axles:
             level = ERROR
             parts.append(f'profile gap or no coverage under axle(s) {",".join(gap_axles)} '
-                         f'({self._delta("steps_uncovered")} steps): zero excitation there')
+                         f'({self._delta(Event.STEPS_UNCOVERED)} steps): zero excitation '
+                         'there')
         elif ahead < self.config.min_lookahead:
             level = WARN
             parts.append(f'only {ahead:.1f} m of profile ahead of the leading axle '
@@ -412,6 +500,7 @@ class Pipeline:
     def _model_health(self, now_ns: int) -> Health:
         model_time = self.model_time_ns()
         lag_max_ns = max(self._lags, default=0)
+        stopped_s = self.clock_stopped_s()
         values = {'model_rate_hz': self.config.model_rate,
                   'output_rate_hz': self.config.output_rate,
                   'zeta_b': self._stepper.params.zeta_b, 'zeta_c': self._stepper.params.zeta_c,
@@ -423,8 +512,9 @@ class Pipeline:
                                     else float('nan')),
                   'lag_p99_ms': (float(np.percentile(self._lags, 99)) / 1e6 if self._lags
                                  else float('nan')),
-                  'clock_jumps_back': self.counts['clock_jump_back'],
-                  'clock_jumps_forward': self.counts['clock_jump_forward'],
+                  'clock_stopped_s': stopped_s,
+                  'clock_jumps_back': self.counts[Event.CLOCK_JUMP_BACK],
+                  'clock_jumps_forward': self.counts[Event.CLOCK_JUMP_FORWARD],
                   'last_reset': self.last_reset or 'none',
                   'damping_changed_at_ns': (self.damping_changed_ns
                                             if self.damping_changed_ns is not None
@@ -433,15 +523,18 @@ class Pipeline:
         if now_ns <= 0:
             level = ERROR
             parts.append('clock not running (use_sim_time without /clock?)')
+        elif stopped_s >= CLOCK_STOPPED_S:
+            level = WARN
+            parts.append(f'clock stopped {stopped_s:.1f} s ago (/clock paused or ended?): '
+                         'model paused')
         elif model_time is None:
             level = WARN
             parts.append('waiting for speed to start the model')
-        if self._delta('clock_jump_back'):
-            level = max(level, WARN)
-            parts.append(f'clock jump back x{self._delta("clock_jump_back")}: restarted')
-        if self._delta('clock_jump_forward'):
-            level = max(level, WARN)
-            parts.append(f'clock jump forward x{self._delta("clock_jump_forward")}: restarted')
+        for event, what in ((Event.CLOCK_JUMP_BACK, 'back'),
+                            (Event.CLOCK_JUMP_FORWARD, 'forward')):
+            if self._delta(event):
+                level = max(level, WARN)
+                parts.append(f'clock jump {what} x{self._delta(event)}: restarted')
         if lag_max_ns > 0.1 * NS:
             level = max(level, WARN)
             parts.append(f'real-time lag up to {lag_max_ns / 1e6:.0f} ms')

@@ -1,12 +1,15 @@
 """
-The node's contract, ROS-free: topic names, types, frames, comfort keys and levels.
+The node's contract, ROS-free: topic names, types, QoS, node names, frames, comfort keys.
 
-One source for what ``telemetry_sim`` and ``ride_vibration_node`` publish (DESIGN.md, "The
-node's contract") and what the offline tools read and write without rclpy: ``simulate``
-writes these and ``analyze`` reads them, from a simulated bag and a live recording alike; the
-ROS shell (``ros/conversions.py``, ``ros/diagnostics.py``) builds its messages from the same
-tables. Names are as ``ros2 bag record`` stores them (absolute); lookups also accept a
-namespaced node (``/train1/carbody/accel/center``) when the match is unique.
+One source for what ``telemetry_sim`` and ``ride_vibration_node`` publish and subscribe
+(DESIGN.md, "The node's contract"), what ``record`` records by default, and what the offline
+tools read and write without rclpy: ``simulate`` writes these and ``analyze`` reads them, from
+a simulated bag and a live recording alike; the ROS shell (``ros/conversions.py``,
+``ros/diagnostics.py``) builds its messages and QoS profiles from the same tables (one
+conversion, ``conversions.rclpy_qos``). Names here are as ``ros2 bag record`` stores them
+(absolute); a node creates them relative (:func:`ros_name`), so that remapping and a namespace
+work, except the global ones (``/diagnostics``, ``/clock``). Lookups also accept a namespaced
+node (``/train1/carbody/accel/center``) when the match is unique.
 """
 
 from __future__ import annotations
@@ -30,6 +33,11 @@ SPEED = '/speed'
 PROFILE_SAMPLES = '/track/vertical_irregularity'
 PROFILE_SEGMENTS = '/track/vertical_profile'
 ACCEL = {point: f'/carbody/accel/{point}' for point in POINTS}
+#: One message per output sample predicted without profile under an axle (zero excitation
+#: there, issue 14): header.stamp = that sample's stamp on carbody/accel/*, point.x = its
+#: carbody-centre chainage (m), frame ``track``. Published (so recorded) even when empty: a
+#: bag that has the topic and no message on it was covered throughout.
+UNCOVERED = '/carbody/accel/uncovered'
 #: Measured carbody accelerometers (optional inputs, issue 10): vertical is
 #: ``linear_acceleration.z``, z up, and it includes gravity, as REP 145 says an accelerometer
 #: reports it (``GRAVITY`` is removed unless the sensor already removes it).
@@ -39,12 +47,18 @@ IMU_FRAMES = {point: f'carbody_{point}_imu' for point in POINTS}
 GRAVITY = 9.80665
 RIDE_COMFORT = '/ride_comfort'
 DIAGNOSTICS = '/diagnostics'
+CLOCK = '/clock'
+#: Topics that stay absolute under a namespace (ROS conventions).
+GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)
+#: The node's inputs and outputs (what ``record`` records by default, with /clock).
+NODE_INPUTS = (SPEED, PROFILE_SAMPLES, PROFILE_SEGMENTS)
+NODE_OUTPUTS = (*ACCEL.values(), UNCOVERED, RIDE_COMFORT, DIAGNOSTICS)
 
 #: topic -> message type, every topic of a session.
 TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD_TYPE,
          **{topic: ACCEL_TYPE for topic in ACCEL.values()},
          **{topic: IMU_TYPE for topic in IMU.values()},
-         RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE}
+         UNCOVERED: POINT_TYPE, RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE}
 
 #: Frame ids (ros/conversions.py): speed, profile, and the AccelStamped of each point.
 SPEED_FRAME = 'base_link'
@@ -55,12 +69,21 @@ FRAMES = {'center': 'carbody_center', 'front': 'carbody_front', 'rear': 'carbody
 INPUT_QOS = QosProfile(depth=5000)
 ACCEL_QOS = QosProfile(depth=500)
 STATUS_QOS = QosProfile(depth=10)
+#: QoS the node subscribes with: best effort (so that reliable and best-effort publishers
+#: both connect, like sensor-data QoS) with deep queues (the profile comes in bursts, ahead).
+SUBSCRIPTION_QOS = {SPEED: QosProfile(depth=100, reliability='best_effort'),
+                    PROFILE_SAMPLES: QosProfile(depth=5000, reliability='best_effort'),
+                    PROFILE_SEGMENTS: QosProfile(depth=50, reliability='best_effort')}
+#: QoS the node's publishers offer.
+PUBLISHER_QOS = {**{topic: ACCEL_QOS for topic in ACCEL.values()}, UNCOVERED: ACCEL_QOS,
+                 RIDE_COMFORT: STATUS_QOS, DIAGNOSTICS: STATUS_QOS}
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 #: ComfortSnapshot field -> ride_comfort KeyValue key (ros/diagnostics.py FIELDS).
 COMFORT_FIELDS = (('cc_z', 'Cc_z'), ('n_mv_z', 'N_MV_z'), ('n_mv_z_partial', 'N_MV_z_partial'),
                   ('sperling_wz', 'Sperling_Wz'), ('weighted_rms', 'rms_weighted'),
+                  ('n_mv_z_blocks', 'N_MV_z_blocks'),
                   ('duration_s', 'duration_s'), ('warming_up', 'warming_up'),
                   ('en12299_class', 'en12299_class'), ('sperling_class', 'sperling_class'),
                   ('covered_fraction', 'covered_fraction'), ('uncovered_s', 'uncovered_s'))
@@ -69,10 +92,38 @@ MOSTLY_UNCOVERED = 0.5
 #: EN 12299 class -> diagnostic level of a ride_comfort status.
 CLASS_LEVELS = {'very comfortable': OK, 'comfortable': OK, 'medium': WARN,
                 'uncomfortable': ERROR, 'very uncomfortable': ERROR}
-#: Name and hardware id of the node's model status on /diagnostics (keys zeta_b, zeta_c, ...).
+#: Node names (``-r __node:=`` renames, ``-r __ns:=`` places them).
 NODE_NAME = 'ride_vibration_node'
-MODEL_STATUS = f'{NODE_NAME}: model and clock'
+SIM_NODE_NAME = 'telemetry_sim'
+RECORDER_NODE_NAME = 'ride_vibration_recorder'
+PLAYER_NODE_NAME = 'ride_vibration_player'
+#: Hardware id of the node's /diagnostics statuses in the root namespace.
 MODEL_HARDWARE = 'carbody'
+
+
+def ros_name(topic: str) -> str:
+    """Return the name a node creates ``topic`` under: relative, unless it is global."""
+    return topic if topic in GLOBAL_TOPICS else topic.lstrip('/')
+
+
+def node_status_name(node_fqn: str, part: str) -> str:
+    """
+    Return the name of one of the node's /diagnostics statuses, e.g. ``/coach7/node: speed``.
+
+    Prefixed by the fully qualified node name, so that nodes in different namespaces (one per
+    coach) never publish statuses of the same name to a diagnostics aggregator.
+    """
+    return f'{node_fqn}: {part}'
+
+
+def hardware_id(namespace: str) -> str:
+    """Return the node's hardware id in ``namespace``: ``carbody``, or ``coach7/carbody``."""
+    space = namespace.strip('/')
+    return f'{space}/{MODEL_HARDWARE}' if space else MODEL_HARDWARE
+
+
+#: The model status of a node in the root namespace (as simulate writes it).
+MODEL_STATUS = node_status_name('/' + NODE_NAME, 'model and clock')
 
 
 def key_value_text(value: object) -> str:

@@ -70,7 +70,7 @@ def test_steps_follow_the_clock_not_the_ticks(params, profile):
 def test_bad_speed_is_rejected_and_the_held_speed_kept(params, stamp, speed, reason):
     pipe = _pipeline(params)
     assert pipe.offer_speed(T0, 20.0, T0) is None
-    assert pipe.offer_speed(stamp, speed, T0 + MS) == reason
+    assert pipe.offer_speed(stamp, speed, T0 + MS).reason == reason
     assert pipe.speed == 20.0
     assert pipe.counts[f'speed_rejected_{reason}'] == 1
     health = _health(pipe, T0 + 2 * MS)['speed input']

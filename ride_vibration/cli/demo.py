@@ -31,6 +31,7 @@ import subprocess
 import tempfile
 import time
 
+from ride_vibration import topics
 from ride_vibration.cli.common import add_command, positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
@@ -38,12 +39,13 @@ from ride_vibration.processes import (python_module, requested_domain, ros_domai
 
 SPEED_KMH = 200.0
 TRACK = 'ore-good'
-POINTS = ('carbody_center', 'carbody_front', 'carbody_rear')
+#: Frame ids of the points, the hardware ids of their ride_comfort statuses.
+POINTS = tuple(topics.FRAMES.values())
 #: Children, in the order they are stopped (the recorder last: it closes the bag on the
 #: node's last outputs, and stops draining once nothing comes any more).
-CHILDREN = ('ride_vibration_node', 'telemetry_sim', 'record')
+CHILDREN = (topics.NODE_NAME, topics.SIM_NODE_NAME, 'record')
 #: Seconds a child may take to exit after SIGINT (the recorder drains for up to 10 s).
-STOP_TIMEOUT_S = {'ride_vibration_node': 10.0, 'telemetry_sim': 10.0, 'record': 20.0}
+STOP_TIMEOUT_S = {topics.NODE_NAME: 10.0, topics.SIM_NODE_NAME: 10.0, 'record': 20.0}
 BAG_NAME = 'session_bag'
 ANALYSIS_NAME = 'analysis'
 COLUMNS = ('time_s', 'point', 'Cc_z', 'N_MV_z', 'N_MV_z_partial', 'Sperling_Wz',
@@ -147,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
     interrupted = False
     context = rclpy.Context()
     try:
-        procs['ride_vibration_node'] = start_process(python_module(
+        procs[topics.NODE_NAME] = start_process(python_module(
             'ride_vibration.ros.node', '--ros-args', '--params-file', str(params_file)),
             env, out / 'ride_vibration_node.log')
         procs['record'] = start_process(python_module(
@@ -155,7 +157,8 @@ def run(args: argparse.Namespace) -> int:
         rclpy.init(context=context)
         listener = rclpy.create_node('ride_vibration_demo', context=context)
         inbox: list = []
-        listener.create_subscription(DiagnosticArray, 'ride_comfort', inbox.append, STATUS_QOS)
+        listener.create_subscription(DiagnosticArray, topics.ros_name(topics.RIDE_COMFORT),
+                                     inbox.append, STATUS_QOS)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(listener)
 
@@ -169,12 +172,12 @@ def run(args: argparse.Namespace) -> int:
         # The recorder subscribes to the node's outputs once it runs: then it also finds
         # telemetry_sim's topics as they appear, so the bag holds the whole session.
         deadline = time.monotonic() + 60.0
-        while stop.signal is None and listener.count_subscribers('/carbody/accel/center') == 0:
+        while stop.signal is None and listener.count_subscribers(topics.ACCEL['center']) == 0:
             spin()
             if time.monotonic() > deadline:
                 raise RideVibrationError('record did not subscribe to the node within 60 s')
         if stop.signal is None:
-            procs['telemetry_sim'] = start_process(python_module(
+            procs[topics.SIM_NODE_NAME] = start_process(python_module(
                 'ride_vibration.ros.telemetry_sim', '--ros-args', '-p', f'speed:={speed}',
                 '-p', f'track:={TRACK}', '-p', 'profile_form:=segments'),
                 env, out / 'telemetry_sim.log')

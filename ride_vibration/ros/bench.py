@@ -56,7 +56,8 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import AccelStamped
 
-    from ride_vibration.ros.conversions import ACCEL_QOS, stamp_to_ns, values_of
+    from ride_vibration import topics
+    from ride_vibration.ros.conversions import ACCEL_QOS, STATUS_QOS, stamp_to_ns, values_of
 
     with tempfile.TemporaryDirectory(prefix='ride_vibration_bench_') as log_dir, \
             ros_domain(requested_domain()) as domain:
@@ -86,8 +87,9 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
         def on_diag(msg: DiagnosticArray) -> None:
             diagnostics.append({s.name.split(': ', 1)[-1]: values_of(s) for s in msg.status})
 
-        probe.create_subscription(AccelStamped, 'carbody/accel/center', on_accel, ACCEL_QOS)
-        probe.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+        probe.create_subscription(AccelStamped, topics.ros_name(topics.ACCEL['center']),
+                                  on_accel, ACCEL_QOS)
+        probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, STATUS_QOS)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(probe)
         result: dict = {}

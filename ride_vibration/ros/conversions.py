@@ -6,25 +6,43 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PointStamped, TwistStamped
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
 from sensor_msgs.msg import PointCloud2, PointField
 
+from ride_vibration import topics
+from ride_vibration.bag.qos import INFINITE, QosProfile
 from ride_vibration.topics import MessageError, key_value_text
 
 
-#: Inputs: best effort (so reliable and best-effort publishers both connect, like sensor-data
-#: QoS) but with a deep history, because the profile arrives in bursts and ahead of the train.
-SPEED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
-                       history=HistoryPolicy.KEEP_LAST)
-PROFILE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT,
-                         history=HistoryPolicy.KEEP_LAST)
-CLOUD_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
-                       history=HistoryPolicy.KEEP_LAST)
-#: Outputs: reliable; one second of samples can be published in one burst after a stall.
-ACCEL_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE,
-                       history=HistoryPolicy.KEEP_LAST)
-STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                        history=HistoryPolicy.KEEP_LAST)
+def _duration(pair: tuple[int, int]) -> Duration:
+    """Return a QoS duration; infinite or zero is rclpy's default (unspecified)."""
+    if tuple(pair) in (INFINITE, (0, 0)):
+        return Duration()
+    return Duration(seconds=pair[0], nanoseconds=pair[1])
+
+
+def rclpy_qos(profile: QosProfile) -> QoSProfile:
+    """Return the rclpy QoS of a ROS-free description (topics.py, a bag's offered QoS)."""
+    return QoSProfile(
+        history=HistoryPolicy[profile.history.upper()], depth=int(profile.depth),
+        reliability=ReliabilityPolicy[profile.reliability.upper()],
+        durability=DurabilityPolicy[profile.durability.upper()],
+        liveliness=LivelinessPolicy[profile.liveliness.upper()],
+        deadline=_duration(profile.deadline), lifespan=_duration(profile.lifespan),
+        liveliness_lease_duration=_duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+#: The contract's QoS (topics.py) as rclpy profiles: inputs best effort with deep queues,
+#: outputs reliable (one second of samples can be published in one burst after a stall).
+SPEED_QOS = rclpy_qos(topics.SUBSCRIPTION_QOS[topics.SPEED])
+PROFILE_QOS = rclpy_qos(topics.SUBSCRIPTION_QOS[topics.PROFILE_SAMPLES])
+CLOUD_QOS = rclpy_qos(topics.SUBSCRIPTION_QOS[topics.PROFILE_SEGMENTS])
+ACCEL_QOS = rclpy_qos(topics.ACCEL_QOS)
+STATUS_QOS = rclpy_qos(topics.STATUS_QOS)
+INPUT_QOS = rclpy_qos(topics.INPUT_QOS)
 
 
 def stamp_to_ns(stamp: Time) -> int:
@@ -43,7 +61,8 @@ def speed_from_twist(msg: TwistStamped) -> tuple[int, float]:
     return stamp_to_ns(msg.header.stamp), float(msg.twist.linear.x)
 
 
-def twist_from_speed(stamp_ns: int, speed: float, frame_id: str = 'base_link') -> TwistStamped:
+def twist_from_speed(stamp_ns: int, speed: float, frame_id: str = topics.SPEED_FRAME
+                     ) -> TwistStamped:
     """Build a ``speed`` message: ``twist.linear.x`` is the forward speed in m/s."""
     msg = TwistStamped()
     msg.header.stamp = ns_to_stamp(stamp_ns)
@@ -58,7 +77,7 @@ def sample_from_point(msg: PointStamped) -> tuple[float, float]:
 
 
 def point_from_sample(stamp_ns: int, chainage: float, eta: float,
-                      frame_id: str = 'track') -> PointStamped:
+                      frame_id: str = topics.TRACK_FRAME) -> PointStamped:
     """Build a ``track/vertical_irregularity`` message (x chainage, z irregularity, m)."""
     msg = PointStamped()
     msg.header.stamp = ns_to_stamp(stamp_ns)
@@ -69,7 +88,7 @@ def point_from_sample(stamp_ns: int, chainage: float, eta: float,
 
 
 def cloud_from_profile(stamp_ns: int, chainage: np.ndarray, eta: np.ndarray,
-                       frame_id: str = 'track') -> PointCloud2:
+                       frame_id: str = topics.TRACK_FRAME) -> PointCloud2:
     """Build a ``track/vertical_profile`` cloud with FLOAT64 fields x (chainage) and z (η)."""
     chainage = np.asarray(chainage, dtype='<f8').ravel()
     eta = np.asarray(eta, dtype='<f8').ravel()

@@ -13,8 +13,8 @@ numbers are computed by :mod:`ride_vibration.pipeline` and the core.
 from __future__ import annotations
 
 import math
+import struct
 import sys
-import time
 from typing import Sequence
 
 import numpy as np
@@ -32,18 +32,25 @@ from sensor_msgs.msg import PointCloud2
 
 from ride_vibration import topics
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.events import Event, RateLimitedLog
 from ride_vibration.model.statespace import POINTS
 from ride_vibration.params import load_params
+from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
 from ride_vibration.ros import run_node
 from ride_vibration.ros import conversions as conv
 from ride_vibration.ros.diagnostics import comfort_factory, comfort_status
-from ride_vibration.pipeline import NS, PROFILE_REASONS, Pipeline, PipelineConfig
 
-NODE_NAME = 'ride_vibration_node'
+NODE_NAME = topics.NODE_NAME
 #: A repeated warning is logged at most once per this many seconds (with a count).
 WARN_PERIOD_S = 5.0
-#: Most profile samples taken from the queue per tick.
-MAX_DRAIN = 50000
+#: Most messages taken from each input's queue per tick (the middleware's history keeps the
+#: newest beyond it; what it overwrote is counted from the publisher's sequence numbers).
+MAX_TAKE = {topics.SPEED: 200, topics.PROFILE_SAMPLES: 1000, topics.PROFILE_SEGMENTS: 20}
+#: Most profile samples (of clouds) taken per tick: one buffer update of this many per tick.
+MAX_CLOUD_SAMPLES = 50000
+#: Parameters that may change while the node runs.
+RUNTIME_PARAMETERS = ('zeta_b', 'zeta_c')
+TYPE_DESCRIPTION_PARAM = 'start_type_description_service'
 
 
 def _float(description: str, lo: float, hi: float, read_only: bool = True,
@@ -88,6 +95,10 @@ PARAMETERS = {
                                     0.001, 1000.0, unit='m')),
     'profile_max_length': (20000.0, _float('longest profile span kept in memory',
                                            10.0, 1e7, unit='m')),
+    'profile_resolution': (0.01, _float('profile samples closer than this merge (the newest '
+                                        'kept): at most profile_max_length / '
+                                        'profile_resolution samples are stored, 16 B each',
+                                        1e-4, 1.0, unit='m')),
     'min_lookahead': (10.0, _float('WARN when less profile than this lies ahead of the '
                                    'leading axle', 0.0, 1e5, unit='m')),
     'comfort_window': (5.0, _float('window of the continuous comfort Cc_z and Sperling Wz',
@@ -98,6 +109,8 @@ PARAMETERS = {
                                       'wb-en12299 or wb-iso')),
     'diagnostics_period': (1.0, _float('period of /diagnostics messages', 0.1, 60.0,
                                        unit='s')),
+    'hardware_id': ('', _text('hardware id of the /diagnostics statuses; empty: carbody, '
+                              'prefixed by the namespace (coach7/carbody under /coach7)')),
 }
 DAMPING_RANGE = (0.0, 2.0)
 
@@ -117,76 +130,181 @@ class PolledCallbackGroup(CallbackGroup):
         """Do nothing."""
 
 
+class PolledInput:
+    """
+    A subscription the node drains at each tick, at most ``limit`` messages a tick.
+
+    Inputs are taken at the tick instead of one executor wake-up per message (each wake-up of
+    the Python executor costs more than the model step). What the middleware's history
+    overwrote because more came than the node takes (a flood) shows as a gap in the
+    publisher's sequence numbers: :meth:`take` returns it as ``lost`` when the topic has one
+    publisher (with several, their numbers interleave and the loss is not known).
+    """
+
+    def __init__(self, node: Node, msg_type: type, topic: str, qos, limit: int,
+                 raw: bool = False) -> None:
+        """Subscribe ``topic`` (relative name) outside the executor's wait set."""
+        self.sub = node.create_subscription(
+            msg_type, topic, _ignore, qos, raw=raw, callback_group=PolledCallbackGroup(),
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        self.limit = limit
+        self._last_seq: int | None = None
+
+    def take(self, limit: int | None = None) -> tuple[list, int]:
+        """Return (messages taken, messages lost before them)."""
+        sub, taken, gap = self.sub, [], 0
+        last = self._last_seq
+        try:
+            with sub.handle:
+                for _ in range(self.limit if limit is None else limit):
+                    result = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if result is None:
+                        break
+                    msg, info = result
+                    seq = info.get('publication_sequence_number')
+                    if seq is not None:
+                        if last is not None and seq > last + 1:
+                            gap += seq - last - 1
+                        last = seq
+                    taken.append(msg)
+        except InvalidHandle:  # shutting down
+            return [], 0
+        self._last_seq = last
+        if gap and sub.get_publisher_count() != 1:
+            gap = 0
+        return taken, gap
+
+
+def _ignore(msg: object) -> None:
+    """Do nothing: a polled subscription's callback is never called."""
+
+
+#: PointStamped CDR after the frame id: x, y, z (float64, 8-aligned).
+_POINT = {True: struct.Struct('<d8xd'), False: struct.Struct('>d8xd')}
+
+
+def point_from_cdr(data: bytes) -> tuple[float, float]:
+    """
+    Return (chainage, η) of a raw ``track/vertical_irregularity`` PointStamped (CDR bytes).
+
+    Layout: 4-byte encapsulation (byte 1: 1 little-endian, 0 big-endian), stamp (8 bytes),
+    frame_id (uint32 length with the NUL, then the bytes), point x, y, z (float64, aligned to
+    8 from the end of the encapsulation). Four times cheaper than a deserialized take.
+    """
+    little = data[1] == 1
+    length = int.from_bytes(data[12:16], 'little' if little else 'big')
+    offset = 4 + ((12 + length + 7) & ~7)
+    return _POINT[little].unpack_from(data, offset)
+
+
+def user_type_description_setting(args: Sequence[str] | None) -> bool | None:
+    """
+    Return the user's explicit ``start_type_description_service`` (None if not given).
+
+    rclpy resolves parameter overrides (command line and params files, node-name and ``/**``
+    sections) only inside a node; a short-lived node of the same name, without services,
+    reads them: a value declared from the overrides has no description, rclpy's own
+    declaration (the default) has one.
+    """
+    from rclpy.node import Node as _Node
+    probe = _Node(NODE_NAME, start_parameter_services=False, enable_rosout=False,
+                  automatically_declare_parameters_from_overrides=True,
+                  parameter_overrides=[])
+    try:
+        descriptor = probe.describe_parameter(TYPE_DESCRIPTION_PARAM)
+        if descriptor.description:
+            return None
+        value = probe.get_parameter(TYPE_DESCRIPTION_PARAM).value
+        return bool(value)
+    finally:
+        probe.destroy_node()
+
+
 class RideVibrationNode(Node):
     """The node of DESIGN.md's contract: converts messages and calls the pipeline."""
 
-    def __init__(self) -> None:
-        """Declare parameters, build the pipeline, create subscriptions, publishers, timers."""
-        # No type-description service and no QoS-event waitables: every entity in the wait
+    def __init__(self, type_description: bool | None = None) -> None:
+        """Declare and check parameters, build the pipeline, then its inputs and outputs."""
+        # No type-description service unless the user asks for it: every entity in the wait
         # set costs the Python executor time at each wake-up (hundreds per second here).
         super().__init__(NODE_NAME, parameter_overrides=[
-            Parameter('start_type_description_service', value=False)])
+            Parameter(TYPE_DESCRIPTION_PARAM, value=bool(type_description))])
+        params = self._declare_parameters()
+        self.config = self._config()
+        self.pipeline = Pipeline(params, self.config, comfort_factory(self.config))
+        self._log = RateLimitedLog(self.get_logger().warning, WARN_PERIOD_S)
+        self._hardware_id = self._param('hardware_id') or topics.hardware_id(
+            self.get_namespace())
+        self._create_outputs()
+        self._create_inputs()
+        self._create_timer()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(
+            f'{params.name}: model {self.config.model_rate} Hz, output '
+            f'{self.config.output_rate} Hz, zeta_b {params.zeta_b:.3g}, '
+            f'zeta_c {params.zeta_c:.3g}, chainage origin {self.config.chainage_origin:g} m, '
+            f'profile memory <= {self.config.max_profile_samples() * 16 / 2 ** 20:.0f} MiB')
+
+    # -- set-up -----------------------------------------------------------------------------
+    def _declare_parameters(self):
+        """Declare every parameter; return the vehicle (damping from zeta_b, zeta_c)."""
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
-        get = self._param
-        path = get('vehicle_params_file') or None
-        params = load_params(path)
+        params = load_params(self._param('vehicle_params_file') or None)
         for name, value in (('zeta_b', params.zeta_b), ('zeta_c', params.zeta_c)):
             level = 'primary (bogie)' if name == 'zeta_b' else 'secondary (carbody)'
             self.declare_parameter(name, float(value), _float(
                 f'{level} vertical damping ratio, eq 46; changeable while running '
                 '(re-discretises without a jump)', *DAMPING_RANGE, read_only=False, unit='1'))
-        zeta_b, zeta_c = get('zeta_b'), get('zeta_c')
+        zeta_b, zeta_c = self._param('zeta_b'), self._param('zeta_c')
         if (zeta_b, zeta_c) != (params.zeta_b, params.zeta_c):
             params = params.with_damping(zeta_b=zeta_b, zeta_c=zeta_c)
-        self.config = PipelineConfig(
-            model_rate=get('model_rate'), output_rate=get('output_rate'),
-            chainage_origin=get('chainage_origin'), max_speed=get('max_speed'),
-            speed_timeout=get('speed_timeout'), max_catchup=get('max_catchup'),
-            profile_max_gap=get('profile_max_gap'),
-            profile_max_length=get('profile_max_length'), min_lookahead=get('min_lookahead'),
-            comfort_window=get('comfort_window'), comfort_period=get('comfort_period'),
-            weighting=get('weighting'))
-        self.pipeline = Pipeline(params, self.config, comfort_factory(self.config))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        return params
 
-        pub_events = PublisherEventCallbacks(use_default_callbacks=False)
-        sub_events = SubscriptionEventCallbacks(use_default_callbacks=False)
+    def _config(self) -> PipelineConfig:
+        """Return the pipeline's settings from the parameters of the same names."""
+        names = [name for name in PipelineConfig.__dataclass_fields__ if self.has_parameter(name)]
+        return PipelineConfig(**{name: self._param(name) for name in names})
+
+    def _create_outputs(self) -> None:
+        """Create the publishers of the contract (topics.PUBLISHER_QOS)."""
+        events = PublisherEventCallbacks(use_default_callbacks=False)
+
+        def publisher(msg_type: type, topic: str):
+            return self.create_publisher(msg_type, topics.ros_name(topic), conv.rclpy_qos(
+                topics.PUBLISHER_QOS[topic]), event_callbacks=events)
         self._frames = [topics.FRAMES[point] for point in POINTS]
-        self._accel_pubs = [self.create_publisher(
-            conv.AccelStamped, f'carbody/accel/{point}', conv.ACCEL_QOS,
-            event_callbacks=pub_events) for point in POINTS]
+        self._accel_pubs = [publisher(conv.AccelStamped, topics.ACCEL[point])
+                            for point in POINTS]
         # One message per publisher, refilled for each sample (publish copies it out).
         self._accel_msgs = [conv.accel_from_sample(0, frame, 0.0) for frame in self._frames]
-        self._comfort_pub = self.create_publisher(DiagnosticArray, 'ride_comfort',
-                                                  conv.STATUS_QOS, event_callbacks=pub_events)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
-                                               conv.STATUS_QOS, event_callbacks=pub_events)
-        self.create_subscription(TwistStamped, 'speed', self._on_speed, conv.SPEED_QOS,
-                                 event_callbacks=sub_events)
-        # Single profile samples come at hundreds per second: a wake-up of the Python
-        # executor per message would cost more than the model. They are drained at each tick.
-        self._point_sub = self.create_subscription(
-            PointStamped, 'track/vertical_irregularity', lambda msg: None, conv.PROFILE_QOS,
-            event_callbacks=sub_events, callback_group=PolledCallbackGroup())
-        self.create_subscription(PointCloud2, 'track/vertical_profile', self._on_cloud,
-                                 conv.CLOUD_QOS, event_callbacks=sub_events)
-        # One timer on the steady clock: it only prompts; the node's clock (ROS or sim time)
-        # says how far the model advances, so a paused or looping /clock is harmless. The
-        # comfort and diagnostics messages are due on the same steady clock.
+        self._comfort_pub = publisher(DiagnosticArray, topics.RIDE_COMFORT)
+        self._diag_pub = publisher(DiagnosticArray, topics.DIAGNOSTICS)
+
+    def _create_inputs(self) -> None:
+        """Create the polled subscriptions of the contract (topics.SUBSCRIPTION_QOS)."""
+        def polled(msg_type: type, topic: str, raw: bool = False) -> PolledInput:
+            return PolledInput(self, msg_type, topics.ros_name(topic), conv.rclpy_qos(
+                topics.SUBSCRIPTION_QOS[topic]), MAX_TAKE[topic], raw)
+        self._speed_in = polled(TwistStamped, topics.SPEED)
+        self._point_in = polled(PointStamped, topics.PROFILE_SAMPLES, raw=True)
+        self._cloud_in = polled(PointCloud2, topics.PROFILE_SEGMENTS)
+
+    def _create_timer(self) -> None:
+        """
+        Create the one timer, on the steady clock.
+
+        It only prompts: the node's clock (ROS or sim time) says how far the model advances,
+        so a paused or looping /clock is harmless. Comfort and diagnostics messages are due on
+        the same steady clock.
+        """
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._comfort_ns = int(get('comfort_period') * NS)
-        self._diag_ns = int(get('diagnostics_period') * NS)
+        self._comfort_ns = int(self._param('comfort_period') * NS)
+        self._diag_ns = int(self._param('diagnostics_period') * NS)
         start = self._steady.now().nanoseconds
         self._comfort_due = start + self._comfort_ns
         self._diag_due = start + self._diag_ns
-        self.create_timer(1.0 / get('tick_rate'), self._tick, clock=self._steady)
-        self._warned: dict[str, tuple[float, int]] = {}
-        self._warned_counts: dict[str, int] = {}
-        self.get_logger().info(
-            f'{params.name}: model {self.config.model_rate} Hz, output '
-            f'{self.config.output_rate} Hz, zeta_b {params.zeta_b:.3g}, '
-            f'zeta_c {params.zeta_c:.3g}, chainage origin {self.config.chainage_origin:g} m')
+        self.create_timer(1.0 / self._param('tick_rate'), self._tick, clock=self._steady)
 
     def _param(self, name: str):
         return self.get_parameter(name).value
@@ -194,80 +312,49 @@ class RideVibrationNode(Node):
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    # -- warnings ---------------------------------------------------------------------------
-    def _warn(self, key: str, text: str, count: int = 1) -> None:
-        """Log ``text`` at most once per WARN_PERIOD_S per ``key``, with the count since."""
-        now = time.monotonic()
-        last, pending = self._warned.get(key, (-math.inf, 0))
-        pending += count
-        if now - last >= WARN_PERIOD_S:
-            suffix = f' ({pending} times since the last report)' if pending > 1 else ''
-            self.get_logger().warning(text + suffix)
-            self._warned[key] = (now, 0)
-        else:
-            self._warned[key] = (last, pending)
-
-    def _warn_new(self, key: str, text: str) -> None:
-        """Warn if the pipeline counter ``key`` grew since the last check."""
-        total = self.pipeline.counts[key]
-        grown = total - self._warned_counts.get(key, 0)
-        self._warned_counts[key] = total
-        if grown > 0:
-            self._warn(key, text, grown)
-
     # -- inputs -----------------------------------------------------------------------------
-    def _on_speed(self, msg: TwistStamped) -> None:
-        stamp, speed = conv.speed_from_twist(msg)
-        reason = self.pipeline.offer_speed(stamp, speed, self._now())
-        if reason is not None:
-            self._warned_counts['speed_rejected_' + reason] = \
-                self.pipeline.counts['speed_rejected_' + reason]
-            self._warn('speed_' + reason, f'speed sample rejected ({reason}): {speed!r} m/s '
-                       f'stamped {stamp / NS:.6f} s')
-
-    def _drain_points(self) -> None:
-        """Take every queued ``track/vertical_irregularity`` sample (at most MAX_DRAIN)."""
-        sub = self._point_sub
-        chainage, eta = [], []
-        try:
-            with sub.handle:
-                for _ in range(MAX_DRAIN):
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if taken is None:
-                        break
-                    point = taken[0].point
-                    chainage.append(point.x)
-                    eta.append(point.z)
-        except InvalidHandle:  # shutting down
-            return
-        if chainage:
-            self.pipeline.offer_profile(np.array(chainage), np.array(eta), self._now())
-
-    def _on_cloud(self, msg: PointCloud2) -> None:
-        try:
-            chainage, eta = topics.profile_from_cloud(msg)
-        except topics.MessageError as exc:
-            self.pipeline.reject_profile_message()
-            self._warn('profile_malformed', f'track/vertical_profile message rejected: {exc}')
-            return
-        self.pipeline.offer_profile(chainage, eta, self._now())
+    def _take_inputs(self) -> None:
+        """Take what came on the three inputs since the last tick (bounded per tick)."""
+        pipeline = self.pipeline
+        now = self._now()
+        msgs, lost = self._speed_in.take()
+        pipeline.shed(Event.SPEED_SHED, lost)
+        for msg in msgs:
+            pipeline.offer_speed(*conv.speed_from_twist(msg), now)
+        msgs, lost = self._point_in.take()
+        pipeline.shed(Event.PROFILE_SHED, lost)
+        if msgs:
+            try:
+                samples = np.array([point_from_cdr(data) for data in msgs])
+            except (struct.error, IndexError):
+                pipeline.reject_profile_message(len(msgs), 'truncated PointStamped')
+            else:
+                pipeline.offer_profile(samples[:, 0], samples[:, 1], now)
+        budget = MAX_CLOUD_SAMPLES
+        while budget > 0:
+            msgs, lost = self._cloud_in.take(limit=1)
+            pipeline.shed(Event.PROFILE_CLOUDS_SHED, lost)
+            if not msgs:
+                break
+            try:
+                chainage, eta = topics.profile_from_cloud(msgs[0])
+            except topics.MessageError as exc:
+                pipeline.reject_profile_message(1, str(exc))
+                continue
+            budget -= chainage.size
+            pipeline.offer_profile(chainage, eta, now)
 
     # -- model ------------------------------------------------------------------------------
     def _tick(self) -> None:
-        self._drain_points()
+        self._take_inputs()
         now = self._now()
-        block = self.pipeline.advance(now)
-        if block is not None:
-            stamps = [divmod(stamp, NS) for stamp in block.stamps.tolist()]
-            for i, (pub, msg) in enumerate(zip(self._accel_pubs, self._accel_msgs)):
-                header, linear = msg.header.stamp, msg.accel.linear
-                for (sec, nanosec), value in zip(stamps, block.accel[:, i].tolist()):
-                    header.sec, header.nanosec = sec, nanosec
-                    linear.z = value
-                    pub.publish(msg)
-            self.pipeline.note_lag(self._now())
-        self._log_events(now)
         steady = self._steady.now().nanoseconds
+        block = self.pipeline.advance(now, steady)
+        if block is not None:
+            self._publish_block(block)
+            self.pipeline.note_lag(self._now())
+        for notice in self.pipeline.take_notices():
+            self._log.report(notice)
         if steady >= self._comfort_due:
             self._comfort_due = max(self._comfort_due + self._comfort_ns, steady)
             self._publish_comfort()
@@ -275,22 +362,28 @@ class RideVibrationNode(Node):
             self._diag_due = max(self._diag_due + self._diag_ns, steady)
             self._publish_diagnostics()
 
-    def _log_events(self, now: int) -> None:
-        pipeline = self.pipeline
-        for reason in PROFILE_REASONS:
-            self._warn_new(f'profile_rejected_{reason}',
-                           f'profile samples rejected ({reason})')
-        self._warn_new('steps_uncovered', 'profile gap or no profile under the axles: zero '
-                       'excitation assumed there (flagged in /diagnostics)')
-        for key in ('clock_jump_back', 'clock_jump_forward'):
-            self._warn_new(key, pipeline.last_reset)
-        self._warn_new('speed_stamp_restart', 'speed stamps restarted after a stale period: '
-                       'following the new sequence')
-        if pipeline.speed is not None and pipeline.speed_stale(now):
-            self._warn('speed_stale', f'speed stale: holding {pipeline.speed:.2f} m/s')
+    def _publish_block(self, block) -> None:
+        """Publish a block's samples on carbody/accel/* (one reused message per topic)."""
+        stamps = [divmod(stamp, NS) for stamp in block.stamps.tolist()]
+        for i, (pub, msg) in enumerate(zip(self._accel_pubs, self._accel_msgs)):
+            header, linear = msg.header.stamp, msg.accel.linear
+            for (sec, nanosec), value in zip(stamps, block.accel[:, i].tolist()):
+                header.sec, header.nanosec = sec, nanosec
+                linear.z = value
+                pub.publish(msg)
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        damping = {p.name: p.value for p in parameters if p.name in ('zeta_b', 'zeta_c')}
+        """Accept new damping ratios; refuse every other run-time change, saying why."""
+        fixed = [p.name for p in parameters if p.name not in RUNTIME_PARAMETERS]
+        if fixed:
+            why = {'use_sim_time': 'switching the time source mid-run would jump the model '
+                                   'clock'}
+            reasons = [why.get(name, 'it is read at start-up only') for name in fixed]
+            return SetParametersResult(successful=False, reason=(
+                f'{", ".join(fixed)} cannot change while the node runs '
+                f'({"; ".join(dict.fromkeys(reasons))}): restart the node with the new '
+                f'value; only {" and ".join(RUNTIME_PARAMETERS)} change at run time'))
+        damping = {p.name: p.value for p in parameters}
         if not damping:
             return SetParametersResult(successful=True)
         current = self.pipeline.stepper.params
@@ -322,16 +415,18 @@ class RideVibrationNode(Node):
         now = self._now()
         msg = DiagnosticArray()
         msg.header.stamp = conv.ns_to_stamp(now)
+        name = self.get_fully_qualified_name()
         for health in self.pipeline.health(now):
             msg.status.append(conv.diagnostic_status(
-                f'{self.get_name()}: {health.name}', health.level, health.message,
-                health.values, hardware_id='carbody'))
+                topics.node_status_name(name, health.name), health.level, health.message,
+                health.values, hardware_id=self._hardware_id))
         self._diag_pub.publish(msg)
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; return 0 on a clean stop, 2 on a bad setup."""
-    return run_node(RideVibrationNode, NODE_NAME, args)
+    return run_node(lambda: RideVibrationNode(user_type_description_setting(args)),
+                    NODE_NAME, args)
 
 
 if __name__ == '__main__':

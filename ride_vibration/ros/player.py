@@ -28,13 +28,14 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
+from ride_vibration import topics as contract
 from ride_vibration.bag import open_bag
 from ride_vibration.bag.reader import BagReader
 from ride_vibration.cli.common import non_negative_float, positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.ros.bag_support import StopSignals, message_class, rclpy_qos
 
-NODE_NAME = 'ride_vibration_player'
+NODE_NAME = contract.PLAYER_NODE_NAME
 PUBLISHER_DEPTH = 1000
 #: Longest single sleep, so that a stop signal is seen quickly.
 MAX_SLEEP_S = 0.05

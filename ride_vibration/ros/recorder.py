@@ -30,15 +30,16 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from ride_vibration import topics as contract
 from ride_vibration.bag import BagWriter, default_bag_name
 from ride_vibration.cli.common import positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.ros.bag_support import StopSignals, bag_qos, message_class
 
-NODE_NAME = 'ride_vibration_recorder'
-DEFAULT_TOPICS = ('speed', 'track/vertical_irregularity', 'track/vertical_profile',
-                  'carbody/accel/center', 'carbody/accel/front', 'carbody/accel/rear',
-                  'ride_comfort', '/diagnostics', '/clock')
+NODE_NAME = contract.RECORDER_NODE_NAME
+#: The node's inputs and outputs, and /clock; relative names follow the recorder's namespace.
+DEFAULT_TOPICS = tuple(contract.ros_name(t) for t in (
+    *contract.NODE_INPUTS, *contract.NODE_OUTPUTS, contract.CLOCK))
 #: Best-effort subscription queue: 10 s of a 1 kHz stream.
 QUEUE_DEPTH = 10000
 #: Chunk size of the recorder's bag; chunks are also written at least once a second.

@@ -18,9 +18,9 @@ import numpy as np
 from geometry_msgs.msg import PointStamped, TwistStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 
+from ride_vibration import topics
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import load_params
 from ride_vibration.ros import conversions as conv
@@ -29,7 +29,7 @@ from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offset
                                           synthesize_profile)
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
 
-NODE_NAME = 'telemetry_sim'
+NODE_NAME = topics.SIM_NODE_NAME
 SPEED_MODES = ('constant', 'ramp', 'cruise')
 PROFILE_FORMS = ('segments', 'samples')
 #: Profile published behind the rear axle at the start, m.
@@ -40,7 +40,6 @@ SEGMENT_BEHIND_M = 1.0
 DISCOVERY_SETTLE_S = 0.5
 #: Highest rate of single-sample messages, Hz (while catching up, e.g. the first look-ahead).
 MAX_SAMPLE_RATE = 2500.0
-_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def _float(text: str, lo: float, hi: float) -> ParameterDescriptor:
@@ -162,13 +161,14 @@ class TelemetrySim(Node):
         # memory) loses a burst of many hundred messages.
         self.max_per_tick = max(1, int(MAX_SAMPLE_RATE / get('speed_rate')))
         self.sent = {'speed': 0, 'profile_samples': 0, 'profile_messages': 0}
-        self.speed_pub = self.create_publisher(TwistStamped, 'speed', _QOS)
+        self.speed_pub = self.create_publisher(
+            TwistStamped, topics.ros_name(topics.SPEED), conv.INPUT_QOS)
         if form == 'samples':
-            self.profile_pub = self.create_publisher(PointStamped,
-                                                     'track/vertical_irregularity', _QOS)
+            self.profile_pub = self.create_publisher(
+                PointStamped, topics.ros_name(topics.PROFILE_SAMPLES), conv.INPUT_QOS)
         else:
-            self.profile_pub = self.create_publisher(PointCloud2, 'track/vertical_profile',
-                                                     _QOS)
+            self.profile_pub = self.create_publisher(
+                PointCloud2, topics.ros_name(topics.PROFILE_SEGMENTS), conv.INPUT_QOS)
             self.create_timer(get('segment_period'), self._publish_profile)
         self.wait = bool(get('wait_for_subscriber'))
         self.create_timer(1.0 / get('speed_rate'), self._tick)

@@ -171,6 +171,10 @@ class ProfileBuffer:
       replaces its value (the newer wins; counted as replaced). Within one block, of samples
       that close the last in the array wins; the others count as duplicate. A re-sent
       segment sampled at other chainages interleaves with the stored samples instead.
+    - With resolution_m, samples in one resolution cell (floor(x / resolution_m)) merge the
+      same way: at most one sample per cell is kept, so the number stored is bounded by the
+      span over the resolution (plus one), whatever the input (a dense or scattered cloud
+      cannot grow memory). Samples at least resolution_m apart never merge.
     - Non-finite samples and samples behind the discard_before() limit are rejected and
       counted; add() never raises for bad telemetry.
     - With max_length_m, samples more than max_length_m behind the foremost one are dropped
@@ -178,13 +182,16 @@ class ProfileBuffer:
     """
 
     def __init__(self, max_gap_m: float = 1.0, max_length_m: float | None = None,
-                 max_abs_eta_m: float | None = None) -> None:
+                 max_abs_eta_m: float | None = None, resolution_m: float | None = None) -> None:
         """
         Create an empty buffer; max_gap_m (m) is the widest gap still interpolated.
 
-        Samples with |η| above max_abs_eta_m (m), if given, are refused as absurd (corrupt).
+        Samples with |η| above max_abs_eta_m (m), if given, are refused as absurd (corrupt);
+        samples within one resolution_m cell (m), if given, merge (the newest kept).
         """
         self._max_gap = _positive(max_gap_m, 'max_gap_m')
+        self._resolution = (None if resolution_m is None
+                            else _positive(resolution_m, 'resolution_m'))
         self._max_abs_eta = (math.inf if max_abs_eta_m is None
                              else _positive(max_abs_eta_m, 'max_abs_eta_m'))
         self._max_length = (None if max_length_m is None
@@ -233,17 +240,23 @@ class ProfileBuffer:
         new_x, new_z = x[fresh], z[fresh]
         accepted = replaced = 0
         if new_x.size:
-            # Only stored samples within SAME_CHAINAGE_M of the block's span can merge with
-            # it (stored ones are further apart than that), so the rest is only copied.
-            i0 = int(np.searchsorted(self._x, new_x.min() - SAME_CHAINAGE_M, 'left'))
-            i1 = int(np.searchsorted(self._x, new_x.max() + SAME_CHAINAGE_M, 'right'))
+            # Only stored samples within SAME_CHAINAGE_M (or a resolution cell) of the
+            # block's span can merge with it, so the rest is only copied.
+            margin = max(SAME_CHAINAGE_M, self._resolution or 0.0)
+            i0 = int(np.searchsorted(self._x, new_x.min() - margin, 'left'))
+            i1 = int(np.searchsorted(self._x, new_x.max() + margin, 'right'))
             n_old = i1 - i0
             seg_x = np.concatenate((self._x[i0:i1], new_x))
             seg_z = np.concatenate((self._z[i0:i1], new_z))
-            # Points closer than SAME_CHAINAGE_M form a group; the latest arrival (the
-            # highest index: stored first, then the block in order) wins.
+            # Points closer than SAME_CHAINAGE_M (or in one resolution cell) form a group;
+            # the latest arrival (the highest index: stored first, then the block) wins.
             order = np.argsort(seg_x, kind='stable')
-            starts = np.flatnonzero(np.r_[True, np.diff(seg_x[order]) > SAME_CHAINAGE_M])
+            sorted_x = seg_x[order]
+            apart = np.diff(sorted_x) > SAME_CHAINAGE_M
+            if self._resolution is not None:
+                cell = np.floor(sorted_x / self._resolution)
+                apart &= np.diff(cell) != 0
+            starts = np.flatnonzero(np.r_[True, apart])
             winner = np.maximum.reduceat(order, starts)
             new_winner = winner >= n_old
             accepted = int(np.count_nonzero(new_winner))
