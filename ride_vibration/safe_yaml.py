@@ -77,21 +77,27 @@ def load(text: str, where: str) -> Any:
         loader.dispose()
 
 
-def load_file(path: str | pathlib.Path) -> Any:
-    """Read and parse a YAML file (UTF-8, at most ``MAX_BYTES``) with ``load``'s limits."""
+def read_text(path: str | pathlib.Path) -> str:
+    """Return a UTF-8 text file of at most ``MAX_BYTES`` (refused unless a regular file)."""
     path = pathlib.Path(path)
     try:
-        if not path.is_file():
+        if not path.is_file():  # a FIFO would block the read
             raise RideVibrationError(f'{path}: not a regular file')
         with open(path, 'rb') as f:
             raw = f.read(MAX_BYTES + 1)
     except OSError as err:
         raise RideVibrationError(f'{path}: cannot read ({err.strerror})') from None
+    if len(raw) > MAX_BYTES:
+        raise RideVibrationError(f'{path}: larger than {MAX_BYTES // 2 ** 20} MiB, not read')
     try:
-        text = raw.decode('utf-8')
+        return raw.decode('utf-8')
     except UnicodeDecodeError:
         raise RideVibrationError(f'{path}: not a UTF-8 text file') from None
-    return load(text, str(path))
+
+
+def load_file(path: str | pathlib.Path) -> Any:
+    """Read and parse a YAML file with ``read_text``'s and ``load``'s limits."""
+    return load(read_text(path), str(path))
 
 
 def finite_int(value: Any, what: str, low: int = 0, high: int = 2 ** 63 - 1) -> int:

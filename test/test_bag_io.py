@@ -428,14 +428,16 @@ def test_zstd_chunks_are_checked(tmp_path):
         mcapfile.decompress(frames, 'zstd', len(records) - 1, crc)
     with pytest.raises(mcapfile.McapFormatError, match='CRC'):  # no frame checksum: the CRC
         mcapfile.decompress(zstd.compress(records), 'zstd', len(records), crc ^ 1)
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk
     write_all(tmp_path / 'bag', compression='zstd')
-    with open(tmp_path / 'bag' / 'bag_0.mcap', 'rb') as f:
-        ref = mcapfile.read_summary(f, (tmp_path / 'bag' / 'bag_0.mcap').stat().st_size
-                                    ).chunks[0]
-        f.seek(ref.offset + 9)
-        body = f.read(ref.length - 9)
-    _, _, size, crc, _, at, length = mcapfile.parse_chunk_header(body)
-    frame = bytearray(body[at:at + length])
+    path = tmp_path / 'bag' / 'bag_0.mcap'
+    with open(path, 'rb') as f:
+        ref = mcapfile.read_summary(mcapfile.BoundedFile(f, path.stat().st_size)).chunks[0]
+        f.seek(ref.chunk_start_offset + 9)
+        chunk = Chunk.read(ReadDataStream(f))
+    size, crc = chunk.uncompressed_size, chunk.uncompressed_crc
+    frame = bytearray(chunk.data)
     assert frame[4] & 0x04  # the frame header's checksum flag
     frame[-1] ^= 1
     with pytest.raises(mcapfile.McapFormatError, match='checksum'):

@@ -38,6 +38,15 @@ def make_bag(path: pathlib.Path, compression: str | None = None, finish: bool = 
     return stamps
 
 
+def chunk_middle(path: pathlib.Path, after: int) -> int:
+    """Return the middle of the data of the first chunk that starts after byte ``after``."""
+    from ride_vibration.bag import mcapfile
+    with open(path, 'rb') as f:
+        chunks = mcapfile.read_summary(mcapfile.BoundedFile(f, path.stat().st_size)).chunks
+    ref = next(c for c in chunks if c.chunk_start_offset > after)
+    return ref.chunk_start_offset + ref.chunk_length // 2
+
+
 def one_line_error(path, match: str, **options) -> str:
     with pytest.raises(RideVibrationError) as info:
         open_bag(path, **options).close()
@@ -78,10 +87,10 @@ def test_corrupt_chunk_is_a_clear_error(tmp_path, compression):
     make_bag(tmp_path / 'bag', compression)
     path = tmp_path / 'bag' / 'bag_0.mcap'
     data = bytearray(path.read_bytes())
-    middle = len(data) // 3
+    middle = chunk_middle(path, len(data) // 3)
     data[middle:middle + 64] = bytes(64)
     path.write_bytes(bytes(data))
-    with open_bag(tmp_path / 'bag') as bag:
+    with open_bag(tmp_path / 'bag', recover=False) as bag:  # strict: damage raises
         with pytest.raises(RideVibrationError) as info:
             bag.read_arrays('/a', ['accel.linear.z'])
     text = str(info.value)
@@ -196,13 +205,13 @@ def test_message_index_that_misses_its_records_is_a_clear_error(tmp_path):
             bag.write_rows('/b', part, encode_rows('rosgraph_msgs/msg/Clock', part, {}))
     path = tmp_path / 'bag' / 'bag_0.mcap'
     with open(path, 'rb') as f:
-        summary = mcapfile.read_summary(f, path.stat().st_size)
+        summary = mcapfile.read_summary(mcapfile.BoundedFile(f, path.stat().st_size))
     channel = next(c.id for c in summary.channels.values() if c.topic == '/a')
     entry = summary.chunks[0].message_index_offsets[channel] + 9 + 2 + 4 + 16  # 2nd entry
     data = bytearray(path.read_bytes())
     data[entry + 8] += 1  # its record offset, one byte off
     path.write_bytes(bytes(data))
-    with open_bag(tmp_path / 'bag') as bag:
+    with open_bag(tmp_path / 'bag', recover=False) as bag:  # strict: damage raises
         assert bag.read_arrays('/b', [])['timestamp'].tolist() == stamps.tolist()
         with pytest.raises(RideVibrationError) as info:
             bag.read_arrays('/a', ['header.stamp'])

@@ -4,10 +4,10 @@ from ride_vibration.bag.cdr import decode_columns, deserialize, encode_rows, ser
 from ride_vibration.bag.qos import RELIABLE, SENSOR_DATA, QosProfile
 from ride_vibration.bag.reader import BagReader, BagRecoveryWarning, open_bag
 from ride_vibration.bag.recovery import RecoveryReport, recover_bag
-from ride_vibration.bag.writer import BagWriter, default_bag_name
+from ride_vibration.bag.writer import BagWriteError, BagWriter, default_bag_name
 
 __all__ = [
-    'BagReader', 'BagRecoveryWarning', 'BagWriter', 'QosProfile', 'RELIABLE', 'RecoveryReport',
-    'SENSOR_DATA', 'decode_columns', 'default_bag_name', 'deserialize', 'encode_rows',
-    'open_bag', 'recover_bag', 'serialize',
+    'BagReader', 'BagRecoveryWarning', 'BagWriteError', 'BagWriter', 'QosProfile', 'RELIABLE',
+    'RecoveryReport', 'SENSOR_DATA', 'decode_columns', 'default_bag_name', 'deserialize',
+    'encode_rows', 'open_bag', 'recover_bag', 'serialize',
 ]

@@ -1,10 +1,30 @@
 """
-MCAP records: a chunked file writer and the readers of a file's summary and data section.
+MCAP files of rosbag2 bags on the ``mcap`` library, with the fast paths it lacks.
 
-The layout follows the MCAP specification (https://mcap.dev/spec) as rosbag2's MCAP plugin
-writes it: profile ``ros2``, schemas and channels in the data section, messages in chunks
-(optionally zstd), one message index per channel and chunk, a summary with schemas, channels,
-statistics, chunk and metadata indexes and summary offsets, and a footer with the summary CRC.
+The library encodes and parses every record here (``mcap.records``: header, schemas,
+channels, chunk headers, indexes, statistics, metadata, summary offsets, footer) and walks
+files record by record (``mcap.stream_reader.StreamReader``: the summary section, a killed
+writer's file). The layout is rosbag2's (its MCAP plugin on the C++ mcap writer): profile
+``ros2``; a channel's schema and channel records inside the chunk that holds its first
+message, in each file; summary with schemas, channels, statistics, chunk indexes and
+metadata indexes, summary offsets, footer with the summary CRC.
+
+Hand-written, and why:
+
+- The message records of a chunk and their message indexes (``McapWriter.write`` and
+  ``write_batch``): ``mcap.writer.Writer.add_message`` builds a record object a message and
+  cannot take prepared records; measured here 250 k msg/s (one call a message, 256 KiB
+  chunks) against 750 k msg/s for ``write`` and 575 k msg/s for ``encode_rows`` +
+  ``write_batch``; an hour of a simulated session (10.8 M messages) would take 43 s to write
+  instead of 3 s. So ``McapWriter`` assembles chunks itself and writes every other record
+  through the library's record classes.
+- Reading chunks (``read_chunk``, ``decompress``): the library decompresses into the size a
+  chunk claims (a damaged or hostile file claims a terabyte) and makes an object a message
+  (10.8 M of them for an hour at 3 points: 30 s). Here sizes are checked against the file and
+  ``MAX_CHUNK_BYTES`` first, and messages become numpy views (``MessageRecords``) that
+  ``cdr.decode_columns`` reads in bulk.
+- ``BoundedFile``: the library reads whatever length a record claims; reads are cut at the
+  end of the file, so a claimed terabyte costs a short read, never an allocation.
 """
 
 from __future__ import annotations
@@ -12,13 +32,21 @@ from __future__ import annotations
 import array
 import dataclasses
 import functools
+import io
 import os
+import stat
 import struct
 import sys
 import zlib
 from typing import BinaryIO, Callable, Iterator
 
 import numpy as np
+from mcap.data_stream import ReadDataStream, RecordBuilder
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, McapRecord,
+                          Message, Metadata, MetadataIndex, Schema, Statistics, SummaryOffset)
+from mcap.stream_reader import StreamReader
 
 if sys.version_info >= (3, 14):
     from compression import zstd
@@ -30,88 +58,38 @@ except ImportError:
     zstandard = None
 
 MAGIC = b'\x89MCAP0\r\n'
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = (
-    0x01, 0x02, 0x03, 0x04, 0x05, 0x06)
-OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 0x07, 0x08, 0x09, 0x0A
-OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = (
-    0x0B, 0x0C, 0x0D, 0x0E, 0x0F)
 MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log and publish time
 DEFAULT_CHUNK_SIZE = 768 * 1024  # mcap C++ writer's default, as rosbag2 uses it
+#: Largest chunk that is decompressed (rosbag2 writes 768 KiB; a claim above is damage).
+MAX_CHUNK_BYTES = 256 * 2 ** 20
+_FOOTER_BYTES = 9 + 20 + 8  # footer record and magic
 
-_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+_U16, _U32 = struct.Struct('<H'), struct.Struct('<I')
 _MSG = struct.Struct('<BQHIQQ')
 _HEAD = np.dtype({'names': ['opcode', 'length', 'channel', 'log_time'],
                   'formats': ['u1', '<u8', '<u2', '<u8'], 'offsets': [0, 1, 9, 15],
                   'itemsize': MESSAGE_HEADER})  # a message record's header
 _REC = struct.Struct('<BQ')
+_PARSE_ERRORS = (McapError, struct.error, UnicodeDecodeError, ValueError, KeyError,
+                 IndexError, TypeError)
 
 
 class McapFormatError(Exception):
     """The bytes of an MCAP file do not follow the specification (message names the place)."""
 
 
-def _string(text: str) -> bytes:
-    raw = text.encode('utf-8')
-    return _U32.pack(len(raw)) + raw
+def encode(record: McapRecord) -> bytes:
+    """Return a record's bytes (the library's encoder)."""
+    builder = RecordBuilder()
+    record.write(builder)
+    return builder.end()
 
 
-def _bytes(raw: bytes) -> bytes:
-    return _U32.pack(len(raw)) + raw
+# -- writing ---------------------------------------------------------------------------------
 
 
-def _map(items: dict[str, str]) -> bytes:
-    body = b''.join(_string(k) + _string(v) for k, v in items.items())
-    return _U32.pack(len(body)) + body
-
-
-def _record(opcode: int, body: bytes) -> bytes:
-    return _REC.pack(opcode, len(body)) + body
-
-
-@dataclasses.dataclass
-class Schema:
-    """An MCAP schema record."""
-
-    id: int
-    name: str
-    encoding: str
-    data: bytes
-
-    def record(self) -> bytes:
-        """Return the record's bytes."""
-        return _record(OP_SCHEMA, _U16.pack(self.id) + _string(self.name)
-                       + _string(self.encoding) + _bytes(self.data))
-
-
-@dataclasses.dataclass
-class Channel:
-    """An MCAP channel record."""
-
-    id: int
-    schema_id: int
-    topic: str
-    message_encoding: str
-    metadata: dict[str, str]
-
-    def record(self) -> bytes:
-        """Return the record's bytes."""
-        return _record(OP_CHANNEL, _U16.pack(self.id) + _U16.pack(self.schema_id)
-                       + _string(self.topic) + _string(self.message_encoding)
-                       + _map(self.metadata))
-
-
-@dataclasses.dataclass
-class ChunkRef:
-    """Where a chunk lies in its file and what its index says about it."""
-
-    offset: int
-    length: int
-    start_time: int
-    end_time: int
-    compression: str
-    compressed_size: int
-    uncompressed_size: int
-    message_index_offsets: dict[int, int] | None = None
+class DiskWriteError(OSError):
+    """Writing to the disk failed (full, I/O error); the file ends at its last whole chunk."""
 
 
 class McapWriter:
@@ -121,7 +99,7 @@ class McapWriter:
                  chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
         """Create ``path`` (it must not exist) and write the magic and the header."""
         self.path = path
-        self._file: BinaryIO = open(path, 'xb')
+        self._file: BinaryIO = open(path, 'xb', buffering=0)  # each write whole or undone
         self._compress: Callable[[bytes], bytes] | None = None
         if compression == 'zstd':  # frames with a checksum: zstd checks it faster than a CRC
             self._compress = functools.partial(zstd.compress, options={
@@ -131,15 +109,17 @@ class McapWriter:
             raise ValueError(f'unsupported chunk compression {compression!r}')
         self.compression = compression or ''
         self.chunk_size = chunk_size
-        self.schemas: list[Schema] = []
-        self.channels: list[Channel] = []
-        self.chunk_indexes: list[bytes] = []
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self._announced: set[int] = set()  # schema and channel ids written into a chunk
+        self.chunk_indexes: list[ChunkIndex] = []
         self.channel_counts: dict[int, int] = {}
         self.message_count = 0
         self.start_time = 2 ** 64 - 1
         self.end_time = 0
         self._offset = 0
-        self._write(MAGIC + _record(OP_HEADER, _string('ros2') + _string(library)))
+        self.failed: OSError | None = None
+        self._write(MAGIC + encode(Header('ros2', library)))
         self._new_chunk()
 
     @property
@@ -153,7 +133,21 @@ class McapWriter:
         return len(self._chunk)
 
     def _write(self, data: bytes) -> None:
-        self._file.write(data)
+        """Append ``data`` whole; on an OSError cut the file back to where it was and raise."""
+        if self.failed is not None:
+            raise DiskWriteError(self.failed.errno, f'{self.path}: writing stopped earlier')
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[self._file.write(view):]
+        except OSError as err:
+            self.failed = err
+            try:
+                self._file.truncate(self._offset)
+                self._file.seek(self._offset)
+            except OSError:
+                pass
+            raise DiskWriteError(err.errno, f'{self.path}: {err.strerror}') from None
         self._offset += len(data)
 
     def _new_chunk(self) -> None:
@@ -161,28 +155,40 @@ class McapWriter:
         self._index: dict[int, array.array] = {}
         self._chunk_start = 2 ** 64 - 1
         self._chunk_end = 0
+        self._chunk_announced: list[int] = []
 
     def add_schema(self, schema: Schema) -> None:
-        """Write a schema record to the data section (before any message that uses it)."""
-        self.schemas.append(schema)
-        self._write(schema.record())
+        """Register a schema (written into the chunk of the first message that uses it)."""
+        self.schemas[schema.id] = schema
 
     def add_channel(self, channel: Channel) -> None:
-        """Write a channel record to the data section (before any message that uses it)."""
-        self.channels.append(channel)
+        """Register a channel (written into the chunk of its first message, as rosbag2 does)."""
+        self.channels[channel.id] = channel
         self.channel_counts[channel.id] = 0
-        self._write(channel.record())
+
+    def _announce(self, channel_id: int) -> None:
+        """Put the schema and channel records into the chunk before the channel's first message."""
+        channel = self.channels[channel_id]
+        if -channel.schema_id not in self._announced and channel.schema_id:
+            self._chunk += encode(self.schemas[channel.schema_id])
+            self._announced.add(-channel.schema_id)
+            self._chunk_announced.append(-channel.schema_id)
+        self._chunk += encode(channel)
+        self._announced.add(channel_id)
+        self._chunk_announced.append(channel_id)
 
     def write(self, channel_id: int, log_time: int, data: bytes,
               publish_time: int | None = None) -> None:
         """Append one message to the pending chunk; write the chunk out once it is full."""
+        if channel_id not in self._announced:
+            self._announce(channel_id)
         chunk = self._chunk
         index = self._index.get(channel_id)
         if index is None:
             index = self._index[channel_id] = array.array('Q')
         index.append(log_time)
         index.append(len(chunk))
-        chunk += _MSG.pack(OP_MESSAGE, 22 + len(data), channel_id, 0, log_time,
+        chunk += _MSG.pack(Opcode.MESSAGE, 22 + len(data), channel_id, 0, log_time,
                            log_time if publish_time is None else publish_time)
         chunk += data
         self.channel_counts[channel_id] += 1
@@ -202,7 +208,7 @@ class McapWriter:
         times = np.ascontiguousarray(log_times, dtype='<u8')
         step = MESSAGE_HEADER + size
         block = np.empty((count, step), np.uint8)
-        block[:, 0] = OP_MESSAGE
+        block[:, 0] = Opcode.MESSAGE
         block[:, 1:9].view('<u8')[:, 0] = 22 + size
         block[:, 9:11].view('<u2')[:, 0] = channel_id
         block[:, 11:15] = 0
@@ -211,6 +217,8 @@ class McapWriter:
         block[:, 31:] = rows
         done = 0
         while done < count:
+            if channel_id not in self._announced:
+                self._announce(channel_id)
             room = max(1, -(-(self.chunk_size - len(self._chunk)) // step))
             stop = min(count, done + room)
             base = len(self._chunk)
@@ -229,76 +237,85 @@ class McapWriter:
                 self.flush_chunk()
 
     def flush_chunk(self) -> None:
-        """Write the pending chunk and its message indexes to the file."""
-        if not self._chunk:
+        """Write the pending chunk and its message indexes to the file (one write)."""
+        if not self._index:
             return
         raw = bytes(self._chunk)
-        data = self._compress(raw) if self._compress else raw
-        body = (struct.pack('<QQQI', self._chunk_start, self._chunk_end, len(raw),
-                            zlib.crc32(raw)) + _string(self.compression)
-                + _U64.pack(len(data)))
-        chunk_offset = self._offset
-        self._write(_REC.pack(OP_CHUNK, len(body) + len(data)) + body)
-        self._write(data)
-        chunk_length = self._offset - chunk_offset
-        index_offsets = []
-        index_records = []
-        position = self._offset
-        for channel_id, entries in sorted(self._index.items()):
-            record = _record(OP_MESSAGE_INDEX, _U16.pack(channel_id)
-                             + _bytes(entries.tobytes()))
-            index_offsets.append(_U16.pack(channel_id) + _U64.pack(position))
-            index_records.append(record)
-            position += len(record)
-        self._write(b''.join(index_records))
-        offsets = b''.join(index_offsets)
-        self.chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack(
-            '<QQQQ', self._chunk_start, self._chunk_end, chunk_offset, chunk_length)
-            + _bytes(offsets) + _U64.pack(position - chunk_offset - chunk_length)
-            + _string(self.compression) + struct.pack('<QQ', len(data), len(raw))))
+        chunk = encode(Chunk(self.compression, self._compress(raw) if self._compress else raw,
+                             self._chunk_end, self._chunk_start, zlib.crc32(raw), len(raw)))
+        start = self._offset + len(chunk)
+        offsets, records = {}, []
+        for channel_id, entries in sorted(self._index.items()):  # the library's is per message
+            body = entries.tobytes()
+            offsets[channel_id] = start + sum(map(len, records))
+            records.append(_REC.pack(Opcode.MESSAGE_INDEX, 6 + len(body))
+                           + _U16.pack(channel_id) + _U32.pack(len(body)) + body)
+        indexes = b''.join(records)
+        try:
+            self._write(chunk + indexes)
+        except DiskWriteError:
+            self.drop_pending()
+            raise
+        self.chunk_indexes.append(ChunkIndex(
+            chunk_length=len(chunk), chunk_start_offset=start - len(chunk),
+            compression=self.compression, compressed_size=len(chunk) - 9 - 40 - len(
+                self.compression), message_end_time=self._chunk_end,
+            message_index_length=len(indexes), message_index_offsets=offsets,
+            message_start_time=self._chunk_start, uncompressed_size=len(raw)))
         self.start_time = min(self.start_time, self._chunk_start)
         self.end_time = max(self.end_time, self._chunk_end)
         self._new_chunk()
-        self._file.flush()
+
+    def drop_pending(self) -> None:
+        """Forget the pending chunk: its messages, their counts, the records it announced."""
+        self._announced.difference_update(self._chunk_announced)
+        for channel_id, entries in self._index.items():
+            self.channel_counts[channel_id] -= len(entries) // 2
+            self.message_count -= len(entries) // 2
+        self._new_chunk()
 
     def close(self, metadata: dict[str, dict[str, str]] | None = None) -> None:
         """Write the last chunk, the metadata records, the summary and the footer; close."""
-        self.flush_chunk()
-        metadata_index = []
-        for name, values in (metadata or {}).items():
-            start = self._offset
-            self._write(_record(OP_METADATA, _string(name) + _map(values)))
-            metadata_index.append(_record(OP_METADATA_INDEX, struct.pack(
-                '<QQ', start, self._offset - start) + _string(name)))
-        self._write(_record(OP_DATA_END, _U32.pack(0)))
-        summary_start = self._offset
-        groups = [(OP_SCHEMA, [s.record() for s in self.schemas]),
-                  (OP_CHANNEL, [c.record() for c in self.channels]),
-                  (OP_CHUNK_INDEX, self.chunk_indexes),
-                  (OP_METADATA_INDEX, metadata_index)]
-        counts = b''.join(_U16.pack(k) + _U64.pack(v) for k, v in sorted(
-            self.channel_counts.items()))
+        try:
+            self.flush_chunk()
+            self._close(metadata or {})
+        finally:
+            self._file.close()
+
+    def _close(self, metadata: dict[str, dict[str, str]]) -> None:
+        data = bytearray()
+        metadata_indexes = []
+        for name, values in metadata.items():
+            record = encode(Metadata(name, values))
+            metadata_indexes.append(MetadataIndex(self._offset + len(data), len(record), name))
+            data += record
+        data += encode(DataEnd(0))
+        summary_start = self._offset + len(data)
         empty = self.message_count == 0
-        statistics = _record(OP_STATISTICS, struct.pack(
-            '<QHIIIIQQ', self.message_count, len(self.schemas), len(self.channels), 0,
-            len(metadata_index), len(self.chunk_indexes), 0 if empty else self.start_time,
-            0 if empty else self.end_time) + _bytes(counts))
-        groups.append((OP_STATISTICS, [statistics]))
+        groups = [(Opcode.SCHEMA, list(self.schemas.values())),
+                  (Opcode.CHANNEL, list(self.channels.values())),
+                  (Opcode.STATISTICS, [Statistics(
+                      attachment_count=0, channel_count=len(self.channels),
+                      channel_message_counts=dict(sorted(self.channel_counts.items())),
+                      chunk_count=len(self.chunk_indexes), message_count=self.message_count,
+                      message_end_time=0 if empty else self.end_time,
+                      message_start_time=0 if empty else self.start_time,
+                      metadata_count=len(metadata_indexes),
+                      schema_count=len(self.schemas))]),
+                  (Opcode.CHUNK_INDEX, self.chunk_indexes),
+                  (Opcode.METADATA_INDEX, metadata_indexes)]
         summary = bytearray()
         offsets = bytearray()
         for opcode, records in groups:
             if records:
-                body = b''.join(records)
-                offsets += _record(OP_SUMMARY_OFFSET, struct.pack(
-                    '<BQQ', opcode, summary_start + len(summary), len(body)))
+                body = b''.join(encode(r) for r in records)
+                offsets += encode(SummaryOffset(opcode, summary_start + len(summary), len(body)))
                 summary += body
         summary_offset_start = summary_start + len(summary)
         summary += offsets
-        footer = _REC.pack(OP_FOOTER, 20) + struct.pack('<QQ', summary_start,
-                                                        summary_offset_start)
+        footer = encode(Footer(summary_start, summary_offset_start, 0))[:-4]
         crc = zlib.crc32(bytes(summary) + footer)
-        self._write(bytes(summary) + footer + _U32.pack(crc) + MAGIC)
-        self._file.close()
+        self._write(bytes(data + summary) + footer + _U32.pack(crc) + MAGIC)
 
     def abort(self) -> None:
         """Close the file without a summary (what a killed writer leaves)."""
@@ -308,75 +325,280 @@ class McapWriter:
 # -- reading ---------------------------------------------------------------------------------
 
 
-class _Cursor:
-    """Read MCAP primitives from a bytes-like object."""
+class BoundedFile:
+    """
+    A file whose reads stop at ``size``: a record's claimed length allocates nothing.
 
-    __slots__ = ('data', 'pos')
+    Not an ``io.RawIOBase``: the library would buffer it, and ``tell()`` is the place of the
+    record the stream reader has just returned.
+    """
 
-    def __init__(self, data: bytes | memoryview, pos: int = 0) -> None:
-        self.data = data
-        self.pos = pos
+    def __init__(self, f: BinaryIO, size: int) -> None:
+        """Read ``f`` (its first ``size`` bytes)."""
+        self._f, self.size, self.pos = f, size, 0
 
-    def take(self, size: int) -> bytes | memoryview:
-        end = self.pos + size
-        if end > len(self.data):
-            raise McapFormatError(f'record field runs past its record at byte {self.pos}')
-        value = self.data[self.pos:end]
-        self.pos = end
-        return value
+    def readable(self) -> bool:
+        """Return True."""
+        return True
 
-    def u16(self) -> int:
-        return _U16.unpack(self.take(2))[0]
+    def seekable(self) -> bool:
+        """Return True."""
+        return True
 
-    def u32(self) -> int:
-        return _U32.unpack(self.take(4))[0]
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        """Move to ``offset`` (from the start, the position or the end)."""
+        base = {io.SEEK_SET: 0, io.SEEK_CUR: self.pos, io.SEEK_END: self.size}[whence]
+        self.pos = max(0, base + offset)
+        return self.pos
 
-    def u64(self) -> int:
-        return _U64.unpack(self.take(8))[0]
+    def tell(self) -> int:
+        """Return the position."""
+        return self.pos
 
-    def string(self) -> str:
+    def read(self, size: int = -1) -> bytes:
+        """Return up to ``size`` bytes, never past the bound."""
+        left = max(0, self.size - self.pos)
+        size = left if size is None or size < 0 else min(size, left)
+        data = os.pread(self._f.fileno(), size, self.pos) if size else b''
+        self.pos += len(data)
+        return data
+
+
+def open_regular(path: os.PathLike | str) -> tuple[BinaryIO, int]:
+    """
+    Open a regular file for reading without blocking; return it and its size.
+
+    A FIFO, a device or a directory (a folder named ``x.mcap``) raises McapFormatError: a
+    FIFO's open does not wait for a writer (O_NONBLOCK), and nothing is read from it.
+    """
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, 'O_CLOEXEC', 0))
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(fd)
+        raise McapFormatError('not a regular file')
+    return os.fdopen(fd, 'rb'), info.st_size
+
+
+@dataclasses.dataclass
+class McapContents:
+    """
+    What an MCAP file holds, from its summary or from a scan of its records.
+
+    ``indexed``: chunks and counts come from the summary (message indexes usable);
+    ``complete``: the data section ends with a Data End or footer record; ``problem``: what
+    is wrong with the file (a scan that stopped early, a summary that could not be used);
+    ``lost``: the chunks that could not be read, each with why.
+    """
+
+    profile: str
+    library: str
+    schemas: dict[int, Schema] = dataclasses.field(default_factory=dict)
+    channels: dict[int, Channel] = dataclasses.field(default_factory=dict)
+    chunks: list[ChunkIndex] = dataclasses.field(default_factory=list)
+    loose: list[tuple[int, int, int, int]] = dataclasses.field(default_factory=list)
+    counts: dict[int, int] = dataclasses.field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = dataclasses.field(default_factory=dict)
+    indexed: bool = False
+    complete: bool = False
+    problem: str = ''
+    lost: list[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def message_count(self) -> int:
+        """Return the messages of the file's channels (summary statistics, or counted)."""
+        return sum(self.counts.values())
+
+    def time_range(self) -> tuple[int, int] | None:
+        """Return the (first, last) log time of the file's messages, None without messages."""
+        times = [(c.message_start_time, c.message_end_time) for c in self.chunks]
+        times += [(t, t) for t, *_ in self.loose]
+        if not times:
+            return None
+        return min(t for t, _ in times), max(t for _, t in times)
+
+
+def _records(stream: BinaryIO, size: int) -> Iterator[McapRecord]:
+    """Yield the records from the position of ``stream`` (the library's stream reader)."""
+    return StreamReader(stream, skip_magic=True, emit_chunks=True,
+                        record_size_limit=size).records
+
+
+def read_header(f: BoundedFile) -> Header:
+    """Check the magic and return the header record."""
+    f.seek(0)
+    head = f.read(8)
+    if not head:
+        raise McapFormatError('the file is empty')
+    if head != MAGIC:
+        raise McapFormatError('the file does not start with the MCAP magic')
+    try:
+        header = next(_records(f, f.size))
+    except (StopIteration, *_PARSE_ERRORS):
+        raise McapFormatError('the file ends inside its header record') from None
+    if not isinstance(header, Header):
+        raise McapFormatError('the first record is not an MCAP header')
+    return header
+
+
+def _check_chunk_index(ref: ChunkIndex, summary_start: int) -> str:
+    """Return what is wrong with a chunk index entry ('' if it fits the file)."""
+    if not 8 <= ref.chunk_start_offset <= summary_start - ref.chunk_length:
+        return 'its index points outside the data section'
+    if ref.uncompressed_size > MAX_CHUNK_BYTES:
+        return f'it claims {ref.uncompressed_size} bytes uncompressed'
+    if any(not ref.chunk_start_offset < at < summary_start
+           for at in ref.message_index_offsets.values()):
+        return 'its message index offsets point outside the data section'
+    return ''
+
+
+def read_summary(f: BoundedFile) -> McapContents | None:
+    """
+    Read the header, footer, summary and metadata; None if the file has no summary.
+
+    Raise McapFormatError if the file has no footer (truncated) or a summary that is broken
+    (its CRC, records or offsets). Chunk index entries that do not fit the file are left out
+    and named in ``lost``.
+    """
+    header = read_header(f)
+    footer_at = f.size - _FOOTER_BYTES
+    if footer_at < 8 + 9:
+        raise McapFormatError('the file is too short for an MCAP footer')
+    f.seek(footer_at)
+    tail = f.read(_FOOTER_BYTES)
+    if tail[-8:] != MAGIC or tail[0] != Opcode.FOOTER:
+        raise McapFormatError('the file has no MCAP footer (truncated, or its writer was '
+                              'killed)')
+    footer = Footer.read(ReadDataStream(io.BytesIO(tail[9:29])))
+    if footer.summary_start == 0:
+        return None
+    if not 8 <= footer.summary_start <= footer_at:
+        raise McapFormatError('the footer points outside the file')
+    f.seek(footer.summary_start)
+    summary = f.read(footer_at - footer.summary_start)
+    if footer.summary_crc and zlib.crc32(summary + tail[:25]) != footer.summary_crc:
+        raise McapFormatError('the summary section fails its CRC check')
+    contents = McapContents(header.profile, header.library, indexed=True, complete=True)
+    statistics = None
+    metadata_indexes = []
+    try:
+        for record in _records(io.BytesIO(summary + tail), len(summary) + len(tail)):
+            if isinstance(record, Schema):
+                contents.schemas[record.id] = record
+            elif isinstance(record, Channel):
+                contents.channels[record.id] = record
+            elif isinstance(record, ChunkIndex):
+                problem = _check_chunk_index(record, footer.summary_start)
+                if problem:
+                    contents.lost.append(f'chunk at byte {record.chunk_start_offset}: '
+                                         f'{problem}')
+                else:
+                    contents.chunks.append(record)
+            elif isinstance(record, Statistics):
+                statistics = record
+            elif isinstance(record, MetadataIndex):
+                metadata_indexes.append(record)
+    except _PARSE_ERRORS as err:
+        raise McapFormatError(f'the summary section is damaged ({_why(err)})') from None
+    has_chunks = bool(contents.chunks or contents.lost)
+    if statistics is None or (statistics.message_count and not has_chunks):
+        return None  # no counts, or messages outside chunks: the data section is scanned
+    contents.counts = dict(statistics.channel_message_counts)
+    for index in metadata_indexes:
+        if not 8 <= index.offset <= footer.summary_start - index.length:
+            raise McapFormatError('a metadata index points outside the data section')
+        f.seek(index.offset)
         try:
-            return bytes(self.take(self.u32())).decode('utf-8')
-        except UnicodeDecodeError:
-            raise McapFormatError(f'a string before byte {self.pos} is not UTF-8') from None
-
-    def blob(self) -> bytes:
-        return bytes(self.take(self.u32()))
-
-    def string_map(self) -> dict[str, str]:
-        end = self.pos + self.u32()
-        result = {}
-        while self.pos < end:
-            key = self.string()
-            result[key] = self.string()
-        return result
+            record = next(_records(f, index.length))
+        except (StopIteration, *_PARSE_ERRORS) as err:
+            raise McapFormatError(f'the metadata record at byte {index.offset} is damaged '
+                                  f'({_why(err)})') from None
+        if not isinstance(record, Metadata):
+            raise McapFormatError(f'no metadata record at byte {index.offset} where the index '
+                                  'points')
+        contents.metadata[record.name] = record.metadata
+    return contents
 
 
-def parse_schema(body: bytes) -> Schema:
-    """Parse a schema record's body."""
-    cur = _Cursor(body)
-    return Schema(cur.u16(), cur.string(), cur.string(), cur.blob())
+def _why(err: BaseException) -> str:
+    return ' '.join(str(err).split())[:120] or type(err).__name__
 
 
-def parse_channel(body: bytes) -> Channel:
-    """Parse a channel record's body."""
-    cur = _Cursor(body)
-    return Channel(cur.u16(), cur.u16(), cur.string(), cur.string(), cur.string_map())
+def scan(f: BoundedFile) -> McapContents:
+    """
+    Read a file's data section record by record, stopping at the first incomplete record.
+
+    Chunks are checked (sizes, decompressed, CRC): a chunk that a killed writer left half
+    written ends the scan there; a whole chunk that fails its checks is named in ``lost``
+    and the scan goes on. Everything else before the end is usable.
+    """
+    header = read_header(f)
+    contents = McapContents(header.profile, header.library)
+    start = f.tell()
+    records = _records(f, f.size)
+    while True:
+        try:
+            record = next(records)
+        except StopIteration:
+            contents.problem = 'the file ends without a summary'
+            return contents
+        except _PARSE_ERRORS as err:
+            contents.problem = (f'the file ends inside a record at byte {start}'
+                                if f.tell() >= f.size else
+                                f'record at byte {start} is damaged: {_why(err)}')
+            return contents
+        end = f.tell()
+        if isinstance(record, (DataEnd, Footer)):
+            contents.complete = True
+            return contents
+        if isinstance(record, Chunk):
+            _scan_chunk(contents, record, start, end)
+        elif isinstance(record, (Schema, Channel)):
+            _register(contents, record)
+        elif isinstance(record, Message):
+            contents.loose.append((record.log_time, record.channel_id, end - len(record.data),
+                                   len(record.data)))
+            contents.counts[record.channel_id] = contents.counts.get(record.channel_id, 0) + 1
+        elif isinstance(record, Metadata):
+            contents.metadata[record.name] = record.metadata
+        start = end
 
 
-def parse_metadata(body: bytes) -> tuple[str, dict[str, str]]:
-    """Parse a metadata record's body into (name, mapping)."""
-    cur = _Cursor(body)
-    return cur.string(), cur.string_map()
+def _scan_chunk(contents: McapContents, chunk: Chunk, start: int, end: int) -> None:
+    """Check a scanned chunk; add its channels, counts and place to ``contents``."""
+    try:
+        raw = decompress(chunk.data, chunk.compression, chunk.uncompressed_size,
+                         chunk.uncompressed_crc)
+        found: dict[int, int] = {}
+        for opcode, pos, length in _record_spans(raw):
+            if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                stream = ReadDataStream(io.BytesIO(raw[pos + 9:pos + 9 + length]))
+                _register(contents, (Schema if opcode == Opcode.SCHEMA else Channel).read(
+                    stream))
+            elif opcode == Opcode.MESSAGE:
+                if length < 22:
+                    raise McapFormatError(f'the message record at byte {pos} is short')
+                (channel_id,) = _U16.unpack_from(raw, pos + 9)
+                found[channel_id] = found.get(channel_id, 0) + 1
+    except (McapFormatError, *_PARSE_ERRORS) as err:
+        contents.lost.append(f'chunk at byte {start}: {_why(err)}')
+        return
+    for channel_id, count in found.items():
+        contents.counts[channel_id] = contents.counts.get(channel_id, 0) + count
+    contents.chunks.append(ChunkIndex(
+        chunk_length=end - start, chunk_start_offset=start, compression=chunk.compression,
+        compressed_size=len(chunk.data), message_end_time=chunk.message_end_time,
+        message_index_length=0, message_index_offsets={},
+        message_start_time=chunk.message_start_time,
+        uncompressed_size=chunk.uncompressed_size))
 
 
-def parse_chunk_header(body: bytes | memoryview) -> tuple[int, int, int, int, str, int, int]:
-    """Return (start, end, uncompressed size, crc, compression, data offset, data size)."""
-    cur = _Cursor(body)
-    start, end, size, crc = cur.u64(), cur.u64(), cur.u64(), cur.u32()
-    compression = cur.string()
-    data_size = cur.u64()
-    return start, end, size, crc, compression, cur.pos, data_size
+def _register(contents: McapContents, record: Schema | Channel) -> None:
+    """Add a schema or channel record (in a chunk or not) to a file's tables."""
+    if isinstance(record, Schema):
+        contents.schemas[record.id] = record
+    else:
+        contents.channels[record.id] = record
 
 
 def _unzstd(data: bytes | memoryview, size: int) -> tuple[bytes, bool]:
@@ -389,22 +611,35 @@ def _unzstd(data: bytes | memoryview, size: int) -> tuple[bytes, bool]:
                         frame.has_checksum)
         except zstandard.ZstdError:
             pass  # not one frame of ``size`` bytes, or damaged: zstd says which
-    return zstd.decompress(data), False
+    parts, left = [], size + 1  # never more than the chunk claims (and one byte to tell)
+    while data and left > 0:
+        frame = zstd.ZstdDecompressor()
+        parts.append(frame.decompress(data, max_length=left))
+        left -= len(parts[-1])
+        if not frame.eof and left > 0:
+            raise McapFormatError('a zstd chunk ends inside a frame')
+        data = frame.unused_data
+    return b''.join(parts), False
 
 
 def decompress(data: bytes | memoryview, compression: str, size: int, crc: int) -> bytes:
     """
     Return a chunk's records, checked against their size and CRC.
 
-    The CRC is not computed again for a zstd frame that zstd checked against its checksum.
+    The claimed size is checked against ``MAX_CHUNK_BYTES`` before anything is allocated, and
+    decompression stops past it. The CRC is not computed again for a zstd frame that zstd
+    checked against its checksum.
     """
+    if size > MAX_CHUNK_BYTES:
+        raise McapFormatError(f'a chunk claims {size} bytes uncompressed (more than '
+                              f'{MAX_CHUNK_BYTES // 2 ** 20} MiB)')
     checked = False
     try:
         if compression == 'zstd':
             raw, checked = _unzstd(data, size)
         elif compression == 'lz4':
             import lz4.frame
-            raw = lz4.frame.decompress(bytes(data))
+            raw = lz4.frame.LZ4FrameDecompressor().decompress(bytes(data), max_length=size + 1)
         elif compression == '':
             raw = bytes(data)
         else:
@@ -416,188 +651,6 @@ def decompress(data: bytes | memoryview, compression: str, size: int, crc: int) 
     if crc and not checked and zlib.crc32(raw) != crc:
         raise McapFormatError('a chunk fails its CRC check')
     return raw
-
-
-@dataclasses.dataclass
-class Summary:
-    """What an MCAP file's summary section says."""
-
-    schemas: dict[int, Schema]
-    channels: dict[int, Channel]
-    chunks: list[ChunkRef]
-    channel_counts: dict[int, int] | None
-    metadata_offsets: list[tuple[int, int]]
-    message_count: int | None
-
-
-def read_header(f: BinaryIO) -> tuple[str, str]:
-    """Check the magic and return the header's (profile, library)."""
-    head = f.read(8)
-    if not head:
-        raise McapFormatError('the file is empty')
-    if head != MAGIC:
-        raise McapFormatError('the file does not start with the MCAP magic')
-    opcode, length = _read_record_head(f)
-    if opcode != OP_HEADER:
-        raise McapFormatError('the first record is not an MCAP header')
-    cur = _Cursor(_read_exact(f, length))
-    return cur.string(), cur.string()
-
-
-def _read_exact(f: BinaryIO, size: int) -> bytes:
-    data = f.read(size)
-    if len(data) != size:
-        raise McapFormatError(f'the file ends inside a record (at byte {f.tell()})')
-    return data
-
-
-def _read_record_head(f: BinaryIO) -> tuple[int, int]:
-    head = f.read(9)
-    if len(head) != 9:
-        raise McapFormatError(f'the file ends inside a record (at byte {f.tell()})')
-    return _REC.unpack(head)
-
-
-def read_summary(f: BinaryIO, size: int) -> Summary | None:
-    """
-    Read the footer and summary; None if the file has no summary (data must be scanned).
-
-    Raise McapFormatError if the file has no footer (truncated) or a summary that is broken.
-    """
-    footer_at = size - 37  # footer record (29 bytes) and magic
-    if footer_at < 8 + 9:
-        raise McapFormatError('the file is too short for an MCAP footer')
-    f.seek(footer_at)
-    tail = f.read(37)
-    if tail[-8:] != MAGIC or tail[0] != OP_FOOTER:
-        raise McapFormatError('the file has no MCAP footer (truncated, or its writer was '
-                              'killed)')
-    summary_start, _, crc = struct.unpack_from('<QQI', tail, 9)
-    if summary_start == 0:
-        return None
-    if not 8 <= summary_start <= footer_at:
-        raise McapFormatError('the footer points outside the file')
-    f.seek(summary_start)
-    summary = f.read(footer_at - summary_start)
-    if crc and zlib.crc32(summary + tail[:25]) != crc:
-        raise McapFormatError('the summary section fails its CRC check')
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    chunks: list[ChunkRef] = []
-    counts = None
-    message_count = None
-    metadata_offsets = []
-    pos = 0
-    while pos < len(summary):
-        if pos + 9 > len(summary):
-            raise McapFormatError('the summary section ends inside a record')
-        opcode, length = _REC.unpack_from(summary, pos)
-        body = summary[pos + 9:pos + 9 + length]
-        if len(body) != length:
-            raise McapFormatError('the summary section ends inside a record')
-        pos += 9 + length
-        if opcode == OP_SCHEMA:
-            schema = parse_schema(body)
-            schemas[schema.id] = schema
-        elif opcode == OP_CHANNEL:
-            channel = parse_channel(body)
-            channels[channel.id] = channel
-        elif opcode == OP_CHUNK_INDEX:
-            cur = _Cursor(body)
-            start, end, offset, clen = cur.u64(), cur.u64(), cur.u64(), cur.u64()
-            entries = cur.take(cur.u32())
-            index = {cid: off for cid, off in struct.iter_unpack('<HQ', entries)}
-            cur.u64()
-            compression = cur.string()
-            chunks.append(ChunkRef(offset, clen, start, end, compression, cur.u64(), cur.u64(),
-                                   index))
-        elif opcode == OP_STATISTICS:
-            cur = _Cursor(body)
-            message_count = cur.u64()
-            cur.take(2 + 4 + 4 + 4 + 4 + 8 + 8)
-            counts = {cid: n for cid, n in struct.iter_unpack('<HQ', cur.take(cur.u32()))}
-        elif opcode == OP_METADATA_INDEX:
-            cur = _Cursor(body)
-            metadata_offsets.append((cur.u64(), cur.u64()))
-    return Summary(schemas, channels, chunks, counts, metadata_offsets, message_count)
-
-
-@dataclasses.dataclass
-class ScanResult:
-    """What a linear scan of a file's data section found."""
-
-    schemas: dict[int, Schema]
-    channels: dict[int, Channel]
-    chunks: list[ChunkRef]
-    loose: list[tuple[int, int, int, int]]  # messages outside chunks: (time, channel, pos, len)
-    metadata: list[tuple[str, dict[str, str]]]
-    counts: dict[int, int]
-    complete: bool  # the data section ended with a Data End or footer record
-    good_bytes: int  # the offset up to which records were whole
-    problem: str
-
-
-def scan(f: BinaryIO, size: int) -> ScanResult:
-    """
-    Read a file's data section record by record, stopping at the first incomplete record.
-
-    Chunks are checked (decompressed, size and CRC): a chunk that a killed writer left half
-    written ends the scan there; everything before it is usable.
-    """
-    read_header(f)
-    result = ScanResult({}, {}, [], [], [], {}, False, f.tell(), '')
-    while True:
-        pos = f.tell()
-        head = f.read(9)
-        if len(head) < 9:
-            result.problem = 'the file ends without a summary' if not head else (
-                f'the file ends inside a record at byte {pos}')
-            return result
-        opcode, length = _REC.unpack(head)
-        if opcode in (OP_DATA_END, OP_FOOTER):
-            result.complete = True
-            result.good_bytes = pos
-            return result
-        if pos + 9 + length > size:
-            result.problem = f'the file ends inside a record at byte {pos}'
-            return result
-        body = f.read(length)
-        try:
-            if opcode in (OP_SCHEMA, OP_CHANNEL):
-                _register(result, opcode, body)
-            elif opcode == OP_CHUNK:
-                start, end, usize, crc, compression, data_at, data_size = (
-                    parse_chunk_header(body))
-                raw = decompress(memoryview(body)[data_at:data_at + data_size], compression,
-                                 usize, crc)
-                for op, rec_body in iter_records(raw):
-                    if op == OP_MESSAGE:
-                        channel_id = _U16.unpack_from(rec_body)[0]
-                        result.counts[channel_id] = result.counts.get(channel_id, 0) + 1
-                    elif op in (OP_SCHEMA, OP_CHANNEL):
-                        _register(result, op, rec_body)
-                result.chunks.append(ChunkRef(pos, 9 + length, start, end, compression,
-                                              data_size, usize))
-            elif opcode == OP_MESSAGE:
-                channel_id, _, log_time = struct.unpack_from('<HIQ', body)
-                result.loose.append((log_time, channel_id, pos + 9 + 22, length - 22))
-                result.counts[channel_id] = result.counts.get(channel_id, 0) + 1
-            elif opcode == OP_METADATA:
-                result.metadata.append(parse_metadata(body))
-        except (McapFormatError, struct.error) as err:
-            result.problem = f'record at byte {pos} is damaged: {err}'
-            return result
-        result.good_bytes = pos + 9 + length
-
-
-def _register(result: ScanResult, opcode: int, body: bytes | memoryview) -> None:
-    """Add a schema or channel record (in a chunk or not) to a scan's tables."""
-    if opcode == OP_SCHEMA:
-        schema = parse_schema(body)
-        result.schemas[schema.id] = schema
-    else:
-        channel = parse_channel(body)
-        result.channels[channel.id] = channel
 
 
 def _record_spans(raw: bytes) -> Iterator[tuple[int, int, int]]:
@@ -613,11 +666,12 @@ def _record_spans(raw: bytes) -> Iterator[tuple[int, int, int]]:
         pos += 9 + length
 
 
-def iter_records(raw: bytes) -> Iterator[tuple[int, memoryview]]:
-    """Yield (opcode, body) of each record in a chunk's records."""
-    view = memoryview(raw)
+def iter_messages(raw: bytes) -> Iterator[Message]:
+    """Yield the message records of a chunk's records (the library's parser)."""
     for opcode, pos, length in _record_spans(raw):
-        yield opcode, view[pos + 9:pos + 9 + length]
+        if opcode == Opcode.MESSAGE:
+            yield Message.read(ReadDataStream(io.BytesIO(raw[pos + 9:pos + 9 + length])),
+                               length)
 
 
 @dataclasses.dataclass
@@ -666,7 +720,7 @@ class MessageRecords:
         return MessageRecords(self.channel[keep], self.log_time[keep], start, size)
 
 
-def _records(heads: np.ndarray, positions: np.ndarray) -> MessageRecords:
+def _heads(heads: np.ndarray, positions: np.ndarray) -> MessageRecords:
     """Return the records at ``positions`` whose headers (``_HEAD``) are ``heads``."""
     return MessageRecords(heads['channel'], heads['log_time'].astype(np.int64),
                           positions + MESSAGE_HEADER, heads['length'].astype(np.int64) - 22)
@@ -682,10 +736,10 @@ def uniform_messages(raw: bytes) -> MessageRecords | None:
         return None
     opcode, length = _REC.unpack_from(raw)
     step = 9 + length
-    if opcode != OP_MESSAGE or length < 22 or len(raw) % step:
+    if opcode != Opcode.MESSAGE or length < 22 or len(raw) % step:
         return None
     heads = np.ndarray(len(raw) // step, _HEAD, raw, 0, (step,))
-    if np.any(heads['opcode'] != OP_MESSAGE) or np.any(heads['length'] != length):
+    if np.any(heads['opcode'] != Opcode.MESSAGE) or np.any(heads['length'] != length):
         return None
     return MessageRecords(heads['channel'], heads['log_time'].astype(np.int64),
                           range(MESSAGE_HEADER, len(raw), step), length - 22)
@@ -703,8 +757,8 @@ def indexed_messages(raw: bytes, positions: np.ndarray, channel_id: int) -> Mess
         raise McapFormatError('a message index points outside its chunk')
     heads = np.ndarray(max(len(raw) - MESSAGE_HEADER + 1, 0), f'V{MESSAGE_HEADER}', raw, 0,
                        (1,))[positions].view(_HEAD)  # gathering void items is the fast copy
-    records = _records(heads, positions)
-    if np.any(heads['opcode'] != OP_MESSAGE) or np.any(records.channel != channel_id) \
+    records = _heads(heads, positions)
+    if np.any(heads['opcode'] != Opcode.MESSAGE) or np.any(records.channel != channel_id) \
             or np.any(records.size < 0) or np.any(records.start + records.size > len(raw)):
         raise McapFormatError(f'the message index of channel {channel_id} does not point at '
                               'its messages')
@@ -736,7 +790,7 @@ def chunk_messages(raw: bytes) -> MessageRecords:
     rows = []
     unpack = _MSG.unpack_from
     for opcode, pos, length in _record_spans(raw):
-        if opcode == OP_MESSAGE:
+        if opcode == Opcode.MESSAGE:
             if length < 22:
                 raise McapFormatError(f'the message record at byte {pos} of a chunk is short')
             _, _, channel_id, _, log_time, _ = unpack(raw, pos)
@@ -745,46 +799,38 @@ def chunk_messages(raw: bytes) -> MessageRecords:
     return MessageRecords(table[:, 0], table[:, 1], table[:, 2], table[:, 3])
 
 
-def read_chunk(f: BinaryIO, ref: ChunkRef) -> bytes:
+def read_chunk(f: BinaryIO, ref: ChunkIndex) -> bytes:
     """Return the decompressed records of a chunk (positioned reads: safe from threads)."""
-    data = os.pread(f.fileno(), max(ref.length, 9), ref.offset)
-    if len(data) < 9:
-        raise McapFormatError(f'the file ends inside a record (at byte {ref.offset})')
-    opcode, length = _REC.unpack_from(data)
-    if opcode != OP_CHUNK:
-        raise McapFormatError(f'no chunk at byte {ref.offset} where the index points')
-    if len(data) != 9 + length:
-        data = os.pread(f.fileno(), 9 + length, ref.offset)
-        if len(data) != 9 + length:
-            raise McapFormatError(f'the file ends inside a record (at byte {ref.offset})')
-    body = memoryview(data)[9:]
-    _, _, size, crc, compression, data_at, data_size = parse_chunk_header(body)
-    return decompress(body[data_at:data_at + data_size], compression, size, crc)
+    data = os.pread(f.fileno(), ref.chunk_length, ref.chunk_start_offset)
+    if len(data) < 9 + 40 or data[0] != Opcode.CHUNK:
+        raise McapFormatError(f'no chunk at byte {ref.chunk_start_offset} where the index '
+                              'points')
+    (length,) = struct.unpack_from('<Q', data, 1)
+    if 9 + length > len(data):
+        raise McapFormatError(f'the chunk at byte {ref.chunk_start_offset} is longer than its '
+                              'index says')
+    try:
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(data)[9:9 + length])))
+    except _PARSE_ERRORS as err:
+        raise McapFormatError(f'the chunk header is damaged ({_why(err)})') from None
+    return decompress(chunk.data, chunk.compression, chunk.uncompressed_size,
+                      chunk.uncompressed_crc)
 
 
-def read_message_index(f: BinaryIO, offset: int) -> np.ndarray:
+def read_message_index(f: BinaryIO, offset: int, size: int) -> np.ndarray:
     """
     Return the (log time, record offset) pairs of a message index record as uint64 (N, 2).
 
-    Positioned reads: safe from threads.
+    The record's claimed length is checked against the file's ``size``; positioned reads:
+    safe from threads.
     """
-    head = os.pread(f.fileno(), 9, offset)
-    if len(head) != 9 or head[0] != OP_MESSAGE_INDEX:
+    head = os.pread(f.fileno(), 15, offset)
+    if len(head) != 15 or head[0] != Opcode.MESSAGE_INDEX:
         raise McapFormatError(f'no message index at byte {offset} where the index points')
-    (length,) = _U64.unpack_from(head, 1)
-    body = os.pread(f.fileno(), length, offset + 9)
-    if len(body) != length:
-        raise McapFormatError(f'the file ends inside a record (at byte {offset})')
-    (size,) = _U32.unpack_from(body, 2)
-    if 6 + size > len(body) or size % 16:
+    length, _, entries = struct.unpack_from('<QHI', head, 1)
+    if offset + 9 + length > size or 6 + entries > length or entries % 16:
         raise McapFormatError(f'the message index at byte {offset} is damaged')
-    return np.frombuffer(body, '<u8', size // 8, 6).reshape(-1, 2)
-
-
-def read_metadata_record(f: BinaryIO, offset: int) -> tuple[str, dict[str, str]]:
-    """Return (name, mapping) of the metadata record at ``offset``."""
-    f.seek(offset)
-    opcode, length = _read_record_head(f)
-    if opcode != OP_METADATA:
-        raise McapFormatError(f'no metadata record at byte {offset} where the index points')
-    return parse_metadata(_read_exact(f, length))
+    body = os.pread(f.fileno(), entries, offset + 15)
+    if len(body) != entries:
+        raise McapFormatError(f'the file ends inside a record (at byte {offset})')
+    return np.frombuffer(body, '<u8').reshape(-1, 2)

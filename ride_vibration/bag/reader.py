@@ -9,8 +9,12 @@ with the bag raise ``RideVibrationError`` with one line that names the file and 
 
 A bag whose writer was killed (no ``metadata.yaml``, files without MCAP footer) is read by a
 streaming scan of its files: every chunk that reached the disk whole is read, and a
-``BagRecoveryWarning`` says so. ``recover_bag`` (ride_vibration.bag.recovery) repairs such a
-bag in place for other tools.
+``BagRecoveryWarning`` says so. A damaged chunk (CRC, sizes, compression) costs that chunk
+only: the rest is read and ``report.lost`` names what was lost (a message index that misses
+its records costs nothing: the chunk is read record by record). ``open_bag(path,
+recover=False)`` raises on any of these instead. ``recover_bag`` (ride_vibration.bag.recovery)
+repairs such a bag in place for other tools. Paths that are not regular files (a FIFO, a
+folder named ``x.mcap``) are refused without being read.
 """
 
 from __future__ import annotations
@@ -28,9 +32,11 @@ from types import TracebackType
 from typing import Any, BinaryIO, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
+from mcap.records import Channel, ChunkIndex, Schema
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from ride_vibration import safe_yaml
 from ride_vibration.bag import cdr, mcapfile, metadata
 from ride_vibration.bag.metadata import BagMetadata, TopicInfo
 from ride_vibration.bag.qos import parse_qos
@@ -43,27 +49,36 @@ class BagRecoveryWarning(UserWarning):
     """A bag was incomplete (its writer died) and was read by a streaming scan."""
 
 
+def warn(text: str) -> None:
+    """Issue a ``BagRecoveryWarning`` that prints as one line (no Python source line)."""
+    warnings.warn_explicit(text, BagRecoveryWarning, 'ride_vibration.bag', 0)
+
+
 @dataclasses.dataclass
 class ReadReport:
-    """What reading a bag found beyond its messages: recoveries, skipped topics, mismatches."""
+    """
+    What reading a bag found beyond its messages.
+
+    ``recovered_files``: files read by a scan (writer killed); ``lost``: chunks that could not
+    be read, each named with its file, place and why; ``skipped_topics``: topics that cannot
+    be decoded; ``problems``: disagreements between metadata.yaml and the files.
+    """
 
     recovered_files: list[str] = dataclasses.field(default_factory=list)
     skipped_topics: dict[str, str] = dataclasses.field(default_factory=dict)
     problems: list[str] = dataclasses.field(default_factory=list)
+    lost: list[str] = dataclasses.field(default_factory=list)
+    lost_chunks: set[tuple[str, int]] = dataclasses.field(default_factory=set)
 
 
 @dataclasses.dataclass
-class _File:
+class StorageFile:
+    """One opened storage file of a bag: its path, handle, size and what it holds."""
+
     path: pathlib.Path
     handle: BinaryIO
-    schemas: dict[int, mcapfile.Schema]
-    channels: dict[int, mcapfile.Channel]
-    chunks: list[mcapfile.ChunkRef]
-    loose: list[tuple[int, int, int, int]]
-    counts: dict[int, int]
-    metadata: dict[str, str]
-    complete: bool
-    problem: str = ''
+    size: int
+    contents: mcapfile.McapContents
 
 
 class _Columns:
@@ -77,7 +92,7 @@ class _Columns:
         self.times: list[np.ndarray] = []
         self.parts: dict[str, list[np.ndarray]] = {name: [] for name in fields}
 
-    def decode(self, f: _File, buf: np.ndarray, starts: np.ndarray | range,
+    def decode(self, f: StorageFile, buf: np.ndarray, starts: np.ndarray | range,
                sizes: np.ndarray | int) -> dict[str, np.ndarray]:
         """Return the fields of the messages at ``starts`` in ``buf``, of lengths ``sizes``."""
         try:
@@ -123,57 +138,47 @@ def _natural_key(path: pathlib.Path) -> tuple[Any, ...]:
     return tuple(int(part) if part.isdigit() else part for part in re.split(r'(\d+)', path.name))
 
 
-def _open_file(path: pathlib.Path, recover: bool, report: ReadReport) -> _File:
+def _open_file(path: pathlib.Path, recover: bool, report: ReadReport) -> StorageFile:
     try:
-        handle = open(path, 'rb')
-        size = os.fstat(handle.fileno()).st_size
+        handle, size = mcapfile.open_regular(path)
     except FileNotFoundError:
         raise RideVibrationError(f'{path}: storage file listed in metadata.yaml is missing') \
             from None
+    except mcapfile.McapFormatError as err:
+        raise RideVibrationError(f'{path}: {err}') from None
     except OSError as err:
         raise RideVibrationError(f'{path}: cannot open ({err.strerror})') from None
     try:
+        bounded = mcapfile.BoundedFile(handle, size)
         try:
-            profile, _ = mcapfile.read_header(handle)
+            header = mcapfile.read_header(bounded)
         except mcapfile.McapFormatError as err:
             raise RideVibrationError(f'{path}: not an MCAP file ({err})') from None
-        if profile != 'ros2':
-            raise RideVibrationError(f'{path}: MCAP profile is {profile!r}, not ros2')
+        if header.profile != 'ros2':
+            raise RideVibrationError(f'{path}: MCAP profile is {header.profile!r}, not ros2')
         try:
-            summary = mcapfile.read_summary(handle, size)
+            contents = mcapfile.read_summary(bounded)
             problem = ''
         except mcapfile.McapFormatError as err:
-            summary, problem = None, str(err)
+            contents, problem = None, str(err)
             if not recover:
                 raise RideVibrationError(f'{path}: {err}') from None
-        if summary is not None and summary.channel_counts is not None and (
-                summary.chunks or summary.message_count == 0):
-            meta = {}
-            for offset, _ in summary.metadata_offsets:
-                name, values = mcapfile.read_metadata_record(handle, offset)
-                if name == 'rosbag2':
-                    meta = values
-            return _File(path, handle, summary.schemas, summary.channels, summary.chunks, [],
-                         summary.channel_counts, meta, True)
-        handle.seek(0)
-        found = mcapfile.scan(handle, size)
-        if problem or not found.complete:
-            problem = problem or found.problem
-            if found.problem and found.problem != problem:
-                problem = f'{problem}; {found.problem}'
-            report.recovered_files.append(path.name)
-            warnings.warn(f'{path}: {problem}; read {len(found.chunks)} complete chunk(s) by a '
-                          'streaming scan (ride_vibration.bag.recover_bag repairs the bag)',
-                          BagRecoveryWarning, stacklevel=3)
-        meta = {}
-        for name, values in found.metadata:
-            if name == 'rosbag2':
-                meta = values
-        return _File(path, handle, found.schemas, found.channels, found.chunks, found.loose,
-                     found.counts, meta, found.complete, problem)
-    except mcapfile.McapFormatError as err:
-        handle.close()
-        raise RideVibrationError(f'{path}: {err}') from None
+        if contents is None:
+            contents = mcapfile.scan(bounded)
+            if problem or not contents.complete:
+                if contents.problem and contents.problem != problem:
+                    problem = f'{problem}; {contents.problem}' if problem else contents.problem
+                report.recovered_files.append(path.name)
+                warn(f'{path}: {problem}; read {len(contents.chunks)} complete chunk(s) by a '
+                     'streaming scan (ride_vibration.bag.recover_bag repairs the bag)')
+            contents.problem = problem
+        if contents.lost:
+            if not recover:
+                raise RideVibrationError(f'{path}: {contents.lost[0]}')
+            report.lost += [f'{path.name}: {lost}' for lost in contents.lost]
+            warn(f'{path}: {len(contents.lost)} damaged chunk(s) not read ({contents.lost[0]}'
+                 f'{"; ..." if len(contents.lost) > 1 else ""})')
+        return StorageFile(path, handle, size, contents)
     except BaseException:
         handle.close()
         raise
@@ -182,10 +187,11 @@ def _open_file(path: pathlib.Path, recover: bool, report: ReadReport) -> _File:
 class BagReader:
     """A rosbag2 MCAP bag opened for reading; use ``open_bag`` to make one."""
 
-    def __init__(self, path: pathlib.Path, files: list[_File], meta: BagMetadata | None,
-                 report: ReadReport) -> None:
-        """Index the opened files (use ``open_bag``)."""
+    def __init__(self, path: pathlib.Path, files: list[StorageFile], meta: BagMetadata | None,
+                 report: ReadReport, strict: bool = False) -> None:
+        """Index the opened files (use ``open_bag``); ``strict``: damage raises."""
         self.path = path
+        self.strict = strict
         self.metadata = meta
         self.report = report
         self._files = files
@@ -195,8 +201,8 @@ class BagReader:
         self.topics: dict[str, TopicInfo] = {}
         described = {t.name: t for t in meta.topics} if meta else {}
         for index, f in enumerate(files):
-            for channel in f.channels.values():
-                schema = f.schemas.get(channel.schema_id)
+            for channel in f.contents.channels.values():
+                schema = f.contents.schemas.get(channel.schema_id)
                 msgtype = schema.name if schema else ''
                 self._channel_topic[(index, channel.id)] = channel.topic
                 info = self.topics.get(channel.topic)
@@ -208,13 +214,14 @@ class BagReader:
                         channel.message_encoding,
                         channel.metadata.get('topic_type_hash', '')
                         or (known.type_hash if known else ''))
-                info.count += f.counts.get(channel.id, 0)
+                info.count += f.contents.counts.get(channel.id, 0)
                 if schema is not None and msgtype not in self._stores:
                     self._stores[msgtype] = self._store_for(schema, channel)
         for name, known in described.items():
             if name not in self.topics:
                 self.topics[name] = dataclasses.replace(known, count=0)
-            elif not report.recovered_files and known.count != self.topics[name].count:
+            elif not (report.recovered_files or report.lost) \
+                    and known.count != self.topics[name].count:
                 report.problems.append(f'{name}: metadata.yaml says {known.count} messages, '
                                        f'the files hold {self.topics[name].count}')
         for name, info in self.topics.items():
@@ -225,8 +232,7 @@ class BagReader:
                 report.skipped_topics.setdefault(
                     name, f'type {info.msgtype or "?"} is unknown and its schema gives no '
                     'usable definition')
-        times = [(c.start_time, c.end_time) for f in files for c in f.chunks]
-        times += [(t, t) for f in files for t, *_ in f.loose]
+        times = [r for r in (f.contents.time_range() for f in files) if r is not None]
         self.message_count = sum(info.count for info in self.topics.values())
         if times:
             self.start_ns = min(t for t, _ in times)
@@ -237,13 +243,13 @@ class BagReader:
             self.start_ns = self.end_ns = 0
 
     @staticmethod
-    def _channel_qos(channel: mcapfile.Channel) -> list:
+    def _channel_qos(channel: Channel) -> list:
         try:
             return parse_qos(channel.metadata.get('offered_qos_profiles', ''))
         except RideVibrationError:
             return []
 
-    def _store_for(self, schema: mcapfile.Schema, channel: mcapfile.Channel) -> Typestore | None:
+    def _store_for(self, schema: Schema, channel: Channel) -> Typestore | None:
         name = schema.name
         digest = channel.metadata.get('topic_type_hash', '')
         if name in self.typestore.types:
@@ -265,6 +271,11 @@ class BagReader:
         except Exception:  # rosbags raises several kinds for a definition it cannot parse
             return None
         return store if name in store.types else None
+
+    @property
+    def files(self) -> list[StorageFile]:
+        """Return the bag's opened storage files, in order."""
+        return list(self._files)
 
     # -- time ------------------------------------------------------------------------------
 
@@ -290,11 +301,23 @@ class BagReader:
                                      f'(it has {sorted(self.topics)})')
         return wanted
 
-    def _chunk(self, f: _File, ref: mcapfile.ChunkRef) -> bytes:
+    def _damaged(self, f: StorageFile, ref: ChunkIndex, err: Exception) -> None:
+        """Raise (strict) or name the loss of a chunk in ``report.lost`` and warn once."""
+        text = f'{f.path}: chunk at byte {ref.chunk_start_offset}: {err}'
+        if self.strict:
+            raise RideVibrationError(text) from None
+        self.report.lost.append(f'{f.path.name}: chunk at byte {ref.chunk_start_offset} '
+                                f'({ref.message_start_time}..{ref.message_end_time} ns): {err}')
+        self.report.lost_chunks.add((f.path.name, ref.chunk_start_offset))
+        warn(f'{text}; the chunk is not read, the rest of the bag is')
+
+    def _chunk(self, f: StorageFile, ref: ChunkIndex) -> bytes | None:
+        """Return a chunk's records, None if it is damaged (and not strict)."""
         try:
             return mcapfile.read_chunk(f.handle, ref)
         except mcapfile.McapFormatError as err:
-            raise RideVibrationError(f'{f.path}: chunk at byte {ref.offset}: {err}') from None
+            self._damaged(f, ref, err)
+            return None
 
     def raw_messages(self, topics: Iterable[str] | None = None
                      ) -> Iterator[tuple[str, int, bytes]]:
@@ -306,11 +329,11 @@ class BagReader:
                    if i == index and name in wanted}
             if not ids:
                 continue
-            for ref in f.chunks:
-                if ref.message_index_offsets is None or ids & set(ref.message_index_offsets):
-                    blocks.append((ref.start_time, index, ref, ids))
-            if f.loose:
-                blocks.append((min(t for t, *_ in f.loose), index, None, ids))
+            for ref in f.contents.chunks:
+                if not f.contents.indexed or ids & set(ref.message_index_offsets):
+                    blocks.append((ref.message_start_time, index, ref, ids))
+            if f.contents.loose:
+                blocks.append((min(t for t, *_ in f.contents.loose), index, None, ids))
         blocks.sort(key=lambda b: (b[0], b[1]))
         heap: list[tuple[int, int, str, bytes]] = []
         serial = 0
@@ -320,19 +343,20 @@ class BagReader:
                 yield topic, t, data
             f = self._files[index]
             if ref is None:
-                for t, cid, pos, length in f.loose:
+                for t, cid, pos, length in f.contents.loose:
                     if cid in ids:
-                        f.handle.seek(pos)
                         heapq.heappush(heap, (t, serial, self._channel_topic[(index, cid)],
-                                              f.handle.read(length)))
+                                              os.pread(f.handle.fileno(), length, pos)))
                         serial += 1
                 continue
             raw = self._chunk(f, ref)
+            if raw is None:
+                continue
             try:
                 records = mcapfile.chunk_messages(raw).select(list(ids))
             except mcapfile.McapFormatError as err:
-                raise RideVibrationError(f'{f.path}: chunk at byte {ref.offset}: {err}') \
-                    from None
+                self._damaged(f, ref, err)
+                continue
             sizes = np.broadcast_to(records.size, records.log_time.shape)
             for cid, t, pos, length in zip(records.channel.tolist(), records.log_time.tolist(),
                                            records.starts().tolist(), sizes.tolist()):
@@ -402,7 +426,7 @@ class BagReader:
                 if i == index and name in columns:
                     ids.setdefault(name, []).append(cid)
             channels = [cid for topic_ids in ids.values() for cid in topic_ids]
-            refs = [ref for ref in f.chunks if ref.message_index_offsets is None
+            refs = [ref for ref in f.contents.chunks if not f.contents.indexed
                     or any(c in ref.message_index_offsets for c in channels)]
             plan.append((f, ids, refs if channels else []))
         total, done = max(1, sum(len(refs) for _, _, refs in plan)), 0
@@ -416,14 +440,13 @@ class BagReader:
                 if progress:
                     progress(done / total)
             for topic, topic_ids in ids.items():
-                loose = [(t, pos, n) for t, cid, pos, n in f.loose if cid in topic_ids]
+                loose = [(t, pos, n) for t, cid, pos, n in f.contents.loose if cid in topic_ids]
                 if loose:
                     data = bytearray()
                     offsets = []
                     for _, pos, length in loose:
-                        f.handle.seek(pos)
                         offsets.append(len(data))
-                        data += f.handle.read(length)
+                        data += os.pread(f.handle.fileno(), length, pos)
                     columns[topic].add(np.array([t for t, _, _ in loose], np.int64),
                                        columns[topic].decode(
                                            f, np.frombuffer(bytes(data), np.uint8),
@@ -431,35 +454,53 @@ class BagReader:
                                            np.array([n for _, _, n in loose], np.int64)))
         return {topic: parts.result() for topic, parts in columns.items()}
 
-    def _decode_chunk(self, f: _File, ids: dict[str, list[int]], columns: dict[str, _Columns],
-                      ref: mcapfile.ChunkRef
+    def _decode_chunk(self, f: StorageFile, ids: dict[str, list[int]],
+                      columns: dict[str, _Columns], ref: ChunkIndex
                       ) -> list[tuple[str, np.ndarray, dict[str, np.ndarray]]]:
         """
         Return (topic, log times, fields) of each topic's messages in a chunk.
 
         A chunk of messages of one length is parsed vectorized; another through the message
-        indexes of the topics' channels where the file has them, else record by record.
+        indexes of the topics' channels where the file has them, else (or where an index
+        misses its records) record by record.
         """
         raw = self._chunk(f, ref)
-        offsets = ref.message_index_offsets
+        if raw is None:
+            return []
         try:
             records = mcapfile.uniform_messages(raw)
-            if records is None and offsets is None:
+            if records is None and f.contents.indexed:
+                try:
+                    chosen = self._indexed(f, ref, raw, ids)
+                except mcapfile.McapFormatError as err:
+                    if self.strict:
+                        raise
+                    warn(f'{f.path}: chunk at byte {ref.chunk_start_offset}: {err}; read '
+                         'record by record')
+                    records = mcapfile.chunk_messages(raw)
+            elif records is None:
                 records = mcapfile.chunk_messages(raw)
             if records is not None:
                 chosen = {topic: records.select(topic_ids) for topic, topic_ids in ids.items()}
-            else:
-                chosen = {}
-                for topic, topic_ids in ids.items():
-                    parts = [mcapfile.indexed_messages(raw, mcapfile.read_message_index(
-                        f.handle, offsets[c])[:, 1], c) for c in topic_ids if c in offsets]
-                    if parts:
-                        chosen[topic] = mcapfile.join_messages(parts)
         except mcapfile.McapFormatError as err:
-            raise RideVibrationError(f'{f.path}: chunk at byte {ref.offset}: {err}') from None
+            self._damaged(f, ref, err)
+            return []
         buf = np.frombuffer(raw, np.uint8)
         return [(topic, mine.log_time, columns[topic].decode(f, buf, mine.start, mine.size))
                 for topic, mine in chosen.items() if len(mine)]
+
+    @staticmethod
+    def _indexed(f: StorageFile, ref: ChunkIndex, raw: bytes, ids: dict[str, list[int]]
+                 ) -> dict[str, mcapfile.MessageRecords]:
+        """Return each topic's records of a chunk found through its message indexes."""
+        offsets = ref.message_index_offsets
+        chosen = {}
+        for topic, topic_ids in ids.items():
+            parts = [mcapfile.indexed_messages(raw, mcapfile.read_message_index(
+                f.handle, offsets[c], f.size)[:, 1], c) for c in topic_ids if c in offsets]
+            if parts:
+                chosen[topic] = mcapfile.join_messages(parts)
+        return chosen
 
     # -- life cycle ------------------------------------------------------------------------
 
@@ -491,11 +532,7 @@ def bag_files(path: pathlib.Path) -> tuple[list[pathlib.Path], BagMetadata | Non
         if not files:
             raise RideVibrationError(f'{path}: not a bag (no metadata.yaml and no .mcap file)')
         return files, None
-    try:
-        text = meta_path.read_text(encoding='utf-8')
-    except (OSError, UnicodeDecodeError) as err:
-        raise RideVibrationError(f'{meta_path}: cannot read ({err})') from None
-    meta = metadata.parse(text, str(meta_path))
+    meta = metadata.parse(safe_yaml.read_text(meta_path), str(meta_path))
     if meta.storage_identifier != 'mcap':
         raise RideVibrationError(f'{meta_path}: storage is {meta.storage_identifier!r}; only mcap '
                                  'bags are read (ros2 bag convert makes one)')
@@ -525,11 +562,11 @@ def open_bag(path: os.PathLike | str, recover: bool = True) -> BagReader:
         raise RideVibrationError(f'{path}: no such bag')
     files, meta = bag_files(path)
     report = ReadReport()
-    opened: list[_File] = []
+    opened: list[StorageFile] = []
     try:
         for file_path in files:
             opened.append(_open_file(file_path, recover, report))
-        return BagReader(path, opened, meta, report)
+        return BagReader(path, opened, meta, report, strict=not recover)
     except BaseException:
         for f in opened:
             f.handle.close()

@@ -1,5 +1,5 @@
 """
-Repair a bag whose writer was killed, so that every tool can read it again.
+Repair a bag whose writer was killed or whose files are damaged, so every tool reads it again.
 
 A recorder killed with SIGKILL (or a crash, or a power cut) leaves MCAP files without summary
 and footer, and no ``metadata.yaml``: ``ros2 bag info`` and most readers refuse such a bag.
@@ -9,10 +9,12 @@ Everything up to the last chunk that reached the disk is still there. To get it 
     report = recover_bag('rosbag2_2025_01_01-12_00_00')
     print(report.messages, 'messages recovered in', report.repaired_files)
 
-``recover_bag`` rewrites each damaged file in place (whole chunks only: the chunk that was
-being filled when the writer died is lost, at most one chunk, 768 KiB, per file) and writes
-``metadata.yaml``; complete files are left as they are. ``open_bag`` reads such a bag without
-repairing it (with a ``BagRecoveryWarning``).
+``recover_bag`` rewrites each cut-short or damaged file in place (whole chunks only: the chunk
+that was being filled when the writer died is lost, at most one chunk per file, and so is a
+chunk that fails its CRC) and writes ``metadata.yaml``; sound files are left as they are.
+``report.lost`` names every chunk given up. The repaired bag is read back whole before
+``recover_bag`` returns: a bag it could not make readable raises. ``open_bag`` reads such a
+bag without repairing it (with a ``BagRecoveryWarning``).
 """
 
 from __future__ import annotations
@@ -20,15 +22,13 @@ from __future__ import annotations
 import dataclasses
 import os
 import pathlib
-import struct
 import warnings
 
 from ride_vibration.bag import mcapfile, metadata
-from ride_vibration.bag.reader import BagRecoveryWarning, bag_files, open_bag
-from ride_vibration.bag.writer import LIBRARY
+from ride_vibration.bag.reader import (BagReader, BagRecoveryWarning, StorageFile, bag_files,
+                                       open_bag)
+from ride_vibration.bag.writer import LIBRARY, RESERVE_NAME
 from ride_vibration.errors import RideVibrationError
-
-_MESSAGE = struct.Struct('<HIQQ')
 
 
 @dataclasses.dataclass
@@ -40,67 +40,94 @@ class RecoveryReport:
     messages: int
     counts: dict[str, int]
     problems: list[str]
+    lost: list[str] = dataclasses.field(default_factory=list)
 
 
-def _rewrite(f, target: pathlib.Path, meta_text: str) -> None:
-    """Write the whole chunks and loose messages of a scanned file to a complete MCAP file."""
-    tmp = target.with_name(target.name + '.recovering')
-    if tmp.exists():
-        tmp.unlink()
+def _rewrite(f: StorageFile, bad: set[int]) -> None:
+    """Write the readable chunks and loose messages of a file to a complete MCAP file."""
+    tmp = f.path.with_name(f.path.name + '.recovering')
+    tmp.unlink(missing_ok=True)
     out = mcapfile.McapWriter(str(tmp), LIBRARY, None)
-    for schema in sorted(f.schemas.values(), key=lambda s: s.id):
+    contents = f.contents
+    for schema in sorted(contents.schemas.values(), key=lambda s: s.id):
         out.add_schema(schema)
-    for channel in sorted(f.channels.values(), key=lambda c: c.id):
+    for channel in sorted(contents.channels.values(), key=lambda c: c.id):
         out.add_channel(channel)
-    for ref in f.chunks:
-        for opcode, body in mcapfile.iter_records(mcapfile.read_chunk(f.handle, ref)):
-            if opcode == mcapfile.OP_MESSAGE:
-                channel_id, _, log_time, publish_time = _MESSAGE.unpack_from(body)
-                out.write(channel_id, log_time, bytes(body[22:]), publish_time)
-    for log_time, channel_id, pos, length in f.loose:
-        f.handle.seek(pos)
-        out.write(channel_id, log_time, f.handle.read(length))
-    out.close({'rosbag2': {'serialized_metadata': meta_text}} if meta_text else None)
-    os.replace(tmp, target)
+    for ref in contents.chunks:
+        if ref.chunk_start_offset in bad:
+            continue
+        for message in mcapfile.iter_messages(mcapfile.read_chunk(f.handle, ref)):
+            if message.channel_id in contents.channels:
+                out.write(message.channel_id, message.log_time, message.data,
+                          message.publish_time)
+    for log_time, channel_id, pos, length in contents.loose:
+        if channel_id in contents.channels:
+            out.write(channel_id, log_time, os.pread(f.handle.fileno(), length, pos))
+    out.close()
+    os.replace(tmp, f.path)
+
+
+def _damaged_chunks(bag: BagReader) -> dict[str, set[int]]:
+    """Return the offsets of the chunks of each file that do not read, by reading them all."""
+    bag.read_arrays_many({topic: [] for topic in bag.topics
+                          if topic not in bag.report.skipped_topics})
+    bad: dict[str, set[int]] = {}
+    for name, offset in bag.report.lost_chunks:
+        bad.setdefault(name, set()).add(offset)
+    return bad
 
 
 def recover_bag(path: os.PathLike | str) -> RecoveryReport:
-    """Repair a bag in place: complete its cut-short MCAP files and write metadata.yaml."""
+    """
+    Repair a bag in place: complete or clean its MCAP files and write metadata.yaml.
+
+    Raise ``RideVibrationError`` (one line) where the bag cannot be made readable.
+    """
     path = pathlib.Path(path)
     if not path.is_dir():
         raise RideVibrationError(f'{path}: not a bag directory')
+    (path / RESERVE_NAME).unlink(missing_ok=True)  # a killed recorder's free-space reserve
     _, described = bag_files(path)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', BagRecoveryWarning)
         bag = open_bag(path)
+        try:
+            bad = _damaged_chunks(bag)
+            lost = list(bag.report.lost)
+            repaired = sorted(set(bag.report.recovered_files) | set(bad)
+                              | {f.path.name for f in bag.files if f.contents.lost})
+            for f in bag.files:
+                if f.path.name in repaired:
+                    try:
+                        _rewrite(f, bad.get(f.path.name, set()))
+                    except (mcapfile.McapFormatError, OSError) as err:
+                        raise RideVibrationError(f'{f.path}: cannot be repaired ({err})') \
+                            from None
+        finally:
+            bag.close()
+    if repaired or described is None:
+        _write_metadata(path, described)
     try:
-        repaired = list(bag.report.recovered_files)
-        for f in bag._files:
-            if f.path.name in repaired:
-                try:
-                    _rewrite(f, f.path, '')
-                except mcapfile.McapFormatError as err:
-                    raise RideVibrationError(f'{f.path}: cannot be repaired ({err})') from None
-    finally:
-        bag.close()
-    if not repaired and described is not None:
-        with open_bag(path) as bag:
-            return RecoveryReport(path, [], bag.message_count,
+        with open_bag(path, recover=False) as bag:  # the proof: strict, every chunk read
+            bag.read_arrays_many({topic: [] for topic in bag.topics
+                                  if topic not in bag.report.skipped_topics})
+            return RecoveryReport(path, repaired, bag.message_count,
                                   {t: i.count for t, i in bag.topics.items()},
-                                  list(bag.report.problems))
+                                  list(bag.report.problems), lost)
+    except RideVibrationError as err:
+        raise RideVibrationError(f'{path}: could not be made readable ({err})') from None
+
+
+def _write_metadata(path: pathlib.Path, described: metadata.BagMetadata | None) -> None:
+    """Write metadata.yaml for the (now complete) files of the bag."""
     with open_bag(path, recover=False) as bag:
         files = []
-        for f in bag._files:
-            count = sum(f.counts.values())
-            start = min((c.start_time for c in f.chunks), default=0)
-            end = max((c.end_time for c in f.chunks), default=0)
-            files.append(metadata.FileInfo(f.path.name, start, end - start, count))
-        meta = metadata.BagMetadata(
+        for f in bag.files:
+            start, end = f.contents.time_range() or (0, 0)
+            files.append(metadata.FileInfo(f.path.name, start, end - start,
+                                           f.contents.message_count))
+        metadata.write(path, metadata.BagMetadata(
             version=metadata.VERSION, storage_identifier='mcap', start_ns=bag.start_ns,
             duration_ns=bag.duration_ns, count=bag.message_count,
             topics=list(bag.topics.values()), relative_file_paths=[f.path for f in files],
-            files=files, custom_data=described.custom_data if described else None)
-        metadata.write(path, meta)
-        return RecoveryReport(path, repaired, bag.message_count,
-                              {t: i.count for t, i in bag.topics.items()},
-                              list(bag.report.problems))
+            files=files, custom_data=described.custom_data if described else None))

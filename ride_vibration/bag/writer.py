@@ -9,14 +9,23 @@ from types import TracebackType
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from mcap.records import Channel, Schema
 
 from ride_vibration.bag import cdr, metadata
-from ride_vibration.bag.mcapfile import DEFAULT_CHUNK_SIZE, Channel, McapWriter, Schema
+from ride_vibration.bag.mcapfile import DEFAULT_CHUNK_SIZE, DiskWriteError, McapWriter
 from ride_vibration.bag.msgdefs import message_definition, type_hash
 from ride_vibration.bag.qos import QosProfile, qos_yaml
 from ride_vibration.errors import RideVibrationError
 
 LIBRARY = 'ride_vibration bag writer'
+#: Space kept free in the bag directory while writing, released when the disk fills up so that
+#: the summary, footer and metadata.yaml of what is on disk still fit (1 MiB: the summary of
+#: 10 000 chunks).
+RESERVE_NAME, RESERVE_BYTES = '.ride_vibration_reserve', 2 ** 20
+
+
+class BagWriteError(RideVibrationError):
+    """The disk refused a write (full, I/O error): writing stopped at the last whole chunk."""
 
 
 def default_bag_name(now: datetime.datetime | None = None) -> str:
@@ -43,6 +52,11 @@ class BagWriter:
     more than ``split_duration_s`` after the first message of the current file. The bag is
     complete (footer, summary, metadata.yaml) only after ``close()``; if the process dies
     before, ``recover_bag`` gets back every chunk that reached the disk.
+
+    When the disk refuses a write (no space left, I/O error), the write raises
+    ``BagWriteError`` (one line) and every later one too; the file is cut back to its last
+    whole chunk, and ``close()`` then completes the bag with what is on disk (summary, footer
+    and metadata.yaml, in the space a reserve file kept free) and leaves ``failed`` set.
     """
 
     def __init__(self, path: os.PathLike | str, compression: str | None = None,
@@ -74,9 +88,8 @@ class BagWriter:
         self._closed_bytes = 0
         self._file_first: int | None = None
         self._file_last = 0
-        self._first: int | None = None
-        self._last = 0
         self.message_count = 0
+        self.failed: str | None = None
 
     # -- life cycle ------------------------------------------------------------------------
 
@@ -91,8 +104,20 @@ class BagWriter:
                                      'overwritten') from None
         except OSError as err:
             raise RideVibrationError(f'{self.path}: cannot create ({err.strerror})') from None
-        self._open_file()
+        try:
+            (self.path / RESERVE_NAME).write_bytes(bytes(RESERVE_BYTES))
+            self._open_file()
+        except OSError as err:
+            raise RideVibrationError(f'{self.path}: cannot write ({err.strerror})') from None
         return self
+
+    def _fail(self, err: OSError) -> BagWriteError:
+        """Note a refused write; return the one-line error to raise."""
+        if self.failed is None:
+            self.failed = (f'{self.path}: the disk refused a write ({err.strerror}); the bag '
+                           'ends at its last whole chunk')
+        (self.path / RESERVE_NAME).unlink(missing_ok=True)
+        return BagWriteError(self.failed)
 
     def __enter__(self) -> BagWriter:
         """Open the bag."""
@@ -118,18 +143,31 @@ class BagWriter:
         self._file_last = 0
 
     def _close_file(self) -> None:
+        """Complete the current file with what reached its disk (after a failure too)."""
         mcap = self._file
         assert mcap is not None
-        mcap.flush_chunk()
-        first = self._file_first if self._file_first is not None else 0
+        self._file = None
+        if self.failed is None:
+            try:
+                mcap.flush_chunk()
+            except DiskWriteError as err:
+                self._fail(err)
+        if self.failed is not None:
+            mcap.drop_pending()
+        first = mcap.start_time if mcap.message_count else 0
+        last = mcap.end_time if mcap.message_count else 0
         self._files.append(metadata.FileInfo(pathlib.Path(mcap.path).name, first,
-                                             self._file_last - first, mcap.message_count))
+                                             last - first, mcap.message_count))
         for topic, channel in self._channels.items():
             self.topics[topic].count += mcap.channel_counts[channel.id]
         text = metadata.dump(self._metadata())
-        mcap.close({'rosbag2': {'serialized_metadata': text}})
+        mcap.failed = None  # the summary gets its try in the space released
+        try:
+            mcap.close({'rosbag2': {'serialized_metadata': text}})
+        except DiskWriteError as err:  # no footer: recover_bag and open_bag still read it
+            self._fail(err)
         self._closed_bytes += os.path.getsize(mcap.path)
-        self._file = None
+        self.message_count = sum(f.count for f in self._files)
 
     def split(self) -> None:
         """Close the current file and continue in a new one."""
@@ -140,14 +178,22 @@ class BagWriter:
     def flush(self) -> None:
         """Write the pending chunk to the file now (what a SIGKILL then cannot lose)."""
         if self._file is not None:
-            self._file.flush_chunk()
+            try:
+                self._file.flush_chunk()
+            except DiskWriteError as err:
+                raise self._fail(err) from None
 
     def close(self) -> None:
         """Write the last chunk, the file's summary and footer, and metadata.yaml."""
         if self._file is None:
             return
         self._close_file()
-        metadata.write(self.path, self._metadata())
+        (self.path / RESERVE_NAME).unlink(missing_ok=True)
+        try:
+            metadata.write(self.path, self._metadata())
+        except OSError as err:
+            self._fail(err)
+            self.failed += f'; metadata.yaml not written ({err.strerror})'
 
     def abort(self) -> None:
         """Stop without completing the bag (tests use it to play a killed writer)."""
@@ -161,10 +207,13 @@ class BagWriter:
         return self._file
 
     def _metadata(self) -> metadata.BagMetadata:
-        first = self._first if self._first is not None else 0
+        """Return the bag's metadata from its closed files (what is on disk)."""
+        spans = [(f.start_ns, f.start_ns + f.duration_ns) for f in self._files if f.count]
+        first = min((a for a, _ in spans), default=0)
+        last = max((b for _, b in spans), default=0)
         return metadata.BagMetadata(
             version=metadata.VERSION, storage_identifier='mcap', start_ns=first,
-            duration_ns=self._last - first, count=sum(f.count for f in self._files),
+            duration_ns=last - first, count=sum(f.count for f in self._files),
             topics=list(self.topics.values()),
             relative_file_paths=[f.path for f in self._files], files=list(self._files),
             custom_data=self.custom_data or None)
@@ -191,12 +240,15 @@ class BagWriter:
         schema = self._schemas.get(msgtype)
         if schema is None:
             encoding, text = msgdef or message_definition(msgtype)
-            schema = Schema(len(self._schemas) + 1, msgtype, encoding, text.encode('utf-8'))
+            schema = Schema(id=len(self._schemas) + 1, name=msgtype, encoding=encoding,
+                            data=text.encode('utf-8'))
             self._schemas[msgtype] = schema
             mcap.add_schema(schema)
         digest = type_hash(msgtype) if rihs01 is None else rihs01
-        channel = Channel(len(self._channels) + 1, schema.id, name, 'cdr', {
-            'offered_qos_profiles': qos_yaml(profiles), 'topic_type_hash': digest})
+        channel = Channel(id=len(self._channels) + 1, schema_id=schema.id, topic=name,
+                          message_encoding='cdr', metadata={
+                              'offered_qos_profiles': qos_yaml(profiles),
+                              'topic_type_hash': digest})
         self._channels[name] = channel
         mcap.add_channel(channel)
         self.topics[name] = metadata.TopicInfo(name, msgtype, 0, profiles, 'cdr', digest)
@@ -224,17 +276,18 @@ class BagWriter:
             self._file_first = first
         if last > self._file_last:
             self._file_last = last
-        if self._first is None or first < self._first:
-            self._first = first
-        if last > self._last:
-            self._last = last
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview,
               publish_time_ns: int | None = None) -> None:
         """Write one message: CDR bytes, logged at ``timestamp_ns``."""
         channel = self._channel(topic)
-        mcap = self._before(timestamp_ns)
-        mcap.write(channel, timestamp_ns, data, publish_time_ns)
+        if self.failed is not None:
+            raise BagWriteError(self.failed)
+        try:
+            mcap = self._before(timestamp_ns)
+            mcap.write(channel, timestamp_ns, data, publish_time_ns)
+        except DiskWriteError as err:
+            raise self._fail(err) from None
         self._times(timestamp_ns, timestamp_ns)
         self.message_count += 1
 
@@ -254,6 +307,14 @@ class BagWriter:
                                      f'{rows.shape}')
         if times.size and times.min() < 0:
             raise RideVibrationError(f'{topic}: negative timestamps')
+        if self.failed is not None:
+            raise BagWriteError(self.failed)
+        try:
+            self._write_rows(channel, times, rows)
+        except DiskWriteError as err:
+            raise self._fail(err) from None
+
+    def _write_rows(self, channel: int, times: np.ndarray, rows: np.ndarray) -> None:
         done = 0
         while done < times.size:
             mcap = self._before(int(times[done]))
