@@ -56,38 +56,47 @@ class WelchPSD:
                 'detrend': 'record mean removed', 'unit': '(m/s^2)^2/Hz, one-sided'}
 
 
-def welch_psd(a: np.ndarray, fs: float, segment_s: float = 20.0) -> WelchPSD:
+def welch_psd(a: np.ndarray, fs: float, segment_s: float = 20.0,
+              stretches: list[tuple[int, int]] | None = None) -> WelchPSD:
     """
     Return the Welch PSD of each column of ``a`` (n, channels), m/s², sampled at ``fs``.
 
     Segments are the power of two nearest ``segment_s``·fs samples, at most a quarter of the
-    record (so that at least 7 segments are averaged at 50 % overlap).
+    record (so that at least 7 segments are averaged at 50 % overlap). With ``stretches``
+    ([start, stop) rows of ``a``, e.g. the samples predicted with track profile) only they
+    count: the record length is their total, each has its own mean removed, no segment
+    crosses from one to the next, and a stretch shorter than a segment adds none; the
+    periodograms of all segments are averaged (one stretch gives exactly its own Welch PSD).
     """
     a = np.asarray(a, dtype=float)
     if a.ndim == 1:
         a = a[:, None]
-    n = a.shape[0]
+    parts = [(0, a.shape[0])] if stretches is None else [(int(i), int(j)) for i, j in stretches]
+    n = sum(j - i for i, j in parts)
     if not (math.isfinite(segment_s) and segment_s > 0):
         raise RideVibrationError(f'PSD segment must be > 0 s, got {segment_s!r}')
     nperseg = 2 ** max(4, round(math.log2(max(segment_s * fs, 16))))
     while nperseg > max(16, n // 4):
         nperseg //= 2
-    if n < nperseg:
+    if max((j - i for i, j in parts), default=0) < nperseg:
         raise RideVibrationError(f'record of {n} samples is too short for a PSD')
     noverlap = nperseg // 2
     step = nperseg - noverlap
-    averages = (n - noverlap) // step
-    x = a - a.mean(axis=0)
     window = scipy.signal.get_window(WINDOW, nperseg)
     power = np.zeros((a.shape[1], nperseg // 2 + 1))
     offsets = np.arange(nperseg)
-    # Segments in batches (bounded memory), FFTs on both cores: scipy.signal.welch's
-    # arithmetic (Hann, density scaling, one-sided), about twice as fast on long records.
-    for first in range(0, averages, WELCH_BATCH):
-        starts = np.arange(first, min(averages, first + WELCH_BATCH))[:, None] * step
-        spectra = scipy.fft.rfft(x[starts + offsets] * window[None, :, None], axis=1,
-                                 workers=-1)
-        power += (spectra.real ** 2 + spectra.imag ** 2).sum(axis=0).T
+    averages = 0
+    for lo, hi in parts:
+        count = (hi - lo - noverlap) // step if hi - lo >= nperseg else 0
+        x = a[lo:hi] - a[lo:hi].mean(axis=0) if count else None
+        averages += count
+        # Segments in batches (bounded memory), FFTs on both cores: scipy.signal.welch's
+        # arithmetic (Hann, density scaling, one-sided), about twice as fast on long records.
+        for first in range(0, count, WELCH_BATCH):
+            starts = np.arange(first, min(count, first + WELCH_BATCH))[:, None] * step
+            spectra = scipy.fft.rfft(x[starts + offsets] * window[None, :, None], axis=1,
+                                     workers=-1)
+            power += (spectra.real ** 2 + spectra.imag ** 2).sum(axis=0).T
     psd = power / (averages * fs * np.sum(window ** 2))
     psd[:, 1:-1 if nperseg % 2 == 0 else None] *= 2.0   # one-sided: all but DC (and Nyquist)
     return WelchPSD(np.fft.rfftfreq(nperseg, 1.0 / fs), psd, float(fs), nperseg, noverlap,

@@ -20,17 +20,25 @@ import numpy as np
 
 from ride_vibration.analysis import psd as psdmod
 from ride_vibration.analysis.resimulate import Resimulation, resimulate
-from ride_vibration.analysis.session_bag import (RecordedOutputs, model_settings, read_outputs,
+from ride_vibration.analysis.session_bag import (Coverage, RecordedOutputs, model_settings,
+                                                 read_coverage, read_outputs,
                                                  read_speed, simulated_settings)
 from ride_vibration.bag import open_bag
 from ride_vibration.comfort import ComfortReport, comfort_report
+from ride_vibration.comfort.report import merge_reports
 from ride_vibration.comfort.sperling import sperling_estimator
+from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
 from ride_vibration.model.response import acceleration_psd
 from ride_vibration.params import load_params
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
 
 DEFAULT_TRACK = 'ore-good'
+#: A covered stretch shorter than this is left out: it holds no settled Cc_z window (the Wb
+#: filter's warm-up, about 4 s, plus one 5-s window), s.
+MIN_STRETCH_S = 10.0
+#: Less covered time than this in such stretches: refused, no PSD or comfort, s.
+MIN_COVERED_S = 30.0
 #: Relative speed spread ((max − min)/mean) above which the overlay is flagged approximate.
 SPEED_SPREAD_WARN = 0.10
 
@@ -80,6 +88,7 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
     with open_bag(path) as reader:
         report(0.0, 'reading accelerations')
         outputs = read_outputs(reader, lambda f: report(0.45 * f, 'reading accelerations'))
+        coverage = read_coverage(reader, outputs)
         speed_ns, speed = read_speed(reader)
         settings = model_settings(reader)
         described = simulated_settings(reader)
@@ -94,14 +103,18 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
             resim = resimulate(reader, outputs, what_if, int(rate) if rate else None)
             warnings += resim.notes
     fs, a = outputs.rate_hz, outputs.accel
+    stretches, coverage_info = _covered_part(coverage, path, warnings)
+    used = np.zeros(a.shape[0], bool)
+    for start, stop in stretches:
+        used[start:stop] = True
     track = options.track or described.get('track') or DEFAULT_TRACK
     if track not in TRACK_NAMES:
         track = DEFAULT_TRACK
     held = speed[np.clip(np.searchsorted(speed_ns, outputs.stamps_ns, 'right') - 1, 0, None)] \
         if speed.size else np.zeros(0)
-    speed_info = _speed_summary(held, warnings)
+    speed_info = _speed_summary(held[used] if held.size else held, warnings)
     report(0.6, 'PSD')
-    welch = psdmod.welch_psd(a, fs, options.segment_s)
+    welch = psdmod.welch_psd(a, fs, options.segment_s, stretches)
     centres, lo, hi = psdmod.third_octave_bands(*psdmod.COMPARISON_BAND_HZ)
     band_lo, band_hi = np.array([psdmod.COMPARISON_BAND_HZ[0]]), np.array(
         [min(psdmod.COMPARISON_BAND_HZ[1], fs / 2)])
@@ -122,33 +135,80 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
         warnings.append('the train did not move: no theoretical PSD')
     resim_welch = None
     if resim is not None:
-        resim_welch = psdmod.welch_psd(resim.accel, fs, options.segment_s)
+        resim_welch = psdmod.welch_psd(resim.accel, fs, options.segment_s, stretches)
         powers['resimulated'] = psdmod.measured_band_power(resim_welch, lo, hi)
         totals['resimulated'] = psdmod.measured_band_power(resim_welch, band_lo, band_hi)[:, 0]
     report(0.75, 'comfort')
-    comfort, blocks = _comfort(a, fs, options.weighting, warnings)
-    resim_comfort = _comfort(resim.accel, fs, options.weighting, [])[0] if resim else {}
+    comfort, blocks = _comfort(a, fs, options.weighting, warnings, stretches)
+    resim_comfort = (_comfort(resim.accel, fs, options.weighting, [], stretches)[0] if resim
+                     else {})
     summary = {
         'bag': str(path), 'duration_s': (outputs.stamps_ns[-1] - outputs.stamps_ns[0]) / 1e9,
         'samples': int(a.shape[0]), 'output_rate_hz': fs,
+        'coverage': coverage_info,
         'speed': speed_info,
         'theory': _theory_summary(params, options, track, described, settings, mean_speed),
         'psd': welch.settings(),
         'band_hz': [float(band_lo[0]), float(band_hi[0])],
-        'points': {point: _point_summary(i, a, powers, totals, comfort.get(point))
+        'points': {point: _point_summary(i, a[used], powers, totals, comfort.get(point))
                    for i, point in enumerate(POINTS)},
         'comfort_blocks': blocks,
         'third_octave': {'centre_hz': centres.tolist(), 'lower_hz': lo.tolist(),
                          'upper_hz': hi.tolist(),
                          **{point: {key: value[i].tolist() for key, value in powers.items()}
                             for i, point in enumerate(POINTS)}},
-        'resimulation': _resim_summary(resim, a, totals, resim_comfort) if resim else None,
+        'resimulation': (_resim_summary(resim, a, totals, resim_comfort, used) if resim
+                         else None),
         'warnings': warnings,
     }
     report(0.85, 'writing')
     return Analysis(summary, welch, theory_psd, resim_welch, comfort, resim_comfort,
                     (centres, lo, hi), powers, blocks, int(outputs.stamps_ns[0]), outputs,
                     (speed_ns, speed))
+
+
+def _covered_part(coverage: Coverage, path: str,
+                  warnings: list[str]) -> tuple[list[tuple[int, int]], dict]:
+    """
+    Return the stretches to analyse and the summary's ``coverage`` entry (issue 14).
+
+    Samples predicted without track profile under an axle (zero excitation) are no
+    measurement: only covered stretches of at least MIN_STRETCH_S count, and less than
+    MIN_COVERED_S of them is refused with one line. A bag that does not record coverage is
+    analysed whole, with a warning that says so.
+    """
+    n, rate = coverage.covered.size, coverage.rate_hz
+    whole = [(0, n)]
+    info = {'recorded': coverage.recorded, 'duration_s': n / rate,
+            'covered_s': coverage.covered_s, 'uncovered_s': coverage.uncovered_s,
+            'covered_fraction': coverage.covered_s * rate / n if n else 1.0}
+    if not coverage.recorded:
+        warnings.append('the bag does not record which samples were predicted over a profile '
+                        'gap (no carbody/accel/uncovered topic: recorded before it existed?): '
+                        'analysed as if the track profile covered every sample')
+        info.update(analysed_s=n / rate, stretches_s=[[0.0, n / rate]])
+        return whole, info
+    if coverage.uncovered_s == 0:
+        info.update(analysed_s=n / rate, stretches_s=[[0.0, n / rate]])
+        return whole, info
+    stretches = coverage.stretches_of(MIN_STRETCH_S)
+    analysed = sum(b - a for a, b in stretches) / rate
+    skipped = len(coverage.stretches) - len(stretches)
+    info.update(analysed_s=analysed, stretches_s=[[a / rate, b / rate] for a, b in stretches],
+                skipped_stretches=skipped, min_stretch_s=MIN_STRETCH_S)
+    what = (f'{coverage.uncovered_s:.1f} s of the {n / rate:.1f} s '
+            f'({100 * coverage.uncovered_s * rate / n:.0f} %) were predicted without track '
+            'profile under an axle (zero excitation, carbody/accel/uncovered)')
+    if analysed < MIN_COVERED_S:
+        raise RideVibrationError(
+            f'{path}: {what}; only {analysed:.1f} s lie in covered stretches of at least '
+            f'{MIN_STRETCH_S:g} s: too little for an honest PSD and comfort (need '
+            f'{MIN_COVERED_S:g} s)')
+    warnings.append(f'{what}: PSD and comfort are over the {len(stretches)} covered '
+                    f'stretch(es) only, {analysed:.1f} s'
+                    + (f' ({skipped} shorter than {MIN_STRETCH_S:g} s left out)'
+                       if skipped else ''))
+    return stretches, info
 
 
 def _speed_summary(held: np.ndarray, warnings: list[str]) -> dict:
@@ -206,18 +266,26 @@ def _comfort_summary(rep: ComfortReport) -> dict:
             'sperling_class': rep.sperling_class, 'warmup_s': rep.warmup_s}
 
 
-def _comfort(a: np.ndarray, fs: float, weighting: str,
-             warnings: list[str]) -> tuple[dict[str, ComfortReport], list[dict]]:
-    """Return the comfort report per point and the per-block table (N_MV,z, Wz)."""
-    def point_comfort(i: int) -> tuple[ComfortReport, list[float]]:
-        rep = comfort_report(a[:, i], fs, weighting)
-        block_n = int(round(rep.n_mv_z_block_s * fs))
-        wz = []
-        for start in range(0, a.shape[0], block_n):
-            est = sperling_estimator(rep.sperling_method, fs)
-            est.push(a[start:start + block_n, i])
-            wz.append(est.wz())
-        return rep, wz
+def _comfort(a: np.ndarray, fs: float, weighting: str, warnings: list[str],
+             stretches: list[tuple[int, int]]) -> tuple[dict[str, ComfortReport], list[dict]]:
+    """
+    Return the comfort report per point and the per-block table (N_MV,z, Wz).
+
+    Each stretch is a record of its own (5-min blocks from its first sample); the per-point
+    report merges them (:func:`merge_reports`).
+    """
+    def point_comfort(i: int) -> tuple[ComfortReport, list[tuple]]:
+        parts = [comfort_report(a[lo:hi, i], fs, weighting) for lo, hi in stretches]
+        rows = []
+        for (lo, hi), rep in zip(stretches, parts):
+            block_n = int(round(rep.n_mv_z_block_s * fs))
+            for index, start in enumerate(range(lo, hi, block_n)):
+                est = sperling_estimator(rep.sperling_method, fs)
+                est.push(a[start:min(start + block_n, hi), i])
+                complete = index < len(rep.n_mv_z)
+                rows.append((start, min(start + block_n, hi), complete,
+                             rep.n_mv_z[index] if complete else rep.n_mv_z_partial, est.wz()))
+        return merge_reports(parts, stretches), rows
 
     try:
         # One thread per point: the weighting filters release the GIL.
@@ -227,28 +295,25 @@ def _comfort(a: np.ndarray, fs: float, weighting: str,
         warnings.append(f'no comfort indices: {err}')
         return {}, []
     reports = {point: rep for point, (rep, _) in results.items()}
-    first = reports[POINTS[0]]
-    block_n = int(round(first.n_mv_z_block_s * fs))
     blocks = []
-    for index, start in enumerate(range(0, a.shape[0], block_n)):
-        stop = min(start + block_n, a.shape[0])
-        complete = index < len(first.n_mv_z)
+    for index, (start, stop, complete, _, _) in enumerate(results[POINTS[0]][1]):
         row = {'block': index, 'start_s': start / fs, 'end_s': stop / fs, 'complete': complete}
-        for point, (rep, wz) in results.items():
-            row[f'{point}_n_mv_z'] = rep.n_mv_z[index] if complete else rep.n_mv_z_partial
-            row[f'{point}_sperling_wz'] = wz[index]
+        for point, (_, rows) in results.items():
+            row[f'{point}_n_mv_z'] = rows[index][3]
+            row[f'{point}_sperling_wz'] = rows[index][4]
         blocks.append(row)
     return reports, blocks
 
 
 def _resim_summary(resim: Resimulation, a: np.ndarray, totals: dict,
-                   comfort: dict[str, ComfortReport]) -> dict:
+                   comfort: dict[str, ComfortReport], used: np.ndarray) -> dict:
+    a, resim_accel = a[used], resim.accel[used]
     points = {}
     for i, point in enumerate(POINTS):
         recorded = float(np.sqrt(np.mean(a[:, i] ** 2)))
-        diff = float(np.sqrt(np.mean((resim.accel[:, i] - a[:, i]) ** 2)))
+        diff = float(np.sqrt(np.mean((resim_accel[:, i] - a[:, i]) ** 2)))
         points[point] = {
-            'rms_mps2': float(np.sqrt(np.mean(resim.accel[:, i] ** 2))),
+            'rms_mps2': float(np.sqrt(np.mean(resim_accel[:, i] ** 2))),
             'band_rms_mps2': float(math.sqrt(totals['resimulated'][i])),
             'band_rms_db_vs_recorded': float(psdmod.decibels(totals['resimulated'][i]
                                                              / totals['measured'][i])),

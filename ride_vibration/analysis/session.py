@@ -155,6 +155,10 @@ class ModelRun:
     accel: np.ndarray
     steps: int
     uncovered_steps: int
+    #: Per output sample: predicted with profile under every axle (the node's Block.covered).
+    covered: np.ndarray | None = None
+    #: Per output sample: carbody-centre chainage, m.
+    chainage_m: np.ndarray | None = None
 
 
 @dataclasses.dataclass
@@ -175,6 +179,9 @@ class Session:
     chainage_at_comfort: np.ndarray
     steps_at_comfort: np.ndarray
     uncovered_steps: int
+    #: Per output sample: predicted with profile under every axle; and its chainage, m.
+    covered: np.ndarray | None = None
+    accel_chainage_m: np.ndarray | None = None
 
 
 def step_times(t0_ns: int, n_steps: int, model_rate: int) -> np.ndarray:
@@ -207,7 +214,7 @@ def run_model(params: VehicleParams, config: PipelineConfig, steps_ns: np.ndarra
     simulator = BlockSimulator(params, 1.0 / config.model_rate)
     offsets = axle_offsets(params.a_c, params.a_b)
     k = config.decimation
-    stamps, accel, uncovered = [], [], 0
+    stamps, accel, uncovered, flags = [], [], 0, []
     chunk = _CHUNK_STEPS - _CHUNK_STEPS % k
     for start in range(0, len(steps_ns), chunk):
         eta, covered = profile.axle_inputs(chainage_m[start:start + chunk], offsets)
@@ -215,9 +222,11 @@ def run_model(params: VehicleParams, config: PipelineConfig, steps_ns: np.ndarra
         y = simulator.run(eta)
         stamps.append(steps_ns[start:start + chunk:k])
         accel.append(y[::k])
+        flags.append(covered.all(axis=1)[::k])
     return ModelRun(np.concatenate(stamps) if stamps else np.zeros(0, np.int64),
                     np.concatenate(accel) if accel else np.zeros((0, 3)), len(steps_ns),
-                    uncovered)
+                    uncovered, np.concatenate(flags) if flags else np.zeros(0, bool),
+                    np.asarray(chainage_m[::k], dtype=float))
 
 
 def generate_session(params: VehicleParams, options: SessionOptions) -> Session:
@@ -251,7 +260,7 @@ def generate_session(params: VehicleParams, options: SessionOptions) -> Session:
     comfort_ns, snapshots, chainage, steps = _comfort(opt, config, run, steps_ns, s)
     return Session(opt, params, speed_ns, speed_mps, x[:used], z[:used], profile_ns[:used],
                    run.stamps_ns, run.accel, comfort_ns, snapshots, chainage, steps,
-                   run.uncovered_steps)
+                   run.uncovered_steps, run.covered, run.chainage_m)
 
 
 def survey_start(params: VehicleParams, survey: Survey) -> float:
@@ -329,7 +338,7 @@ def _comfort(opt: SessionOptions, config: PipelineConfig, run: ModelRun, steps_n
     snapshots, done = [], 0
     for end in ends.tolist():
         for i, point in enumerate(POINTS):
-            monitors[point].update(run.accel[done:end, i])
+            monitors[point].update(run.accel[done:end, i], run.covered[done:end])
         done = end
         snapshots.append({point: monitors[point].snapshot() for point in POINTS})
     steps = np.searchsorted(steps_ns, stamps, 'right')

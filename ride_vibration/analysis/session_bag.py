@@ -59,14 +59,15 @@ def write_session(session: Session, path: os.PathLike | str,
     """
     opt = session.options
     profile_topic = tp.PROFILE_SEGMENTS if opt.profile_form == 'segments' else tp.PROFILE_SAMPLES
-    names = [tp.SPEED, profile_topic, *tp.ACCEL.values(), tp.RIDE_COMFORT, tp.DIAGNOSTICS]
+    names = [tp.SPEED, profile_topic, *tp.ACCEL.values(), tp.UNCOVERED, tp.RIDE_COMFORT,
+             tp.DIAGNOSTICS]
     custom = {SESSION_KEY: json.dumps(session_description(session))}
     if measured is not None:
         custom[MEASURED_KEY] = json.dumps(measured.description())
     with BagWriter(path, compression=compression, custom_data=custom) as bag:
         for name in names:
             qos = tp.INPUT_QOS if name in (tp.SPEED, profile_topic) else (
-                tp.ACCEL_QOS if name in tp.ACCEL.values() else tp.STATUS_QOS)
+                tp.ACCEL_QOS if name in (*tp.ACCEL.values(), tp.UNCOVERED) else tp.STATUS_QOS)
             bag.add_topic(name, tp.TYPES[name], qos)
         if measured is not None:
             measured.add_topics(bag)
@@ -113,6 +114,12 @@ def _write_slice(bag: BagWriter, session: Session, profile_topic: str, lo: int, 
             bag.write_rows(tp.ACCEL[point], stamps, encode_rows(
                 tp.ACCEL_TYPE, stamps, {'accel.linear.z': session.accel[part, i]},
                 tp.FRAMES[point]))
+        if session.covered is not None and not session.covered[part].all():
+            gap = ~session.covered[part]
+            stamps = stamps[gap]
+            bag.write_rows(tp.UNCOVERED, stamps, encode_rows(
+                tp.POINT_TYPE, stamps, {'point.x': session.accel_chainage_m[part][gap]},
+                tp.TRACK_FRAME))
     part = _span(session.comfort_ns, lo, hi)
     for j in range(part.start, part.stop):
         stamp = int(session.comfort_ns[j])
@@ -237,6 +244,71 @@ def read_speed(reader: BagReader) -> tuple[np.ndarray, np.ndarray]:
     stamps, speed = stamps[order], speed[order]
     good = np.isfinite(speed) & (speed >= 0)
     return stamps[good], speed[good]
+
+
+@dataclasses.dataclass(frozen=True)
+class Coverage:
+    """
+    Which output samples of a session were predicted with track profile under every axle.
+
+    ``recorded`` is False for a bag without ``carbody/accel/uncovered`` (made before issue 14):
+    then every sample counts as covered. ``stretches`` are the maximal runs of covered samples
+    as [start, stop) indices into the output samples.
+    """
+
+    recorded: bool
+    covered: np.ndarray
+    stretches: tuple[tuple[int, int], ...]
+    rate_hz: float
+
+    @property
+    def covered_s(self) -> float:
+        """Return the covered time, s (samples / rate)."""
+        return float(np.count_nonzero(self.covered)) / self.rate_hz
+
+    @property
+    def uncovered_s(self) -> float:
+        """Return the time predicted without profile under an axle, s."""
+        return float(np.count_nonzero(~self.covered)) / self.rate_hz
+
+    def stretches_of(self, min_s: float) -> list[tuple[int, int]]:
+        """Return the stretches of at least ``min_s`` seconds."""
+        n = min_s * self.rate_hz
+        return [(a, b) for a, b in self.stretches if b - a >= n]
+
+
+def covered_stretches(covered: np.ndarray) -> tuple[tuple[int, int], ...]:
+    """Return the [start, stop) index runs where ``covered`` (bool per sample) is True."""
+    flags = np.r_[False, np.asarray(covered, dtype=bool), False]
+    edges = np.flatnonzero(np.diff(flags.astype(np.int8)))
+    return tuple((int(a), int(b)) for a, b in zip(edges[0::2], edges[1::2]))
+
+
+def session_coverage(stamps_ns: np.ndarray, uncovered_ns: np.ndarray | None,
+                     rate_hz: float) -> Coverage:
+    """
+    Return the coverage of output samples ``stamps_ns`` given the uncovered samples' stamps.
+
+    ``uncovered_ns`` is None when the session does not record it. Stamps match exactly (the
+    node stamps both topics with the sample's model time).
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    if uncovered_ns is None:
+        covered = np.ones(stamps.size, bool)
+    else:
+        covered = ~np.isin(stamps, np.asarray(uncovered_ns, dtype=np.int64))
+    return Coverage(uncovered_ns is not None, covered, covered_stretches(covered),
+                    float(rate_hz))
+
+
+def read_coverage(reader: BagReader, outputs: RecordedOutputs) -> Coverage:
+    """Return which of ``outputs``' samples were predicted with profile under every axle."""
+    names = bag_topics(reader)
+    name = tp.find_topic(names, tp.UNCOVERED)
+    if name is None or names[name] != tp.POINT_TYPE:
+        return session_coverage(outputs.stamps_ns, None, outputs.rate_hz)
+    stamps = reader.read_arrays(name, ['header.stamp'])['header.stamp']
+    return session_coverage(outputs.stamps_ns, stamps, outputs.rate_hz)
 
 
 def read_profile(reader: BagReader) -> tuple[np.ndarray, np.ndarray]:
