@@ -7,3 +7,7 @@ class RideVibrationError(ValueError):
 
 class ParameterError(RideVibrationError):
     """A vehicle parameter file or value is missing, unknown, non-finite or out of range."""
+
+
+class LimitError(RideVibrationError):
+    """A request that would need more memory or time than a named limit allows."""

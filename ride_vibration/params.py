@@ -2,8 +2,10 @@
 Typed, validated vehicle parameter set of the paper's vehicle-track model.
 
 A parameter file is YAML with sections of ``{value, unit, provenance}`` entries (see
-``config/reference_vehicle.yaml``). Units are checked, every value must be finite and
-positive (``c_thc`` may be zero), and unknown names are errors, so a typo never silently
+``config/reference_vehicle.yaml``). Units are checked, every value must be finite,
+positive (dampers may be zero) and inside its unit's numerically sound range
+(:data:`VALUE_RANGES`: a mass of 1e-300 kg is refused here, at load, not by a LinAlgError at
+the first speed), and unknown names are errors, so a typo never silently
 falls back to a default. Vertical damping is given either by the paper's ratios (eq 46) or
 by explicit c-values. An optional ``rear_bogie`` section gives the rear bogie's suspension
 values where they differ from the front's (a worn damper, a repaired bogie); the model then
@@ -48,6 +50,27 @@ REAR_OPTIONAL = {**{name: unit for name, unit in {**SCHEMA['secondary_suspension
 #: Parameters allowed to be zero (an undamped element).
 MAY_BE_ZERO = frozenset({'c_thc', 'c_xc', 'c_xb', 'c_zs', 'zeta_m', 'zeta_c', 'zeta_b',
                          'c_zc', 'c_zb'})
+#: Largest damping ratio accepted (ζ_b, ζ_c of eq 46, ζ_m): 10 is far past critical.
+MAX_DAMPING_RATIO = 10.0
+#: Unit -> (smallest positive, largest) value accepted. Not a plausibility check of a rail
+#: vehicle (the reference lies 4+ decades inside every range) but the range in which the
+#: model stays numerically sound: test_params_limits runs the modes, the FRF and the ZOH
+#: discretisation at the corners (all masses at one end, all stiffnesses at either) and
+#: gets finite results; a mass of 1e-300 kg, by contrast, makes the eigenproblem fail.
+VALUE_RANGES: dict[str, tuple[float, float]] = {
+    'm': (1e-3, 1e3),
+    'kg': (1e-2, 1e8),
+    'kg*m^2': (1e-4, 1e12),
+    'N*m^2': (1e2, 1e14),
+    'N/m': (1e-1, 1e13),
+    'N*m/rad': (1e-1, 1e13),
+    'N*s/m': (1e-3, 1e12),
+    'N*m*s/rad': (1e-3, 1e12),
+    '1': (1e-6, MAX_DAMPING_RATIO),
+}
+#: Parameter name -> unit, of every entry a file may hold.
+UNITS: dict[str, str] = {name: unit for block in (*SCHEMA.values(), *OPTIONAL.values())
+                         for name, unit in block.items()}
 
 
 def config_dir() -> pathlib.Path:
@@ -211,13 +234,15 @@ class VehicleParams:
 
 
 def _ratio(value: float, name: str) -> float:
+    if isinstance(value, (int, float)) and value > MAX_DAMPING_RATIO:
+        raise ParameterError(f'{name} = {value} is not a plausible damping ratio '
+                             f'(0..{MAX_DAMPING_RATIO:g})')
     _check_value(name, value)
-    if value > 10:
-        raise ParameterError(f'{name} = {value} is not a plausible damping ratio (0..10)')
     return float(value)
 
 
 def _check_value(name: str, value: Any, where: str | None = None) -> None:
+    """Refuse a value that is not a number, not finite, negative or outside its unit's range."""
     where = where or name
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f'parameter {where!r} must be a number, got {value!r}')
@@ -225,6 +250,11 @@ def _check_value(name: str, value: Any, where: str | None = None) -> None:
         raise ParameterError(f'parameter {where!r} must be finite, got {value!r}')
     if value < 0 or (value == 0 and name not in MAY_BE_ZERO):
         raise ParameterError(f'parameter {where!r} must be positive, got {value!r}')
+    unit = UNITS[name]
+    low, high = VALUE_RANGES[unit]
+    if value != 0 and not low <= value <= high:
+        raise ParameterError(f'parameter {where!r} = {value:g} {unit} is outside '
+                             f'{low:g}..{high:g} {unit}, where the model is numerically sound')
 
 
 def _entry(section: str, name: str, raw: Any, unit: str) -> float:

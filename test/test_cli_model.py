@@ -63,14 +63,14 @@ def test_csv_and_plot(capsys, tmp_path):
 
 
 @pytest.mark.parametrize('argv, message', [
-    (['response', '--speed-kmh', '-5'], 'must be > 0'),
+    (['response', '--speed-kmh', '-5'], 'must be within 1-1000 km/h'),
     (['response', '--speed-kmh', 'nan'], 'must be finite'),
     (['response', '--speed-kmh', '200', '--freqs', '1,x'], 'not a number'),
     (['response', '--speed-kmh', '200', '--fmin', '5', '--fmax', '1'], 'must be above'),
     (['response', '--speed-kmh', '200', '--plot', 'out.jpg'], '.png'),
     (['psd', '--speed-kmh', '200', '--track', 'bumpy'], 'invalid choice'),
     (['psd', '--speed-kmh', '200', '--config', '/nonexistent.yaml'], 'cannot read'),
-    (['response', '--speed-kmh', '200', '--zeta-c', '-1'], 'must be >= 0'),
+    (['response', '--speed-kmh', '200', '--zeta-c', '-1'], 'must be within 0-10'),
     (['modes', '--jsn'], 'unrecognized'),
     (['response', '--speed-kmh', '200', '--plot', '/proc/no/such/dir/r.png'], '/proc/no'),
     (['paper', '--out', '/proc/no/such/dir'], '/proc/no'),

@@ -14,17 +14,18 @@ The files of ``analyze``: summary.json, CSV tables and PNG plots of an :class:`A
 from __future__ import annotations
 
 import csv
-import json
 import math
 import pathlib
 
 import numpy as np
 from matplotlib.ticker import LogFormatter, NullLocator
 
+from ride_vibration import strict_json
 from ride_vibration.analysis.report import Analysis
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
 from ride_vibration.plotting import figure
+from ride_vibration.strict_json import json_safe  # noqa: F401 (callers import it here)
 
 PLOT_FMAX_HZ = 30.0
 #: Decades below the measured peak shown on the PSD plots (the notches go deeper).
@@ -50,22 +51,9 @@ def write_outputs(analysis: Analysis, out_dir: str | pathlib.Path) -> dict[str, 
         _plot_psd(analysis, i, point, files[f'psd_{point}.png'])
     _plot_comfort(analysis, files['comfort.png'])
     with open(files['summary.json'], 'w', encoding='utf-8') as f:
-        json.dump(json_safe(analysis.summary), f, indent=1)
+        f.write(strict_json.dumps(analysis.summary))
         f.write('\n')
     return files
-
-
-def json_safe(value: object) -> object:
-    """Return ``value`` with NaN/inf as null and numpy scalars as Python numbers."""
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _rows(path: str, header: list[str], columns: list[np.ndarray]) -> None:

@@ -2,19 +2,27 @@
 The ``ride-vibration`` command: one subcommand per module of this package.
 
 Each subcommand module defines ``add_parser(subparsers)`` (which sets ``func`` on its parser)
-and a ``run(args) -> int``. Errors meant for the user (:class:`RideVibrationError`, bad
-arguments) become one line on stderr and exit code 2, never a traceback.
+and a ``run(args) -> int``; its parser may declare ``demands`` (:mod:`.limits`), checked
+before ``run``. Errors meant for the user (:class:`RideVibrationError`, bad arguments, a
+limit) become one line on stderr and exit code 2, never a traceback; warnings are one line;
+anything else is a bug: one line and exit code 1 (the traceback with ``TRACEBACK_ENV`` set).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+import warnings
 from typing import Sequence
 
 from ride_vibration import __version__
+from ride_vibration.cli.limits import check_demands
 from ride_vibration.errors import RideVibrationError
+
+#: Set (to anything) to see the traceback of an internal error instead of its one line.
+TRACEBACK_ENV = 'RIDE_VIBRATION_TRACEBACK'
 
 #: Subcommand modules, in the order ``--help`` lists them.
 SUBCOMMANDS = (
@@ -26,6 +34,7 @@ SUBCOMMANDS = (
     'bench',
     'simulate',
     'analyze',
+    'fleet',
     'track_psd',
     'paper',
     'optimize_damping',
@@ -37,7 +46,7 @@ class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line and exit code 2."""
 
     def error(self, message: str) -> None:  # noqa: D102 (argparse API)
-        sys.stderr.write(f'{self.prog}: error: {message}\n')
+        sys.stderr.write(f'{self.prog}: error: {one_line(message)}\n')
         sys.exit(2)
 
 
@@ -55,22 +64,38 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def one_line(text: object) -> str:
+    """Return ``text`` on one line: a parser's multi-line report joined with ' | '."""
+    return ' | '.join(line.strip() for line in str(text).splitlines() if line.strip())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except RideVibrationError as exc:
-        sys.stderr.write(f'ride-vibration {args.command}: error: {exc}\n')
-        return 2
-    except OSError as exc:  # an output file or folder that cannot be written
-        where = f'{exc.filename}: ' if exc.filename else ''
-        sys.stderr.write(f'ride-vibration {args.command}: error: {where}'
-                         f'{exc.strerror or exc}\n')
-        return 2
-    except KeyboardInterrupt:
-        sys.stderr.write('ride-vibration: interrupted\n')
-        return 130
-    except BrokenPipeError:
-        return 0
+    prefix = f'ride-vibration {args.command}'
+    with warnings.catch_warnings():
+        # A warning is one line on stderr, never the source line Python shows with it.
+        warnings.showwarning = lambda message, category, *_: sys.stderr.write(
+            f'{prefix}: warning: {one_line(message)}\n')
+        try:
+            check_demands(args)
+            return int(args.func(args) or 0)
+        except RideVibrationError as exc:
+            sys.stderr.write(f'{prefix}: error: {one_line(exc)}\n')
+            return 2
+        except OSError as exc:  # an output file or folder that cannot be written
+            if isinstance(exc, BrokenPipeError):
+                return 0
+            where = f'{exc.filename}: ' if exc.filename else ''
+            sys.stderr.write(f'{prefix}: error: {where}{one_line(exc.strerror or exc)}\n')
+            return 2
+        except KeyboardInterrupt:
+            sys.stderr.write('ride-vibration: interrupted\n')
+            return 130
+        except Exception as exc:  # a bug: one line (exit 1), the traceback on request
+            if os.environ.get(TRACEBACK_ENV):
+                raise
+            sys.stderr.write(f'{prefix}: internal error: {type(exc).__name__}: '
+                             f'{one_line(exc)} (set {TRACEBACK_ENV}=1 for the traceback)\n')
+            return 1

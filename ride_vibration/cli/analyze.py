@@ -13,7 +13,7 @@ import pathlib
 import sys
 
 from ride_vibration.analysis.report import AnalysisOptions, analyze_bag
-from ride_vibration.analysis.report_files import json_safe, write_outputs
+from ride_vibration.analysis.report_files import write_outputs
 from ride_vibration.cli.common import add_command, positive_float, print_json
 from ride_vibration.cli.model_options import add_vehicle_arguments
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         progress.done()
     summary = analysis.summary
     if args.json:
-        print_json(json_safe(summary))
+        print_json(summary)
         return 0
     _print_summary(summary, out)
     return 0

@@ -4,14 +4,21 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import sys
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from ride_vibration import strict_json
+from ride_vibration.cli.limits import FREQUENCIES, Demand, Demands, require
 from ride_vibration.errors import RideVibrationError
+
+#: Frequencies accepted (Hz): the model's modes (≤ 600 Hz), the weightings (ISO 8041 up to
+#: 400 Hz) and the digital filters (up to 100 kHz) lie well inside; outside, ω⁴ and the track
+#: spectra over- or underflow.
+MIN_FREQUENCY_HZ = 1e-3
+MAX_FREQUENCY_HZ = 1e5
 
 
 def positive_float(text: str) -> float:
@@ -41,19 +48,62 @@ def finite_float(text: str) -> float:
     return value
 
 
+def bounded_float(low: float, high: float, unit: str) -> Callable[[str], float]:
+    """
+    Return an argparse type for a finite number in [``low``, ``high``] ``unit``.
+
+    For quantities whose extremes are numerically hopeless (a speed of 1e-300 km/h overflows
+    the track spectrum) rather than merely expensive (those are :mod:`limits`' business).
+    """
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f'must be within {low:g}-{high:g} {unit}, '
+                                             f'got {text!r}')
+        return value
+
+    parse.__name__ = f'number in {low:g}-{high:g} {unit}'  # argparse names the type by it
+    return parse
+
+
+def bounded_int(low: int, high: int, unit: str) -> Callable[[str], int]:
+    """Return an argparse type for a whole number in [``low``, ``high``] (``1e3`` accepted)."""
+    def parse(text: str) -> int:
+        value = finite_float(text)
+        if value != int(value):
+            raise argparse.ArgumentTypeError(f'not a whole number: {text!r}')
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f'must be within {low}-{high} {unit}, '
+                                             f'got {text!r}')
+        return int(value)
+
+    parse.__name__ = f'whole number in {low}-{high} {unit}'
+    return parse
+
+
+#: An argparse type: a frequency in Hz within MIN_FREQUENCY_HZ-MAX_FREQUENCY_HZ.
+frequency_hz = bounded_float(MIN_FREQUENCY_HZ, MAX_FREQUENCY_HZ, 'Hz')
+
+
 def float_list(text: str) -> list[float]:
-    """Parse comma-separated positive finite numbers, e.g. ``1,2.5,8`` (an argparse type)."""
+    """Parse comma-separated frequencies in Hz, e.g. ``1,2.5,8`` (an argparse type)."""
     items = [item.strip() for item in text.split(',') if item.strip()]
     if not items:
         raise argparse.ArgumentTypeError('expected comma-separated numbers')
-    return [positive_float(item) for item in items]
+    return [frequency_hz(item) for item in items]
 
 
 def add_command(subparsers: Any, name: str, func: Any, help_text: str,
-                description: str | None = None) -> argparse.ArgumentParser:
-    """Register a subcommand parser that runs ``func(args)``."""
+                description: str | None = None,
+                demands: Demands | None = None) -> argparse.ArgumentParser:
+    """
+    Register a subcommand parser that runs ``func(args)``.
+
+    ``demands(args)`` states the work its options ask for; ``cli.main`` checks it against the
+    limits before ``func`` runs (:mod:`ride_vibration.cli.limits`).
+    """
     parser = subparsers.add_parser(name, help=help_text, description=description or help_text)
-    parser.set_defaults(func=func, command=name)
+    parser.set_defaults(func=func, command=name, demands=demands)
     return parser
 
 
@@ -62,12 +112,23 @@ def add_frequency_arguments(parser: argparse.ArgumentParser, fmin: float = 0.1,
     """``--freqs F1,F2,...`` or ``--fmin/--fmax/--df`` (Hz)."""
     group = parser.add_argument_group('frequencies (Hz)')
     group.add_argument('--freqs', type=float_list, help='explicit list, e.g. 1,2.5,8')
-    group.add_argument('--fmin', type=positive_float, default=fmin,
+    group.add_argument('--fmin', type=frequency_hz, default=fmin,
                        help=f'lowest frequency (default {fmin})')
-    group.add_argument('--fmax', type=positive_float, default=fmax,
+    group.add_argument('--fmax', type=frequency_hz, default=fmax,
                        help=f'highest frequency (default {fmax})')
     group.add_argument('--df', type=positive_float, default=df,
                        help=f'frequency step (default {df})')
+
+
+def frequency_demands(args: argparse.Namespace) -> list[Demand]:
+    """Return the size of the grid of :func:`add_frequency_arguments` (a ``demands``)."""
+    if args.freqs is not None:
+        return [Demand(FREQUENCIES, len(args.freqs), '--freqs')]
+    return [Demand(FREQUENCIES, _frequency_count(args), '(--fmax - --fmin) / --df')]
+
+
+def _frequency_count(args: argparse.Namespace) -> float:
+    return math.floor((args.fmax - args.fmin) / args.df + 1e-9) + 1.0
 
 
 def frequencies(args: argparse.Namespace) -> np.ndarray:
@@ -76,10 +137,9 @@ def frequencies(args: argparse.Namespace) -> np.ndarray:
         return np.asarray(args.freqs, dtype=float)
     if args.fmax <= args.fmin:
         raise RideVibrationError(f'--fmax ({args.fmax}) must be above --fmin ({args.fmin})')
-    count = int(math.floor((args.fmax - args.fmin) / args.df + 1e-9)) + 1
-    if count > 1_000_000:
-        raise RideVibrationError(f'{count} frequencies is too many; raise --df')
-    return args.fmin + args.df * np.arange(count)
+    for demand in frequency_demands(args):  # also when a subcommand forgot its demands
+        require(demand.limit, demand.amount, demand.options)
+    return args.fmin + args.df * np.arange(int(_frequency_count(args)))
 
 
 def add_output_arguments(parser: argparse.ArgumentParser, csv_output: bool = True) -> None:
@@ -92,17 +152,8 @@ def add_output_arguments(parser: argparse.ArgumentParser, csv_output: bool = Tru
 
 
 def print_json(data: Mapping[str, Any]) -> None:
-    """Print ``data`` as JSON (numpy arrays and scalars converted)."""
-    json.dump(data, sys.stdout, indent=1, default=_jsonable)
-    sys.stdout.write('\n')
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f'not JSON serialisable: {type(value).__name__}')
+    """Print ``data`` as strict JSON: numpy converted, NaN/inf as null (:mod:`strict_json`)."""
+    sys.stdout.write(strict_json.dumps(data) + '\n')
 
 
 def print_csv(header: Sequence[str], columns: Sequence[Sequence[float]]) -> None:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
-import json
 import math
 import os
 import pathlib
@@ -31,7 +30,7 @@ import subprocess
 import tempfile
 import time
 
-from ride_vibration import topics
+from ride_vibration import strict_json, topics
 from ride_vibration.cli.common import add_command, positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
@@ -283,4 +282,4 @@ def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
     summary = {'speed_kmh': SPEED_KMH, 'track': TRACK, 'duration_s': duration,
                'comfort_updates': len(rows) // 3, 'final': final, 'exit_codes': codes,
                'pids': pids, 'session_bag': str(bag), 'analysis': analysis}
-    (out / 'summary.json').write_text(json.dumps(summary, indent=1) + '\n')
+    (out / 'summary.json').write_text(strict_json.dumps(summary) + '\n')

@@ -6,7 +6,8 @@ import argparse
 import sys
 
 from ride_vibration.cli.common import (add_command, add_frequency_arguments,
-                                       add_output_arguments, frequencies, plot_path,
+                                       add_output_arguments, frequencies,
+                                       frequency_demands, plot_path,
                                        print_csv, print_json)
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_mps, vehicle
 from ride_vibration.model.points import POINTS
@@ -21,7 +22,8 @@ def add_parser(subparsers) -> None:
                          'acceleration PSD at centre, front and rear on a track spectrum',
                          'One-sided carbody acceleration PSD G_ca = ω⁴ G |H̄_c|² of eq 45, per '
                          'Hz, in (m/s²)²/Hz, so that its integral over the band is the '
-                         'variance; r.m.s. over the band in m/s².')
+                         'variance; r.m.s. over the band in m/s².',
+                         demands=frequency_demands)
     add_vehicle_arguments(parser)
     parser.add_argument('--track', choices=TRACK_NAMES, default='ore-good',
                         help='track irregularity spectrum (default ore-good: ORE/eq 38, '

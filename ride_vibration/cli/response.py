@@ -8,7 +8,8 @@ import sys
 import numpy as np
 
 from ride_vibration.cli.common import (add_command, add_frequency_arguments,
-                                       add_output_arguments, frequencies, plot_path,
+                                       add_output_arguments, frequencies,
+                                       frequency_demands, plot_path,
                                        print_csv, print_json)
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_mps, vehicle
 from ride_vibration.model.points import POINTS
@@ -21,7 +22,8 @@ def add_parser(subparsers) -> None:
     parser = add_command(subparsers, 'response', run,
                          'acceleration response factor at centre, front and rear',
                          'Carbody acceleration per unit amplitude of a harmonic track '
-                         'irregularity, |ω²H̄_c(x, ω)| of eqs 41-44, in (m/s²)/m.')
+                         'irregularity, |ω²H̄_c(x, ω)| of eqs 41-44, in (m/s²)/m.',
+                         demands=frequency_demands)
     add_vehicle_arguments(parser)
     add_frequency_arguments(parser)
     add_output_arguments(parser)

@@ -1,0 +1,77 @@
+"""
+Resource limits of the command line: what one request may cost before it is refused.
+
+A subcommand states its *demands* (how many model steps, frequencies, profile samples, bag
+messages ... its options ask for), computed from the options alone in floating point, so
+that ``--duration 1e300`` is an infinite demand, never an overflow or an allocation.
+:func:`check_demands` runs before the subcommand does (``cli.main``) and refuses a request
+above a :class:`Limit` with one line that names the options, the amount and the limit.
+Subcommands whose demands depend on their input (a CSV's length) call :func:`require`
+once they know it, before the work. The limits are in this one table (README "Limits").
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from typing import Callable, Iterable
+
+from ride_vibration.errors import LimitError
+
+
+@dataclasses.dataclass(frozen=True)
+class Limit:
+    """The most of one kind of work a request may ask for, and what that much would cost."""
+
+    name: str
+    maximum: float
+    cost: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Demand:
+    """How much of a limit's work the options ask for."""
+
+    limit: Limit
+    amount: float
+    options: str
+
+
+# Costs measured with `ride-vibration simulate/psd` on the development machine (2 cores).
+MODEL_STEPS = Limit('model steps', 1e8,
+                    'about 50 bytes and 2 µs each: 5 GB of memory and minutes of computing')
+PROFILE_SAMPLES = Limit('track profile samples', 1e8,
+                        'at 0.25 m spacing, 25 000 km of track; 16 bytes each and more to '
+                        'write')
+BAG_MESSAGES = Limit('bag messages', 1e8, 'about 100 bytes each: 10 GB of bag')
+FREQUENCIES = Limit('frequencies', 1e6, 'about 1.3 kB each while computed: 1.3 GB')
+SPEEDS = Limit('speeds', 500, 'one damping map over the ratio grid each')
+OUTPUT_VALUES = Limit('output values', 1e7, 'a table or JSON nobody reads, of hundreds of MB')
+LIVE_SECONDS = Limit('seconds of live run', 86400.0,
+                     'one day: the recorded bag grows by about 4 MB a minute')
+
+#: Every limit, in the order README lists them.
+LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, OUTPUT_VALUES,
+          LIVE_SECONDS)
+
+#: The type of a subcommand's demand function.
+Demands = Callable[[argparse.Namespace], Iterable[Demand]]
+
+
+def limit_message(limit: Limit, amount: float, options: str) -> str:
+    """Return the one line that refuses ``amount`` of ``limit``'s work asked for by ``options``."""
+    return (f'{options} asks for {amount:.3g} {limit.name}; the limit is '
+            f'{limit.maximum:.3g} ({limit.cost})')
+
+
+def require(limit: Limit, amount: float, options: str) -> None:
+    """Raise :class:`LimitError` unless ``amount`` (NaN and inf included) is within ``limit``."""
+    if not amount <= limit.maximum:
+        raise LimitError(limit_message(limit, amount, options))
+
+
+def check_demands(args: argparse.Namespace) -> None:
+    """Refuse the request if any demand its subcommand declared is above its limit."""
+    demands: Demands | None = getattr(args, 'demands', None)
+    for demand in demands(args) if demands else ():
+        require(demand.limit, demand.amount, demand.options)
