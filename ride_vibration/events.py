@@ -56,10 +56,17 @@ class Event(enum.StrEnum):
                        'excitation assumed there (flagged in /diagnostics)')
     CLOCK_JUMP_BACK = 'clock_jump_back', 'clock jumped back: model restarted'
     CLOCK_JUMP_FORWARD = 'clock_jump_forward', 'clock jumped ahead: model restarted'
+    FIX_NON_FINITE = 'fix_rejected_non_finite', 'position fix rejected (non-finite chainage)'
+    FIX_STALE = 'fix_rejected_stale', 'position fix rejected (stale: older than fix_max_age)'
+    FIX_FUTURE = 'fix_rejected_future', 'position fix rejected (stamped ahead of the clock)'
+    FIX_ABSURD = ('fix_rejected_absurd', 'position fix rejected (absurd: further than '
+                  'fix_reanchor_max from the estimate)')
+    FIX_REANCHORED = ('fix_reanchored', 'position fix far from the estimate: chainage '
+                      're-anchored, model restarted from rest')
 
     @property
     def source(self) -> str:
-        """Return the input or part it concerns: speed, profile, steps or clock."""
+        """Return the input or part it concerns: speed, profile, steps, clock or fix."""
         return self.value.split('_', 1)[0]
 
     @property
@@ -72,6 +79,7 @@ class Event(enum.StrEnum):
 #: The rejection reasons of each input, in the order /diagnostics lists them.
 SPEED_REJECTIONS = tuple(e for e in Event if e.source == 'speed' and e.reason)
 PROFILE_REJECTIONS = tuple(e for e in Event if e.source == 'profile' and e.reason)
+FIX_REJECTIONS = tuple(e for e in Event if e.source == 'fix' and e.reason)
 
 
 @dataclasses.dataclass(frozen=True)

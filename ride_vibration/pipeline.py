@@ -6,7 +6,9 @@ The ROS node converts messages to numbers and calls :class:`Pipeline`; everythin
 at ``model_rate`` on the grid t_k = t0 + k/model_rate from the model start t0 (the first clock
 reading after the first accepted speed); every ``model_rate // output_rate``-th step, starting
 with k = 0, is an output sample stamped t_k. Chainage of the carbody centre: s_0 = origin,
-s_{k+1} = s_k + v·dt with v the last accepted speed (zero-order hold). The vehicle physics is
+s_{k+1} = s_k + c·v·dt with v the last accepted speed (zero-order hold), the odometer scale c
+and small position-fix corrections slewed in (:mod:`ride_vibration.track.chainage`; c = 1 and
+no slew without fixes). The vehicle physics is
 the core's (:class:`StreamingStepper`, :class:`ProfileBuffer`, the comfort monitor).
 
 Rejections and handled conditions are :class:`~ride_vibration.events.Event` s: counted in
@@ -31,10 +33,12 @@ import numpy as np
 
 from ride_vibration.comfort.monitor import CoveredComfortMonitor
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.events import PROFILE_REJECTIONS, SPEED_REJECTIONS, Event, Notice
+from ride_vibration.events import (FIX_REJECTIONS, PROFILE_REJECTIONS, SPEED_REJECTIONS, Event,
+                                   Notice)
 from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
 from ride_vibration.topics import ERROR, OK, WARN
+from ride_vibration.track.chainage import REANCHORED, ChainageEstimator, FixPolicy
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
 
 NS = 1_000_000_000
@@ -72,6 +76,14 @@ class PipelineConfig:
     comfort_window: float = 5.0
     comfort_period: float = 1.0
     weighting: str = 'wb-en12299'
+    fix_slew_max: float = 20.0
+    fix_reanchor_max: float = 2000.0
+    fix_max_age: float = 10.0
+
+    def fix_policy(self) -> FixPolicy:
+        """Return how position fixes are taken (track/chainage.py)."""
+        return FixPolicy(slew_max_m=self.fix_slew_max, reanchor_max_m=self.fix_reanchor_max,
+                         max_age_s=self.fix_max_age)
 
     def __post_init__(self) -> None:
         """Refuse rates the step grid cannot honour."""
@@ -103,6 +115,8 @@ class Block:
     stamps: np.ndarray
     accel: np.ndarray
     covered: np.ndarray
+    #: Carbody-centre chainage of each sample, m.
+    chainage: np.ndarray | None = None
 
 
 @dataclasses.dataclass
@@ -164,7 +178,8 @@ class Pipeline:
         self._stepper.reset()
         self._t0: int | None = None
         self._k_next = 0
-        self._s_next = float(self.config.chainage_origin)
+        self._chainage = ChainageEstimator(self.config.chainage_origin, self.config.fix_policy())
+        self._s_last: float | None = None
         self._speed: float | None = None
         self._speed_stamp: int | None = None
         self._speed_arrival: int | None = None
@@ -173,7 +188,7 @@ class Pipeline:
                                      max_length_m=self.config.profile_max_length,
                                      max_abs_eta_m=MAX_ABS_ETA_M,
                                      resolution_m=self.config.profile_resolution)
-        self._limit_profile_ahead(self._s_next)
+        self._limit_profile_ahead(self.chainage)
         self._pending_x: list[np.ndarray] = []
         self._pending_z: list[np.ndarray] = []
         self._pending_n = 0
@@ -196,7 +211,12 @@ class Pipeline:
     @property
     def chainage(self) -> float:
         """Return the carbody-centre chainage of the next model step, m."""
-        return self._s_next
+        return self._chainage.chainage
+
+    def last_step_chainage(self) -> tuple[int, float] | None:
+        """Return (model time ns, carbody-centre chainage m) of the last step, or None."""
+        stamp = self.model_time_ns()
+        return None if stamp is None or self._s_last is None else (stamp, self._s_last)
 
     @property
     def speed(self) -> float | None:
@@ -370,13 +390,12 @@ class Pipeline:
             self.last_reset = (f'clock jumped ahead by {gap_s:.3f} s (> max_catchup): '
                                'model restarted from rest')
             self.note(Event.CLOCK_JUMP_FORWARD, detail=self.last_reset)
-            self._s_next += self._speed * gap_s
+            self._chainage.skip(self._speed, gap_s)
             self._stepper.reset()
             self._t0, self._k_next, n = now_ns, 0, 1
         k = np.arange(self._k_next, self._k_next + n)
-        ds = self._speed / rate
-        s = self._s_next + ds * np.arange(n)
-        self._s_next = float(s[-1] + ds)
+        s = self._chainage.advance(self._speed, n, rate, self._step_time(self._k_next))
+        self._s_last = float(s[-1])
         self._k_next += n
         eta, covered = self._buffer.axle_inputs(s, self._offsets)
         all_covered = covered.all(axis=1)
@@ -392,7 +411,8 @@ class Pipeline:
         if not pick.any():
             return None
         stamps = np.asarray(self._step_time(k[pick]), dtype=np.int64)
-        block = Block(stamps=stamps, accel=y[pick], covered=all_covered[pick])
+        block = Block(stamps=stamps, accel=y[pick], covered=all_covered[pick],
+                      chainage=s[pick])
         for i, point in enumerate(POINTS):
             monitor = self.comfort.get(point)
             if monitor is not None:
@@ -402,6 +422,37 @@ class Pipeline:
         self._buffer.discard_before(float(s[-1]) + self._rear - KEEP_BEHIND_M)
         self._limit_profile_ahead(float(s[-1]))
         return block
+
+    def offer_fix(self, stamp_ns: int, chainage: float, now_ns: int) -> Event | None:
+        """
+        Take a position fix (carbody-centre chainage m at a stamp); return the rejection.
+
+        Small errors are slewed in (no jump), large ones re-anchor: the model restarts from
+        rest (its state belongs to another place) and the profile is dropped if the train
+        moved back (the track source re-sends it); see track/chainage.py.
+        """
+        self.observe_clock(now_ns)
+        self.counts['fix_received'] += 1
+        before = self.chainage
+        result = self._chainage.offer(int(stamp_ns), chainage, now_ns)
+        if not result.accepted:
+            event = Event('fix_rejected_' + result.reason)
+            self.note(event, detail=f'{chainage!r} m stamped {stamp_ns / NS:.6f} s'
+                      + (f', {result.error_m:+.1f} m off' if math.isfinite(result.error_m)
+                         else ''))
+            return event
+        if result.action != REANCHORED:  # a re-anchor is counted by its event
+            self.counts['fix_' + result.action] += 1
+        else:
+            self.last_reset = (f'position fix {result.error_m:+.1f} m off the estimate: '
+                               f'chainage re-anchored to {self.chainage:.1f} m, model '
+                               'restarted from rest')
+            self.note(Event.FIX_REANCHORED, detail=self.last_reset)
+            self._stepper.reset()
+            if self.chainage < before:
+                self._buffer.clear()
+            self._limit_profile_ahead(self.chainage)
+        return None
 
     def note_lag(self, now_ns: int) -> None:
         """Record the lag from the clock to the last published sample (call after publishing)."""
@@ -416,7 +467,7 @@ class Pipeline:
     def health(self, now_ns: int) -> list[Health]:
         """Return the statuses of speed, profile and model since the last call."""
         statuses = [self._speed_health(now_ns), self._profile_health(),
-                    self._model_health(now_ns)]
+                    self._model_health(now_ns), self._chainage_health(now_ns)]
         self._reported = collections.Counter(self.counts)
         self._lags = []
         return statuses
@@ -458,7 +509,7 @@ class Pipeline:
 
     def _profile_health(self) -> Health:
         coverage = self._buffer.coverage()
-        lead = self._s_next + self._lead
+        lead = self.chainage + self._lead
         ahead = self._buffer.ahead_of(lead) if coverage else 0.0
         values = {'received': self.counts['profile_received'],
                   'accepted': self.counts['profile_accepted'],
@@ -505,7 +556,7 @@ class Pipeline:
                   'output_rate_hz': self.config.output_rate,
                   'zeta_b': self._stepper.params.zeta_b, 'zeta_c': self._stepper.params.zeta_c,
                   'steps': self.counts['steps'], 'outputs': self.counts['outputs'],
-                  'chainage_m': self._s_next,
+                  'chainage_m': self.chainage,
                   'lag_ms': self.lag_ns / 1e6 if self.lag_ns is not None else float('nan'),
                   'lag_max_ms': lag_max_ns / 1e6,
                   'lag_median_ms': (float(np.median(self._lags)) / 1e6 if self._lags
@@ -541,3 +592,31 @@ class Pipeline:
         if not parts:
             parts.append(f'running, lag {values["lag_ms"]:.1f} ms')
         return Health('model and clock', level, '; '.join(parts), values)
+
+    def _chainage_health(self, now_ns: int) -> Health:
+        est = self._chainage
+        age = (now_ns - est.last_fix_ns) / NS if est.last_fix_ns is not None else math.nan
+        values = {'chainage_m': self.chainage, 'odometer_scale': est.scale,
+                  'slew_pending_m': est.pending_m,
+                  'fixes_received': self.counts['fix_received'],
+                  'fixes_slewed': self.counts['fix_slewed'],
+                  'fixes_reanchored': self.counts['fix_reanchored'],
+                  'fixes_anchored': self.counts['fix_anchored']}
+        rejected, recent = self._rejections(FIX_REJECTIONS)
+        values.update(rejected)
+        values['last_fix_action'] = est.last_action
+        values['last_correction_m'] = est.last_correction_m
+        values['last_fix_age_s'] = age
+        level, parts = OK, []
+        if est.last_fix_ns is None:
+            parts.append(f'{self.chainage:.1f} m, dead reckoning (no position fix yet)')
+        else:
+            parts.append(f'{self.chainage:.1f} m; last fix {age:.1f} s ago, '
+                         f'{est.last_action} {est.last_correction_m:+.2f} m')
+        if self._delta(Event.FIX_REANCHORED):
+            level = WARN
+            parts.append(f're-anchored x{self._delta(Event.FIX_REANCHORED)} (model restarted)')
+        if recent:
+            level = WARN
+            parts.append('rejected ' + ', '.join(recent))
+        return Health('chainage', level, '; '.join(parts), values)

@@ -1,0 +1,84 @@
+"""
+Position fixes in the node's pipeline: slew without an excitation jump, re-anchor, reject.
+
+The excitation the model sees is checked against η read off the profile at the chainage
+that the pipeline reports, so a jump of the chainage would show as a step of η.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ride_vibration.events import Event
+from ride_vibration.params import load_params
+from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
+from ride_vibration.topics import OK, WARN
+from ride_vibration.track.profile import synthesize_profile
+from ride_vibration.track.spectra import track_spectrum
+
+V = 50.0
+T0 = 10 * NS
+TICK = 10 * NS // 1000      # 100 Hz
+
+
+@pytest.fixture()
+def pipeline():
+    x, z = synthesize_profile(track_spectrum('ore-poor'), 3000.0, 0.25, 4, start_m=-50.0)
+    p = Pipeline(load_params(), PipelineConfig())
+    p.offer_profile(x, z, T0)
+    p.offer_speed(T0, V, T0)
+    return p
+
+
+def _run(p: Pipeline, seconds: float, start_ns: int) -> tuple[int, list]:
+    now, chain = start_ns, []
+    for _ in range(int(seconds * NS / TICK)):
+        now += TICK
+        p.offer_speed(now, V, now)
+        p.advance(now)
+        chain.append(p.last_step_chainage())
+    return now, chain
+
+
+def _status(p: Pipeline, now: int):
+    return {h.name: h for h in p.health(now)}['chainage']
+
+
+def test_small_error_is_slewed_without_a_jump(pipeline):
+    now, _ = _run(pipeline, 2.0, T0)
+    before = _status(pipeline, now)
+    assert before.level == OK and 'dead reckoning' in before.message
+    start = pipeline.last_step_chainage()[1]
+    assert pipeline.offer_fix(now, start + 5.0, now) is None
+    now, chain = _run(pipeline, 4.0, now)
+    s = np.array([start] + [c[1] for c in chain])
+    step = np.diff(s)
+    # 0.5 m per 10 ms tick at 50 m/s, plus at most 5 % while the 5 m slew runs: no jump.
+    assert step.max() <= 0.5 * 1.05 + 1e-9 and step.min() >= 0.5 - 1e-9
+    assert s[-1] - s[0] == pytest.approx(V * (len(s) - 1) * TICK / NS + 5.0, abs=1e-6)
+    status = _status(pipeline, now)
+    assert status.level == OK
+    assert float(status.values['last_correction_m']) == pytest.approx(5.0, abs=0.05)
+    assert status.values['last_fix_action'] == 'slewed'
+    assert status.values['last_fix_age_s'] == pytest.approx(4.0, abs=0.02)
+    assert pipeline.counts['fix_slewed'] == 1
+
+
+def test_large_error_reanchors_with_a_flag_and_absurd_is_rejected(pipeline):
+    now, _ = _run(pipeline, 2.0, T0)
+    here = pipeline.last_step_chainage()[1]
+    assert pipeline.offer_fix(now, here - 50.0, now) is None
+    assert pipeline.counts[Event.FIX_REANCHORED] == 1
+    assert 're-anchored' in pipeline.last_reset
+    assert pipeline.chainage == pytest.approx(here - 50.0, abs=0.6)
+    assert pipeline.offer_fix(now, here + 1e6, now) is Event.FIX_ABSURD
+    assert pipeline.offer_fix(now, float('nan'), now) is Event.FIX_NON_FINITE
+    status = _status(pipeline, now)
+    assert status.level == WARN and 're-anchored' in status.message
+    assert status.values['rejected_absurd'] == 1 and status.values['rejected_non_finite'] == 1
+    notices = {n.event for n in pipeline.take_notices()}
+    assert {Event.FIX_REANCHORED, Event.FIX_ABSURD} <= notices
+    # The model keeps running after the restart, from the new chainage.
+    now, chain = _run(pipeline, 1.0, now)
+    assert chain[-1][1] == pytest.approx(here - 50.0 + V * 1.0, abs=1.0)
