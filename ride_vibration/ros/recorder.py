@@ -28,10 +28,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.utilities import remove_ros_args
+from rclpy.validate_full_topic_name import validate_full_topic_name
+from rclpy.validate_topic_name import validate_topic_name
 
 from ride_vibration import topics as contract
-from ride_vibration.bag import BagWriter, default_bag_name
+from ride_vibration.bag import BagWriteError, BagWriter, default_bag_name
 from ride_vibration.cli.common import positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.ros.bag_support import StopSignals, bag_qos, message_class
@@ -188,6 +191,15 @@ def main(args: Sequence[str] | None = None) -> int:
     """Record until SIGINT or SIGTERM; return the exit code (0 on a clean stop)."""
     argv = list(sys.argv if args is None else ['record', *args])
     options = parse_args(remove_ros_args(argv)[1:])
+    for topic in options.topics:  # before anything is created
+        try:
+            validate_topic_name(topic)
+            validate_full_topic_name(topic if topic.startswith('/') else '/' + topic.lstrip('~/'))
+        except InvalidTopicNameException as err:
+            reason = str(err).splitlines()[0].rstrip(':') if str(err) else 'invalid'
+            sys.stderr.write(f'record: error: --topics {topic!r} is not a topic name '
+                             f'({reason})\n')
+            return 2
     stop = StopSignals()
     try:
         bag = BagWriter(
@@ -216,12 +228,18 @@ def main(args: Sequence[str] | None = None) -> int:
                 next_status = now + STATUS_PERIOD_S
             executor.spin_once(timeout_sec=0.05)
         node.drain(stop.at_ns)
+    except BagWriteError:
+        pass  # the disk refused a write: close what is on disk, say so below
     finally:
         bag.close()
         _status(node.status(), final=True)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+    if bag.failed is not None:
+        sys.stderr.write(f'record: error: {bag.failed}; kept {bag.message_count} messages '
+                         f'in {bag.file_count} file(s)\n')
+        return 1
     sys.stderr.write(f'record: wrote {bag.path} ({bag.message_count} messages, '
                      f'{bag.file_count} file(s))\n')
     return 0
