@@ -45,20 +45,27 @@ IMU_TYPE = 'sensor_msgs/msg/Imu'
 IMU = {point: f'/carbody/imu/{point}' for point in POINTS}
 IMU_FRAMES = {point: f'carbody_{point}_imu' for point in POINTS}
 GRAVITY = 9.80665
+#: The node's chainage estimate of the carbody centre (issue 9): ``point.x`` in m, stamped
+#: with the model time of the step, frame ``track``, every 1/``chainage_rate`` s (≥ 10 Hz).
+#: ``track_server`` follows it; ``record`` stores it, so a bag knows where each sample was.
+CHAINAGE = '/chainage'
+#: Position fixes (input, issue 9): ``point.x`` = carbody-centre chainage (m) at the stamp.
+POSITION_FIX = '/position_fix'
 RIDE_COMFORT = '/ride_comfort'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
 #: Topics that stay absolute under a namespace (ROS conventions).
 GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)
 #: The node's inputs and outputs (what ``record`` records by default, with /clock).
-NODE_INPUTS = (SPEED, PROFILE_SAMPLES, PROFILE_SEGMENTS)
-NODE_OUTPUTS = (*ACCEL.values(), UNCOVERED, RIDE_COMFORT, DIAGNOSTICS)
+NODE_INPUTS = (SPEED, PROFILE_SAMPLES, PROFILE_SEGMENTS, POSITION_FIX)
+NODE_OUTPUTS = (*ACCEL.values(), UNCOVERED, CHAINAGE, RIDE_COMFORT, DIAGNOSTICS)
 
 #: topic -> message type, every topic of a session.
 TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD_TYPE,
          **{topic: ACCEL_TYPE for topic in ACCEL.values()},
          **{topic: IMU_TYPE for topic in IMU.values()},
-         UNCOVERED: POINT_TYPE, RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE}
+         UNCOVERED: POINT_TYPE, CHAINAGE: POINT_TYPE, POSITION_FIX: POINT_TYPE,
+         RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE}
 
 #: Frame ids (ros/conversions.py): speed, profile, and the AccelStamped of each point.
 SPEED_FRAME = 'base_link'
@@ -73,10 +80,12 @@ STATUS_QOS = QosProfile(depth=10)
 #: both connect, like sensor-data QoS) with deep queues (the profile comes in bursts, ahead).
 SUBSCRIPTION_QOS = {SPEED: QosProfile(depth=100, reliability='best_effort'),
                     PROFILE_SAMPLES: QosProfile(depth=5000, reliability='best_effort'),
-                    PROFILE_SEGMENTS: QosProfile(depth=50, reliability='best_effort')}
+                    PROFILE_SEGMENTS: QosProfile(depth=50, reliability='best_effort'),
+                    POSITION_FIX: QosProfile(depth=10, reliability='best_effort')}
 #: QoS the node's publishers offer.
 PUBLISHER_QOS = {**{topic: ACCEL_QOS for topic in ACCEL.values()}, UNCOVERED: ACCEL_QOS,
-                 RIDE_COMFORT: STATUS_QOS, DIAGNOSTICS: STATUS_QOS}
+                 CHAINAGE: QosProfile(depth=50), RIDE_COMFORT: STATUS_QOS,
+                 DIAGNOSTICS: STATUS_QOS}
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3

@@ -2,9 +2,10 @@
 ``ride_vibration_node``: live carbody accelerations and ride comfort from speed and track.
 
 Subscribes ``speed`` (geometry_msgs/TwistStamped), ``track/vertical_irregularity``
-(geometry_msgs/PointStamped) and ``track/vertical_profile`` (sensor_msgs/PointCloud2);
-publishes ``carbody/accel/{center,front,rear}`` (geometry_msgs/AccelStamped, frames
-``carbody_center``, ``carbody_front``, ``carbody_rear``), ``ride_comfort`` and ``/diagnostics``
+(geometry_msgs/PointStamped), ``track/vertical_profile`` (sensor_msgs/PointCloud2) and
+``position_fix`` (geometry_msgs/PointStamped); publishes ``carbody/accel/{center,front,rear}``
+(geometry_msgs/AccelStamped, frames ``carbody_center``, ``carbody_front``, ``carbody_rear``),
+``chainage`` (geometry_msgs/PointStamped), ``ride_comfort`` and ``/diagnostics``
 (diagnostic_msgs/DiagnosticArray). A steady timer ticks at ``tick_rate`` and advances the
 model by exactly as many steps as the node's clock (``use_sim_time`` works) has moved; all the
 numbers are computed by :mod:`ride_vibration.pipeline` and the core.
@@ -45,7 +46,8 @@ NODE_NAME = topics.NODE_NAME
 WARN_PERIOD_S = 5.0
 #: Most messages taken from each input's queue per tick (the middleware's history keeps the
 #: newest beyond it; what it overwrote is counted from the publisher's sequence numbers).
-MAX_TAKE = {topics.SPEED: 200, topics.PROFILE_SAMPLES: 1000, topics.PROFILE_SEGMENTS: 20}
+MAX_TAKE = {topics.SPEED: 200, topics.PROFILE_SAMPLES: 1000, topics.PROFILE_SEGMENTS: 20,
+            topics.POSITION_FIX: 20}
 #: Most profile samples (of clouds) taken per tick: one buffer update of this many per tick.
 MAX_CLOUD_SAMPLES = 50000
 #: Parameters that may change while the node runs.
@@ -109,6 +111,15 @@ PARAMETERS = {
                                       'wb-en12299 or wb-iso')),
     'diagnostics_period': (1.0, _float('period of /diagnostics messages', 0.1, 60.0,
                                        unit='s')),
+    'chainage_rate': (20.0, _float('rate of the chainage estimate on chainage', 10.0, 1000.0,
+                                   unit='Hz')),
+    'fix_slew_max': (20.0, _float('a position fix this close to the estimate is slewed in '
+                                  '(no jump); further re-anchors the model (flagged)',
+                                  0.01, 1e5, unit='m')),
+    'fix_reanchor_max': (2000.0, _float('a position fix further than this from the estimate '
+                                        'is rejected as absurd', 0.02, 1e7, unit='m')),
+    'fix_max_age': (10.0, _float('a position fix stamped longer ago than this is rejected as '
+                                 'stale', 0.01, 3600.0, unit='s')),
     'hardware_id': ('', _text('hardware id of the /diagnostics statuses; empty: carbody, '
                               'prefixed by the namespace (coach7/carbody under /coach7)')),
 }
@@ -289,6 +300,7 @@ class RideVibrationNode(Node):
         self._speed_in = polled(TwistStamped, topics.SPEED)
         self._point_in = polled(PointStamped, topics.PROFILE_SAMPLES, raw=True)
         self._cloud_in = polled(PointCloud2, topics.PROFILE_SEGMENTS)
+        self._fix_in = polled(PointStamped, topics.POSITION_FIX)
 
     def _create_timer(self) -> None:
         """
@@ -304,6 +316,8 @@ class RideVibrationNode(Node):
         start = self._steady.now().nanoseconds
         self._comfort_due = start + self._comfort_ns
         self._diag_due = start + self._diag_ns
+        self._chainage_ns = int(NS / self._param('chainage_rate'))
+        self._chainage_due = start
         self.create_timer(1.0 / self._param('tick_rate'), self._tick, clock=self._steady)
 
     def _param(self, name: str):
@@ -330,6 +344,10 @@ class RideVibrationNode(Node):
                 pipeline.reject_profile_message(len(msgs), 'truncated PointStamped')
             else:
                 pipeline.offer_profile(samples[:, 0], samples[:, 1], now)
+        msgs, lost = self._fix_in.take()
+        for msg in msgs:  # a zero stamp (hand-made message) is a fix of now
+            stamp = conv.stamp_to_ns(msg.header.stamp) or now
+            pipeline.offer_fix(stamp, float(msg.point.x), now)
         budget = MAX_CLOUD_SAMPLES
         while budget > 0:
             msgs, lost = self._cloud_in.take(limit=1)
@@ -358,6 +376,11 @@ class RideVibrationNode(Node):
         if steady >= self._comfort_due:
             self._comfort_due = max(self._comfort_due + self._comfort_ns, steady)
             self._publish_comfort()
+        if steady >= self._chainage_due:
+            self._chainage_due = max(self._chainage_due + self._chainage_ns, steady)
+            last = self.pipeline.last_step_chainage()
+            if last is not None:
+                self._chainage_pub.publish(conv.point_from_sample(last[0], last[1], 0.0))
         if steady >= self._diag_due:
             self._diag_due = max(self._diag_due + self._diag_ns, steady)
             self._publish_diagnostics()
