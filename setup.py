@@ -42,6 +42,7 @@ setup(
             'replay = ride_vibration.ros.player:main',
             'ride_vibration_node = ride_vibration.ros.node:main',
             'telemetry_sim = ride_vibration.ros.telemetry_sim:main',
+            'track_server = ride_vibration.ros.track_server:main',
         ],
     },
 )
