@@ -809,12 +809,19 @@ def read_chunk(f: BinaryIO, ref: ChunkIndex) -> bytes:
     if 9 + length > len(data):
         raise McapFormatError(f'the chunk at byte {ref.chunk_start_offset} is longer than its '
                               'index says')
+    # The chunk header by hand, the data as a view: the library's Chunk.read copies the data
+    # once more (1.7 s -> 2.3 s for the hour of the bag bench).
+    body = memoryview(data)[9:9 + length]
     try:
-        chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(data)[9:9 + length])))
-    except _PARSE_ERRORS as err:
+        _, _, size, crc, name_length = struct.unpack_from('<QQQII', body)
+        compression = str(body[32:32 + name_length], 'utf-8')
+        (data_size,) = struct.unpack_from('<Q', body, 32 + name_length)
+    except (struct.error, UnicodeDecodeError) as err:
         raise McapFormatError(f'the chunk header is damaged ({_why(err)})') from None
-    return decompress(chunk.data, chunk.compression, chunk.uncompressed_size,
-                      chunk.uncompressed_crc)
+    at = 40 + name_length
+    if at + data_size > len(body):
+        raise McapFormatError('the chunk data runs past its record')
+    return decompress(body[at:at + data_size], compression, size, crc)
 
 
 def read_message_index(f: BinaryIO, offset: int, size: int) -> np.ndarray:

@@ -111,6 +111,8 @@ def recover_bag(path: os.PathLike | str) -> RecoveryReport:
         with open_bag(path, recover=False) as bag:  # the proof: strict, every chunk read
             bag.read_arrays_many({topic: [] for topic in bag.topics
                                   if topic not in bag.report.skipped_topics})
+            if lost and not bag.message_count:
+                raise RideVibrationError(f'no message is readable ({lost[0]})')
             return RecoveryReport(path, repaired, bag.message_count,
                                   {t: i.count for t, i in bag.topics.items()},
                                   list(bag.report.problems), lost)
