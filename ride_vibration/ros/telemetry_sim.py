@@ -6,7 +6,9 @@ target then a cruise; the profile is a seeded synthetic one from a track spectru
 ahead of the leading axle (``lookahead``) as single samples (``track/vertical_irregularity``,
 geometry_msgs/PointStamped) or segments (``track/vertical_profile``, sensor_msgs/PointCloud2
 with FLOAT64 x and z). Chainage uses the node's origin: at the start the carbody centre is at
-``chainage_origin`` and the first segment already covers from behind the rear axle.
+``chainage_origin`` and the first segment already covers from behind the rear axle. With
+``track_file`` the profile is a surveyed line instead (``track_server`` serves one for a real
+train, following the node's chainage).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from ride_vibration.ros import print_json_line, run_node
 from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offsets,
                                           synthesize_profile)
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+from ride_vibration.track.survey import read_survey
 
 NODE_NAME = topics.SIM_NODE_NAME
 SPEED_MODES = ('constant', 'ramp', 'cruise')
@@ -58,6 +61,10 @@ PARAMETERS = {
     'speed_rate': (50.0, _float('speed messages per second [Hz]', 1.0, 1000.0)),
     'track': ('ore-good', ParameterDescriptor(
         description=f'track spectrum: one of {", ".join(TRACK_NAMES)}', read_only=True)),
+    'track_file': ('', ParameterDescriptor(
+        description='a surveyed line instead of the synthetic one: survey CSV or bag '
+                    '(track/survey.py); chainage_origin is then a chainage on it',
+        read_only=True)),
     'seed': (1, ParameterDescriptor(description='seed of the synthetic profile',
                                     read_only=True, integer_range=[
                                         IntegerRange(from_value=0, to_value=2**31 - 1,
@@ -122,6 +129,15 @@ class SpeedProfile:
         return self.v0 * tau + 0.5 * sign * rate * tau * tau + self.target * max(0.0, t - t_end)
 
 
+def _survey_from(path: str, start: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return the survey's samples from ``start`` (m) on, as views; refuse a start off it."""
+    survey = read_survey(path)
+    if not survey.start_m <= start + BEHIND_M < survey.end_m:
+        raise RideVibrationError(f'chainage_origin puts the train off the survey {path} '
+                                 f'({survey.start_m:g}-{survey.end_m:g} m)')
+    return survey.window(start, survey.end_m)
+
+
 class TelemetrySim(Node):
     """Publish speed and the profile ahead of the train on the node's chainage origin."""
 
@@ -148,9 +164,12 @@ class TelemetrySim(Node):
         spacing, length = get('profile_spacing'), get('profile_length')
         band = (max(DEFAULT_WAVELENGTH_BAND_M[0], 2.0 * spacing),
                 min(DEFAULT_WAVELENGTH_BAND_M[1], length))
-        self.chainage, self.eta = synthesize_profile(
-            track_spectrum(get('track')), length, spacing, get('seed'),
-            wavelength_band_m=band, start_m=start)
+        if get('track_file'):  # views of the survey from behind the rear axle on
+            self.chainage, self.eta = _survey_from(get('track_file'), start)
+        else:
+            self.chainage, self.eta = synthesize_profile(
+                track_spectrum(get('track')), length, spacing, get('seed'),
+                wavelength_band_m=band, start_m=start)
         self.next_index = 0
         self.t_start: int | None = None
         self.t_preload: int | None = None
@@ -173,7 +192,8 @@ class TelemetrySim(Node):
         self.wait = bool(get('wait_for_subscriber'))
         self.create_timer(1.0 / get('speed_rate'), self._tick)
         self.get_logger().info(
-            f'{get("track")} seed {get("seed")}: {self.chainage.size} samples from '
+            f'{get("track_file") or get("track")} seed {get("seed")}: {self.chainage.size} '
+            f'samples from '
             f'{self.chainage[0]:.2f} m every {get("profile_spacing"):g} m, {form}; speed '
             f'{self.motion.mode} {self.motion.target:.3f} m/s')
 
