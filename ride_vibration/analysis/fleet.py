@@ -1,0 +1,207 @@
+"""
+Many bags on Dask: one task per bag, on a local cluster or on a user's scheduler.
+
+The only module that imports Dask. Each bag is one ``distributed`` task running
+:func:`~ride_vibration.analysis.fleet_bag.analyze_fleet_bag` on its **path**: the worker
+reads the bag itself, so the bags must be readable by the workers at the same path (a
+shared or copied file system); no bag bytes pass through the scheduler, and each task
+returns a small result (summary row and section table).
+
+- Without a scheduler address: a ``LocalCluster`` of worker processes (one thread each, so
+  one bag per process at a time: the analysis is numpy/scipy code that holds the GIL in
+  places), ``os.cpu_count()`` of them unless told; closed, workers and all, on the way out,
+  Ctrl-C included.
+- With ``tcp://host:8786``: that cluster's workers (waiting for ``workers`` of them when
+  asked); only this run's tasks are cancelled on Ctrl-C, the user's workers stay.
+- A worker that dies mid-task: the scheduler re-runs its tasks elsewhere (up to
+  ``distributed.scheduler.allowed-failures`` deaths per task, then the task fails with
+  KilledWorker, one failed row). The report counts the tasks that were re-run from the
+  scheduler's own record (``TaskState.suspicious``: how many worker deaths a task was part
+  of), read through ``Client.run_on_scheduler`` while this run still holds the futures.
+- The dashboard address is printed when the scheduler has one (it needs ``bokeh``: without
+  it the run says there is no dashboard).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import importlib.util
+import logging
+import os
+import signal
+import threading
+import time
+import uuid
+from typing import Callable, Iterator
+
+from distributed import Client, LocalCluster, as_completed
+
+from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions, analyze_fleet_bag
+from ride_vibration.errors import RideVibrationError
+
+#: Seconds to reach a scheduler, and to wait for its workers.
+CONNECT_TIMEOUT_S = 10.0
+WORKERS_TIMEOUT_S = 60.0
+#: Least seconds between two reads of the retry counts while the run goes on.
+_RETRY_POLL_S = 2.0
+
+
+@dataclasses.dataclass
+class FleetProgress:
+    """Where a run stands: bags done (failed among them), tasks re-run, seconds so far."""
+
+    done: int
+    total: int
+    failed: int
+    retried: int
+    elapsed_s: float
+
+    @property
+    def bags_per_s(self) -> float:
+        """Return the throughput so far."""
+        return self.done / self.elapsed_s if self.elapsed_s > 0 else 0.0
+
+
+@dataclasses.dataclass
+class FleetRun:
+    """The results of the bags done (input order) and how the run went."""
+
+    results: list[BagResult]
+    total: int
+    interrupted: bool
+    retries: dict[int, int]
+    cluster: dict
+    startup_s: float
+    wall_s: float
+
+
+def run_fleet(paths: list[str], options: FleetOptions, scheduler: str | None = None,
+              workers: int | None = None,
+              progress: Callable[[FleetProgress], None] | None = None,
+              started: Callable[[dict], None] | None = None) -> FleetRun:
+    """
+    Analyse every bag as one Dask task; return when all are done or on Ctrl-C.
+
+    ``started`` gets the cluster description (scheduler, workers, dashboard) once the
+    workers are up; ``progress`` gets a :class:`FleetProgress` after each bag.
+    """
+    begin = time.perf_counter()
+    with _connect(scheduler, workers) as (client, cluster):
+        startup = time.perf_counter() - begin
+        if started:
+            started(cluster)
+        run_id = uuid.uuid4().hex[:12]
+        keys = [f'ride-vibration-fleet-{run_id}-{i}' for i in range(len(paths))]
+        futures = [client.submit(analyze_fleet_bag, i, path, options, key=key, pure=False)
+                   for i, (key, path) in enumerate(zip(keys, paths))]
+        index = {key: i for i, key in enumerate(keys)}
+        done: dict[int, BagResult] = {}
+        retries: dict[int, int] = {}
+        interrupted, polled, tasks_start = False, 0.0, time.perf_counter()
+        try:
+            for future in as_completed(futures):
+                i = index[future.key]
+                done[i] = _result(future, i, paths[i])
+                now = time.perf_counter()
+                if progress:
+                    if now - polled >= _RETRY_POLL_S or len(done) == len(paths):
+                        retries, polled = _retries(client, keys), now
+                    progress(FleetProgress(len(done), len(paths),
+                                           sum(1 for r in done.values() if not r.ok),
+                                           len(retries), now - tasks_start))
+        except KeyboardInterrupt:
+            interrupted = True
+            client.cancel([f for f in futures if not f.done()])
+        with contextlib.suppress(Exception):
+            retries = _retries(client, keys)
+        del futures
+    return FleetRun([done[i] for i in sorted(done)], len(paths), interrupted, retries, cluster,
+                    startup, time.perf_counter() - begin)
+
+
+def _result(future, i: int, path: str) -> BagResult:
+    """Return a task's result; a task Dask could not run (KilledWorker) is a failed row."""
+    try:
+        return future.result()
+    except Exception as err:  # noqa: BLE001 (any task failure is one row, the run goes on)
+        text = ' '.join(f'{type(err).__name__}: {err}'.split())
+        return BagResult(i, path, ok=False, error=text)
+
+
+def _retries(client: Client, keys: list[str]) -> dict[int, int]:
+    """Return {bag index: worker deaths its task was part of} for the re-run tasks."""
+    def suspicious(dask_scheduler, keys):  # defined here: pickled by value, for any scheduler
+        tasks = dask_scheduler.tasks
+        return {k: tasks[k].suspicious for k in keys if k in tasks and tasks[k].suspicious}
+
+    counts = client.run_on_scheduler(suspicious, keys=keys)
+    position = {key: i for i, key in enumerate(keys)}
+    return {position[key]: int(n) for key, n in counts.items()}
+
+
+def dashboard_available() -> bool:
+    """Return whether a local scheduler can serve the dashboard (bokeh is installed)."""
+    return importlib.util.find_spec('bokeh') is not None
+
+
+@contextlib.contextmanager
+def _connect(scheduler: str | None, workers: int | None) -> Iterator[tuple[Client, dict]]:
+    """Yield a client with its workers up and a description of the cluster; close on exit."""
+    if scheduler is None:
+        n = workers or os.cpu_count() or 1
+        with _sigint_ignored_by_children():
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=':0' if dashboard_available() else None,
+                                   silence_logs=logging.ERROR)
+        with cluster, Client(cluster) as client:
+            client.wait_for_workers(n, timeout=WORKERS_TIMEOUT_S)
+            yield client, _describe(client, 'local cluster', n)
+        return
+    try:
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise RideVibrationError(f'cannot reach the Dask scheduler at {scheduler}: '
+                                 f'{" ".join(str(err).split())}') from None
+    with client:
+        try:
+            client.wait_for_workers(workers or 1, timeout=WORKERS_TIMEOUT_S)
+        except TimeoutError:
+            raise RideVibrationError(f'the Dask scheduler at {scheduler} has fewer than '
+                                     f'{workers or 1} workers after {WORKERS_TIMEOUT_S:g} s'
+                                     ) from None
+        yield client, _describe(client, scheduler, len(client.scheduler_info()['workers']))
+
+
+@contextlib.contextmanager
+def _sigint_ignored_by_children() -> Iterator[None]:
+    """
+    Start worker processes with SIGINT ignored (inherited through the spawn).
+
+    A terminal's Ctrl-C reaches the whole process group: the client handles it (cancels,
+    writes the report, closes the cluster, which stops the workers); workers that died of it
+    themselves would only print tracebacks. Only the main thread may change a handler.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _describe(client: Client, scheduler: str, workers: int) -> dict:
+    """Return the scheduler, its workers and its dashboard link (None without bokeh)."""
+    def has_bokeh(dask_scheduler):  # defined here: pickled by value, for any scheduler
+        import importlib.util
+        return importlib.util.find_spec('bokeh') is not None
+
+    info = client.scheduler_info()
+    served = 'dashboard' in info.get('services', {})
+    dashboard = client.dashboard_link if served and client.run_on_scheduler(has_bokeh) else None
+    return {'scheduler': scheduler, 'address': info.get('address'), 'workers': workers,
+            'dashboard': dashboard,
+            'dashboard_note': None if dashboard else 'none (bokeh is not installed where the '
+                                                     'scheduler runs)'}

@@ -1,0 +1,234 @@
+"""
+One bag of a fleet: today's ``analyze`` core (no plots), its coach and its chainage sections.
+
+:func:`analyze_fleet_bag` is what a Dask worker runs per bag, and what a plain loop runs: it
+knows nothing of Dask or ROS, takes a path (the worker reads the bag itself: bags are never
+shipped through the scheduler) and returns a small, picklable :class:`BagResult`. A bag that
+cannot be analysed (corrupt, foreign, empty, too short) is a result with its one-line error,
+never an exception, so one bad bag cannot stop a fleet.
+
+Chainage per sample: the recorded ``chainage`` topic (``geometry_msgs/PointStamped``,
+``point.x`` = carbody-centre chainage in m, DESIGN.md "Round 2"), interpolated linearly at
+the acceleration stamps (none outside its span); a bag without it gets the chainage
+integrated from its speed (held between messages, as the node does) from the simulated
+session's origin or 0, and is flagged ``chainage_source: integrated from speed``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import os
+import pathlib
+import resource
+import socket
+import time
+
+import numpy as np
+
+from ride_vibration import topics as tp
+from ride_vibration.analysis import line_map
+from ride_vibration.analysis.report import Analysis, AnalysisOptions, analyze_bag
+from ride_vibration.analysis.session_bag import bag_topics, simulated_settings
+from ride_vibration.bag import BagReader, open_bag
+from ride_vibration.comfort.weighting import weighting_filter
+from ride_vibration.errors import RideVibrationError
+from ride_vibration.model.points import POINTS, point_positions
+from ride_vibration.params import load_params
+
+#: The node's chainage topic (DESIGN.md "Round 2"): point.x, carbody centre, m.
+CHAINAGE = '/chainage'
+#: Measured carbody accelerations (DESIGN.md "Round 2"), one topic per point.
+MEASURED = {point: f'/carbody/imu/{point}' for point in POINTS}
+#: metadata.yaml custom_data key that names a bag's coach, unless --group-by says another.
+COACH_KEY = 'coach'
+CHAINAGE_RECORDED = 'recorded'
+CHAINAGE_INTEGRATED = 'integrated from speed'
+
+
+@dataclasses.dataclass(frozen=True)
+class FleetOptions:
+    """What each bag is analysed with: the analyze options, the sections, the grouping."""
+
+    analysis: AnalysisOptions = AnalysisOptions()
+    section_m: float = 100.0
+    group_by: str = COACH_KEY
+
+
+@dataclasses.dataclass
+class BagResult:
+    """One bag's row of the fleet report; ``sections`` per point (line_map.RUN_COLUMNS)."""
+
+    index: int
+    path: str
+    ok: bool
+    error: str | None = None
+    coach: str = ''
+    coach_source: str = ''
+    row: dict = dataclasses.field(default_factory=dict)
+    sections: dict[str, dict[str, np.ndarray]] = dataclasses.field(default_factory=dict)
+    measured_topics: list[str] = dataclasses.field(default_factory=list)
+    host: str = ''
+    pid: int = 0
+    task_s: float = 0.0
+    peak_rss_mb: float = 0.0
+
+
+def analyze_fleet_bag(index: int, path: str, options: FleetOptions) -> BagResult:
+    """Analyse one bag for the fleet report; any failure is the result's one-line error."""
+    start = time.perf_counter()
+    result = BagResult(index, path, ok=False, coach=bag_directory_name(path),
+                       coach_source='directory', host=socket.gethostname(), pid=os.getpid())
+    try:
+        _analyze_into(result, options)
+        result.ok = True
+    except RideVibrationError as err:
+        result.error = _one_line(str(err))
+    except Exception as err:  # noqa: BLE001 (a fleet run must survive any bag)
+        result.error = _one_line(f'{type(err).__name__}: {err}')
+    result.task_s = time.perf_counter() - start
+    result.peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return result
+
+
+def find_bags(specs: list[str]) -> list[str]:
+    """
+    Return the absolute paths of the bags that BAG, DIR or GLOB arguments name, in order.
+
+    A bag is a directory with ``metadata.yaml`` or ``.mcap`` files, or a ``.mcap`` file; a
+    directory that is not a bag is searched for bags below it (sorted). A named path that
+    holds no bag stays in the list (its row will say why it is not one); a glob that matches
+    nothing, or a path that does not exist, is an error.
+    """
+    found: list[str] = []
+    seen: set[str] = set()
+    for spec in specs:
+        matches = sorted(glob.glob(spec)) if glob.has_magic(spec) else [spec]
+        if not matches:
+            raise RideVibrationError(f'{spec}: no file or folder matches')
+        for match in matches:
+            path = pathlib.Path(match)
+            if not path.exists():
+                raise RideVibrationError(f'{path}: no such file or folder')
+            inside = [] if _is_bag(path) or not path.is_dir() else _bags_below(path)
+            for item in inside or [str(path)]:
+                item = os.path.abspath(item)
+                if item not in seen:
+                    seen.add(item)
+                    found.append(item)
+    return found
+
+
+def _bags_below(root: pathlib.Path) -> list[str]:
+    """Return the bag directories below ``root`` (not inside a bag; links followed once)."""
+    bags, visited = [], set()
+    for folder, subfolders, _ in os.walk(root, followlinks=True):
+        real = os.path.realpath(folder)
+        if real in visited or _is_bag(pathlib.Path(folder)):
+            if real not in visited:
+                bags.append(folder)
+            subfolders.clear()
+        else:
+            subfolders.sort()
+        visited.add(real)
+    return bags
+
+
+def _is_bag(path: pathlib.Path) -> bool:
+    if path.is_file():
+        return path.suffix == '.mcap'
+    return (path / 'metadata.yaml').is_file() or any(path.glob('*.mcap'))
+
+
+def bag_directory_name(path: str) -> str:
+    """Return the name of the folder that holds the bag (a bag directory or a bare .mcap)."""
+    return pathlib.Path(path).resolve().parent.name or '/'
+
+
+def _one_line(text: str) -> str:
+    return ' '.join(text.split()) or 'failed without a message'
+
+
+def _analyze_into(result: BagResult, options: FleetOptions) -> None:
+    analysis = analyze_bag(result.path, options.analysis)
+    summary = analysis.summary
+    if not analysis.comfort:
+        reason = next((w for w in summary['warnings'] if w.startswith('no comfort')),
+                      'no comfort indices')
+        raise RideVibrationError(f'{result.path}: {reason}')
+    with open_bag(result.path) as reader:
+        custom = (reader.metadata.custom_data if reader.metadata else None) or {}
+        if options.group_by in custom:
+            result.coach, result.coach_source = custom[options.group_by], \
+                f'metadata {options.group_by}'
+        chainage, source = sample_chainage(reader, analysis)
+        names = bag_topics(reader)
+        result.measured_topics = [name for name in (tp.find_topic(names, topic)
+                                                    for topic in MEASURED.values()) if name]
+    params = load_params(options.analysis.config)
+    lever = params.L / 2 - point_positions(params)      # centre 0, front +a_c, rear -a_c
+    outputs, fs = analysis.outputs, analysis.outputs.rate_hz
+    t = (outputs.stamps_ns - outputs.stamps_ns[0]) / 1e9
+    speed = _held_speed(analysis, outputs.stamps_ns)
+    for i, point in enumerate(POINTS):
+        rep = analysis.comfort[point]
+        weighted = weighting_filter(options.analysis.weighting, fs).process(outputs.accel[:, i])
+        settled = rep.cc_z[~rep.cc_z_warmup]
+        centre_t = rep.cc_z_t[~rep.cc_z_warmup] - rep.window_s / 2
+        centre_s = np.interp(centre_t, t, chainage) + lever[i]
+        result.sections[point] = line_map.run_sections(
+            chainage + lever[i], weighted, t >= rep.warmup_s, speed, settled, centre_s,
+            options.section_m)
+    finite = chainage[np.isfinite(chainage)]
+    result.row = _row(summary, analysis, source, finite)
+
+
+def sample_chainage(reader: BagReader, analysis: Analysis) -> tuple[np.ndarray, str]:
+    """Return the carbody-centre chainage (m) at each acceleration sample, and its source."""
+    stamps = analysis.outputs.stamps_ns
+    name = tp.find_topic(bag_topics(reader), CHAINAGE)
+    if name is not None and reader.topics[name].msgtype == tp.POINT_TYPE:
+        cols = reader.read_arrays(name, ['header.stamp', 'point.x'])
+        at, x = cols['header.stamp'], cols['point.x']
+        order = np.argsort(at, kind='stable')
+        at, x = at[order], x[order]
+        good = np.isfinite(x)
+        at, x = at[good], x[good]
+        if at.size >= 2:
+            rel = (at - stamps[0]) / 1e9
+            inside = (stamps >= at[0]) & (stamps <= at[-1])
+            s = np.interp((stamps - stamps[0]) / 1e9, rel, x)
+            return np.where(inside, s, np.nan), CHAINAGE_RECORDED
+    origin = float(simulated_settings(reader).get('chainage_origin_m', 0.0))
+    held = _held_speed(analysis, stamps)
+    return origin + np.concatenate(([0.0], np.cumsum(held[:-1] * np.diff(stamps) / 1e9))), \
+        CHAINAGE_INTEGRATED
+
+
+def _held_speed(analysis: Analysis, stamps_ns: np.ndarray) -> np.ndarray:
+    """Return the last speed stamped at or before each stamp (0 before the first)."""
+    speed_ns, speed = analysis.speed
+    index = np.searchsorted(speed_ns, stamps_ns, 'right') - 1
+    return np.where(index >= 0, speed[np.maximum(index, 0)], 0.0) if speed.size else \
+        np.zeros(stamps_ns.size)
+
+
+def _row(summary: dict, analysis: Analysis, source: str, chainage: np.ndarray) -> dict:
+    """Return the bag's summary row: duration, distance, speed, comfort per point."""
+    speed = summary['speed']
+    row = {'duration_s': summary['duration_s'], 'output_rate_hz': summary['output_rate_hz'],
+           'speed_mean_kmh': speed['mean_kmh'], 'speed_min_kmh': speed['min_kmh'],
+           'speed_max_kmh': speed['max_kmh'], 'chainage_source': source,
+           'chainage_start_m': float(chainage[0]) if chainage.size else None,
+           'chainage_end_m': float(chainage[-1]) if chainage.size else None,
+           'zeta_b': summary['theory']['zeta_b'], 'zeta_c': summary['theory']['zeta_c'],
+           'damping_source': summary['theory']['damping_source'],
+           'warnings': summary['warnings'], 'points': {}}
+    for point in POINTS:
+        p, c = summary['points'][point], summary['points'][point]['comfort']
+        n = c['n_mv_z'][-1] if c['n_mv_z'] else c['n_mv_z_partial']
+        row['points'][point] = {
+            'weighted_rms_mps2': c['weighted_rms_mps2'], 'cc_z_max_mps2': c['cc_z_max_mps2'],
+            'n_mv_z': n, 'en12299_class': c['en12299_class'], 'sperling_wz': c['sperling_wz'],
+            'band_rms_db_vs_theory': p.get('band_rms_db')}
+    return row

@@ -1,0 +1,190 @@
+"""
+The fleet report: per bag, per chainage section, per coach; and its files.
+
+Files written into the output folder:
+
+- ``fleet.json``: everything (``run``, ``bags``, ``sections`` per point, ``worst_sections``
+  per point, ``coaches``), what ``fleet --json`` prints;
+- ``bags.csv``: one row per bag, failed ones with their error;
+- ``sections.csv``: per point and section the runs, median/p5/p95 of the weighted r.m.s. and
+  of Cc_z (m/s²), the speed range, ``few_runs``;
+- ``coaches.csv``: per coach and point the comfort and the drift statistic;
+- ``comfort_map.png``: comfort against chainage, median line and p5-p95 band per point
+  (weighted r.m.s. of the section above, Cc_z below), few-run sections marked;
+- ``coaches.png``: the drift statistic per coach and point, the threshold drawn.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+
+import numpy as np
+
+from ride_vibration.analysis import line_map
+from ride_vibration.analysis.coaches import compare_coaches
+from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions
+from ride_vibration.analysis.report_files import json_safe
+from ride_vibration.errors import RideVibrationError
+from ride_vibration.model.points import POINTS
+from ride_vibration.plotting import figure
+
+FILES = ('fleet.json', 'bags.csv', 'sections.csv', 'coaches.csv', 'comfort_map.png',
+         'coaches.png')
+
+
+def fleet_report(results: list[BagResult], run: dict, retries: dict[int, int],
+                 options: FleetOptions, min_runs: int, worst: int, drift_ratio: float) -> dict:
+    """
+    Return the report of the bags done.
+
+    ``run`` describes the run (cluster, timing); ``retries`` maps a bag's index to the
+    worker deaths its task was part of (tasks Dask re-ran).
+    """
+    good = [r for r in results if r.ok]
+    table = line_map.combine_runs([r.sections for r in good], options.section_m, min_runs)
+    sources: dict[str, int] = {}
+    for r in good:
+        sources[r.row['chainage_source']] = sources.get(r.row['chainage_source'], 0) + 1
+    peaks: dict[str, float] = {}
+    for r in results:
+        if r.pid:
+            worker = f'{r.host}:{r.pid}'
+            peaks[worker] = max(peaks.get(worker, 0.0), r.peak_rss_mb)
+    run = {**run, 'bags_done': len(results), 'bags_ok': len(good),
+           'bags_failed': len(results) - len(good), 'section_m': options.section_m,
+           'min_runs': min_runs, 'group_by': options.group_by,
+           'chainage_sources': sources, 'peak_rss_mb_per_worker': peaks,
+           'retried_tasks': len(retries), 'task_reruns': sum(retries.values())}
+    return {'run': run, 'bags': [bag_row(r, retries) for r in results],
+            'sections': table, 'worst_sections': line_map.worst_sections(table, worst),
+            'coaches': compare_coaches(results, drift_ratio)}
+
+
+def bag_row(result: BagResult, retries: dict[int, int]) -> dict:
+    """Return a bag's entry of the report."""
+    return {'index': result.index, 'path': result.path, 'ok': result.ok,
+            'error': result.error, 'coach': result.coach, 'coach_source': result.coach_source,
+            'retried': retries.get(result.index, 0), **result.row,
+            'sections': {p: int(c['section'].size) for p, c in result.sections.items()},
+            'measured_topics': result.measured_topics,
+            'worker': f'{result.host}:{result.pid}' if result.pid else None,
+            'task_s': result.task_s, 'peak_rss_mb': result.peak_rss_mb}
+
+
+def write_fleet_outputs(report: dict, out_dir: str | pathlib.Path) -> dict[str, str]:
+    """Write every file into ``out_dir`` (created); return name -> path."""
+    out = pathlib.Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RideVibrationError(f'{out}: cannot create ({err.strerror})') from None
+    files = {name: str(out / name) for name in FILES}
+    report['run']['files'] = files
+    _write_bags_csv(report, files['bags.csv'])
+    _write_sections_csv(report, files['sections.csv'])
+    _write_coaches_csv(report, files['coaches.csv'])
+    _plot_map(report, files['comfort_map.png'])
+    _plot_coaches(report, files['coaches.png'])
+    with open(files['fleet.json'], 'w', encoding='utf-8') as f:
+        json.dump(json_safe(report), f, indent=1)
+        f.write('\n')
+    return files
+
+
+def _csv(path: str, header: list[str], rows: list[list]) -> None:
+    with open(path, 'w', newline='', encoding='utf-8') as f:
+        writer = csv.writer(f, lineterminator='\n')
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow(['' if v is None else f'{v:.6g}' if isinstance(v, float) else v
+                             for v in row])
+
+
+def _write_bags_csv(report: dict, path: str) -> None:
+    header = ['index', 'path', 'coach', 'ok', 'error', 'retried', 'duration_s',
+              'speed_mean_kmh', 'chainage_source', 'chainage_start_m', 'chainage_end_m']
+    header += [f'{p}_{k}' for p in POINTS for k in ('weighted_rms_mps2', 'cc_z_max_mps2',
+                                                    'n_mv_z')]
+    rows = []
+    for bag in report['bags']:
+        points = bag.get('points', {})
+        rows.append([bag.get(k) for k in header[:11]] + [
+            points.get(p, {}).get(k) for p in POINTS
+            for k in ('weighted_rms_mps2', 'cc_z_max_mps2', 'n_mv_z')])
+    _csv(path, header, rows)
+
+
+def _write_sections_csv(report: dict, path: str) -> None:
+    keys = None
+    rows = []
+    for point, columns in report['sections'].items():
+        keys = list(columns)
+        rows += [[point] + [columns[k][j] for k in keys] for j in range(len(columns['section']))]
+    _csv(path, ['point'] + (keys or ['section']), rows)
+
+
+def _write_coaches_csv(report: dict, path: str) -> None:
+    coaches = report['coaches']
+    names = {(o['coach'], o['point']) for o in coaches['stand_out']}
+    header = ['coach', 'bags', 'point', 'weighted_rms_median_mps2', 'cc_z_max_median_mps2',
+              'n_mv_z_median', 'drift_ratio', 'shared_sections', 'stands_out']
+    rows = [[coach, entry['bags'], point, p['weighted_rms_median_mps2'],
+             p['cc_z_max_median_mps2'], p['n_mv_z_median'], p['drift_ratio'],
+             p['shared_sections'], (coach, point) in names]
+            for coach, entry in coaches['coaches'].items() for point, p in entry['points'].items()]
+    _csv(path, header, rows)
+
+
+def _plot_map(report: dict, path: str) -> None:
+    """Median and p5-p95 band against chainage per point; few-run sections as hollow marks."""
+    fig = figure(figsize=(9, 6))
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.1)
+    axes = fig.subplots(2, 1, sharex=True)
+    min_runs = report['run']['min_runs']
+    for n, point in enumerate(POINTS):
+        columns = report['sections'][point]
+        if not columns['section']:
+            continue
+        mid = (np.array(columns['start_m']) + np.array(columns['end_m'])) / 2
+        few = np.array(columns['few_runs'], bool)
+        for ax, name in zip(axes, ('weighted_rms', 'cc_z')):
+            median = np.array(columns[f'{name}_median'])
+            ax.fill_between(mid, columns[f'{name}_p5'], columns[f'{name}_p95'], step='mid',
+                            color=f'C{n}', alpha=0.2, lw=0)
+            ax.step(mid, median, where='mid', color=f'C{n}', lw=1.2, label=point)
+            if few.any():
+                ax.plot(mid[few], median[few], 'o', mfc='none', mec=f'C{n}', ms=4,
+                        label=f'{point}: fewer than {min_runs} runs')
+    axes[0].set(ylabel='section weighted r.m.s. (m/s²)',
+                title=f'Line comfort map: {report["run"]["bags_ok"]} runs, '
+                      f'{report["run"]["section_m"]:g}-m sections (median, p5-p95 band)')
+    axes[1].set(ylabel='Cc_z in the section (m/s²)', xlabel='chainage (m)')
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize='small', ncol=2)
+    fig.savefig(path, dpi=90)
+
+
+def _plot_coaches(report: dict, path: str) -> None:
+    coaches = report['coaches']
+    names = list(coaches['coaches'])
+    fig = figure(figsize=(max(5.0, 1.0 + 0.7 * len(names)), 4))
+    fig.subplots_adjust(left=0.14, right=0.97, top=0.9, bottom=0.2)
+    ax = fig.add_subplot()
+    width = 0.8 / len(POINTS)
+    for n, point in enumerate(POINTS):
+        ratios = [coaches['coaches'][c]['points'][point]['drift_ratio'] for c in names]
+        ax.bar(np.arange(len(names)) + (n - 1) * width,
+               [np.nan if r is None else r for r in ratios], width, color=f'C{n}', label=point)
+    for level in (coaches['threshold'], 1.0 / coaches['threshold']):
+        ax.axhline(level, color='k', ls='--', lw=0.8)
+    ax.axhline(1.0, color='k', lw=0.5)
+    ax.set_xticks(np.arange(len(names)), names, rotation=30, ha='right')
+    ax.set(ylabel='drift ratio', title='Coaches against the rest of the fleet, same sections')
+    ax.grid(True, axis='y', alpha=0.3)
+    if names:
+        ax.legend(fontsize='small')
+    fig.savefig(path, dpi=90)

@@ -1,0 +1,168 @@
+"""
+``ride-vibration fleet``: many bags on Dask, a comfort map of the line, coaches that drift.
+
+Every bag is one task running the ``analyze`` core (no per-bag plots) on a local cluster of
+worker processes, or on a user's scheduler (``--scheduler tcp://host:8786``: the workers read
+the bags at the paths given, so those must be readable there). Progress on stderr; the
+report (see :mod:`ride_vibration.analysis.fleet_report`) is written into ``--out`` even when
+the run is interrupted. Exit 0 when at least one bag was analysed, 2 when none was, 130 after
+Ctrl-C (the report of the bags done is written first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ride_vibration.analysis.coaches import DRIFT_RATIO
+from ride_vibration.analysis.fleet_bag import COACH_KEY, FleetOptions, find_bags
+from ride_vibration.analysis.fleet_report import FILES, fleet_report, write_fleet_outputs
+from ride_vibration.analysis.report import AnalysisOptions
+from ride_vibration.analysis.report_files import json_safe
+from ride_vibration.cli.common import add_command, positive_float, print_json
+from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
+from ride_vibration.errors import RideVibrationError
+from ride_vibration.model.points import POINTS
+from ride_vibration.track.spectra import TRACK_NAMES
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a whole number: {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1, got {text!r}')
+    return value
+
+
+def _ratio(text: str) -> float:
+    value = positive_float(text)
+    if value <= 1:
+        raise argparse.ArgumentTypeError(f'must be > 1, got {text!r}')
+    return value
+
+
+def add_parser(subparsers) -> None:
+    """Register the subcommand."""
+    parser = add_command(subparsers, 'fleet', run,
+                         'many bags on Dask: comfort map of the line, coaches that drift',
+                         'Analyse many session bags on Dask (one task per bag, the analyze '
+                         'core without plots): per bag the comfort, per chainage section the '
+                         'comfort over all runs, per coach the drift against the rest. '
+                         'Without --scheduler a local cluster of worker processes; with it, '
+                         'the workers of that scheduler, which must be able to read the bags '
+                         'at the paths given (the paths are sent, never the bags).')
+    parser.add_argument('bags', nargs='+', metavar='BAG|DIR|GLOB',
+                        help='bag directories or .mcap files, folders holding bags, or globs')
+    parser.add_argument('--out', metavar='DIR', required=True, help='output folder')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='a running Dask scheduler, e.g. tcp://host:8786 (default: a local '
+                             'cluster)')
+    parser.add_argument('--workers', type=_positive_int, metavar='N',
+                        help='local worker processes (default: one per CPU); with --scheduler, '
+                             'wait for N workers before starting')
+    parser.add_argument('--section-m', type=positive_float, default=100.0, metavar='M',
+                        help='chainage section length of the line map (default 100 m)')
+    parser.add_argument('--min-runs', type=_positive_int, default=3, metavar='N',
+                        help='sections with fewer runs are marked (default 3)')
+    parser.add_argument('--worst', type=_positive_int, default=10, metavar='N',
+                        help='worst sections listed per point (default 10)')
+    parser.add_argument('--group-by', default=COACH_KEY, metavar='KEY',
+                        help='metadata.yaml custom_data key naming the coach (default '
+                             f'{COACH_KEY!r}; bags without it: their folder\'s name)')
+    parser.add_argument('--drift-ratio', type=_ratio, default=DRIFT_RATIO, metavar='R',
+                        help='a coach stands out above R or below 1/R times the others on '
+                             f'the same sections (default {DRIFT_RATIO:g})')
+    parser.add_argument('--track', choices=TRACK_NAMES,
+                        help='track spectrum of the theory figures (default: as analyze)')
+    parser.add_argument('--weighting', choices=VERTICAL_WEIGHTINGS, default='wb-en12299',
+                        help='comfort weighting (default wb-en12299)')
+    parser.add_argument('--config', metavar='FILE',
+                        help='vehicle parameter file, readable by the workers (default: the '
+                             'reference UIC-Z1 coach)')
+    parser.add_argument('--json', action='store_true', help='print the report as JSON')
+
+
+class _Progress:
+    """Progress lines on stderr: each bag on a terminal, else every few seconds."""
+
+    def __init__(self) -> None:
+        self._tty = sys.stderr.isatty()
+        self._last = -1.0
+
+    def started(self, cluster: dict) -> None:
+        dashboard = cluster['dashboard'] or cluster['dashboard_note']
+        print(f'fleet: {cluster["workers"]} workers on {cluster["scheduler"]}; dashboard: '
+              f'{dashboard}', file=sys.stderr, flush=True)
+
+    def __call__(self, p) -> None:
+        final = p.done == p.total
+        if not (self._tty or final or p.done == 1 or p.elapsed_s - self._last >= 5.0):
+            return
+        self._last = p.elapsed_s
+        line = (f'fleet: {p.done}/{p.total} bags, {p.failed} failed, {p.retried} retried, '
+                f'{p.bags_per_s:.2f} bags/s, {p.elapsed_s:.0f} s')
+        end = '\n' if final or not self._tty else ''
+        sys.stderr.write(('\r' if self._tty else '') + line + end)
+        sys.stderr.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the fleet and write the report."""
+    from ride_vibration.analysis.fleet import run_fleet     # Dask: only for this command
+
+    paths = find_bags(args.bags)
+    options = FleetOptions(AnalysisOptions(track=args.track, weighting=args.weighting,
+                                           config=args.config),
+                           section_m=args.section_m, group_by=args.group_by)
+    progress = _Progress()
+    fleet = run_fleet(paths, options, args.scheduler, args.workers, progress, progress.started)
+    info = {**fleet.cluster, 'bags_total': fleet.total, 'interrupted': fleet.interrupted,
+            'startup_s': fleet.startup_s, 'wall_s': fleet.wall_s,
+            'bags_per_s': len(fleet.results) / fleet.wall_s if fleet.wall_s else None}
+    report = fleet_report(fleet.results, info, fleet.retries, options, args.min_runs,
+                          args.worst, args.drift_ratio)
+    write_fleet_outputs(report, args.out)
+    if args.json:
+        print_json(json_safe(report))
+    else:
+        _print_report(report, args.out)
+    if fleet.interrupted:
+        print(f'fleet: interrupted: the report of the {len(fleet.results)} bags done is in '
+              f'{args.out}/', file=sys.stderr)
+        return 130
+    if not report['run']['bags_ok']:
+        raise RideVibrationError(f'none of the {fleet.total} bags could be analysed (see '
+                                 f'{args.out}/bags.csv)')
+    return 0
+
+
+def _print_report(report: dict, out: str) -> None:
+    run_info = report['run']
+    print(f'{run_info["bags_ok"]} of {run_info["bags_total"]} bags analysed, '
+          f'{run_info["bags_failed"]} failed, {run_info["retried_tasks"]} retried after a '
+          f'worker died; {run_info["wall_s"]:.1f} s on {run_info["workers"]} workers')
+    for bag in report['bags']:
+        if not bag['ok']:
+            print(f'failed: {bag["path"]}: {bag["error"]}')
+    integrated = run_info['chainage_sources'].get('integrated from speed', 0)
+    if integrated:
+        print(f'{integrated} bags have no chainage topic: their chainage is integrated from '
+              'the speed (flagged in bags.csv)')
+    print(f'worst {run_info["section_m"]:g}-m sections by median weighted r.m.s. (m/s²):')
+    for point in POINTS:
+        worst = report['worst_sections'][point][:3]
+        listed = ', '.join(f'{w["start_m"]:.0f}-{w["end_m"]:.0f} m {w["weighted_rms_median"]:.3f}'
+                           f'{" (few runs)" if w["few_runs"] else ""}' for w in worst)
+        print(f'  {point:<7}{listed or "-"}')
+    coaches = report['coaches']
+    if coaches['stand_out']:
+        for o in coaches['stand_out']:
+            print(f'coach {o["coach"]} stands out ({o["point"]}): {o["drift_ratio"]:.2f} × the '
+                  f'others on {o["shared_sections"]} shared sections ({o["direction"]})')
+    else:
+        print(f'no coach stands out ({len(coaches["coaches"])} coaches, drift ratio within '
+              f'{coaches["threshold"]:g}×)')
+    print(f'measured/predicted band ratios: {coaches["band_ratios"]}')
+    print(f'files: {out}/ ({", ".join(FILES)})')

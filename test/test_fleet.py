@@ -1,0 +1,259 @@
+"""
+``ride-vibration fleet`` on Dask: one report, however and wherever it runs.
+
+The same report on 1 and 2 workers and on a real scheduler (a killed worker included),
+failed bags as rows, the bad stretch of a surveyed line found where it is, the odd coach
+named, Ctrl-C leaving the report of the bags done and no worker behind.
+
+The line is a survey CSV (ORE high-quality profile, 0-4000 m) whose irregularity is three
+times larger over 2000-2500 m; bags are written by ``simulate --track-file`` at two speeds
+for three coaches (one folder each), coach C with a third of the secondary damping.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import shutil
+import signal
+import socket
+import sys
+import time
+
+import numpy as np
+import psutil
+import pytest
+
+from ride_vibration.analysis import line_map
+from ride_vibration.analysis.fleet import run_fleet
+from ride_vibration.analysis.fleet_bag import FleetOptions, find_bags
+from ride_vibration.analysis.fleet_report import fleet_report
+from ride_vibration.cli import main
+from ride_vibration.processes import python_module, start_process, stop_process
+from ride_vibration.track.profile import synthesize_profile
+from ride_vibration.track.spectra import track_spectrum
+
+BAD_M = (2000.0, 2500.0)
+SPEEDS_KMH = (160, 200)
+#: Report entries that depend on how and where the run went, not on the bags.
+RUN_SPECIFIC = ('worker', 'task_s', 'peak_rss_mb', 'retried')
+
+
+@pytest.fixture(scope='module')
+def line(tmp_path_factory) -> pathlib.Path:
+    """Write the survey, the bags of coaches A, B, C and one corrupt bag; return the root."""
+    root = tmp_path_factory.mktemp('line')
+    x, z = synthesize_profile(track_spectrum('ore-good'), 4000.0, 0.25, 7)
+    z = np.where((x >= BAD_M[0]) & (x < BAD_M[1]), 3.0 * z, z)
+    survey = root / 'line.csv'
+    np.savetxt(survey, np.column_stack([x, z]), delimiter=',', header='chainage_m,eta_m',
+               comments='', fmt='%.6f')
+    for coach, zeta_c in (('A', '0.12'), ('B', '0.12'), ('C', '0.04')):
+        for kmh in SPEEDS_KMH:
+            duration = 3700.0 / (kmh / 3.6)
+            assert main(['simulate', '--speed-kmh', str(kmh), '--duration', f'{duration:.1f}',
+                         '--track-file', str(survey), '--zeta-c', zeta_c,
+                         '--out', str(root / 'bags' / f'coach{coach}' / f'run{kmh}')]) == 0
+    corrupt = root / 'bags' / 'coachB' / 'corrupt'
+    corrupt.mkdir()
+    (corrupt / 'corrupt_0.mcap').write_bytes(b'\x89MCAP0\r\n' + os.urandom(4000))
+    return root
+
+
+def _report(paths: list[str], workers: int | None = None, scheduler: str | None = None) -> dict:
+    options = FleetOptions()
+    run = run_fleet(paths, options, scheduler, workers)
+    assert not run.interrupted and len(run.results) == len(paths)
+    return fleet_report(run.results, dict(run.cluster), run.retries, options, 3, 10, 1.2)
+
+
+def _content(report: dict) -> dict:
+    """Return the report without what depends on the run (timing, workers, retries)."""
+    bags = [{k: v for k, v in bag.items() if k not in RUN_SPECIFIC} for bag in report['bags']]
+    return json.loads(json.dumps({'bags': bags, 'sections': report['sections'],
+                                  'worst': report['worst_sections'],
+                                  'coaches': report['coaches']}))
+
+
+@pytest.fixture(scope='module')
+def one_worker(line) -> dict:
+    """Return the report of a local cluster of one worker process."""
+    return _report(find_bags([str(line / 'bags')]), workers=1)
+
+
+def test_run_sections_against_hand_values():
+    """Section r.m.s., coverage rule and Cc_z pick on arrays worked out by hand."""
+    s = np.arange(0.0, 300.0, 1.0)             # 1 m per sample, sections of 100 m
+    aw = np.where(s < 100, 1.0, np.where(s < 200, 2.0, 3.0)) * np.where(s % 2, 1.0, -1.0)
+    settled = s >= 40                           # the first 40 m in the warm-up
+    cc_centre = np.array([50.0, 60.0, 150.0, 250.0])
+    out = line_map.run_sections(s, aw, settled, np.full(s.size, 30.0),
+                                np.array([0.5, 0.7, 0.9, 1.1]), cc_centre, 100.0)
+    assert out['section'].tolist() == [0, 1, 2]      # 59 m of section 0 covered: >= 50 %
+    assert np.allclose(out['weighted_rms'], [1.0, 2.0, 3.0])
+    assert out['samples'].tolist() == [60, 100, 100]
+    assert np.allclose(out['cc_z'], [0.7, 0.9, 1.1])  # the largest centred in each
+    short = line_map.run_sections(s, aw, s >= 60, np.full(s.size, 30.0),
+                                  np.array([0.5]), np.array([50.0]), 100.0)
+    assert short['section'].tolist() == [1, 2]        # 39 m of section 0: dropped
+    assert np.allclose(short['cc_z'], [0.5, 0.5])     # none centred there: the nearest
+
+
+def test_corrupt_bag_is_one_failed_row(one_worker):
+    bags = one_worker['bags']
+    failed = [b for b in bags if not b['ok']]
+    assert len(bags) == 7 and len(failed) == 1
+    assert failed[0]['path'].endswith('corrupt') and 'corrupt_0.mcap' in failed[0]['error']
+    assert '\n' not in failed[0]['error']
+    assert all(b['chainage_source'] == 'integrated from speed' for b in bags if b['ok'])
+
+
+def test_bad_stretch_is_the_worst_sections(one_worker):
+    """The five worst 100-m sections of every point lie on the rough 500 m (± the lag)."""
+    for point, worst in one_worker['worst_sections'].items():
+        starts = sorted(w['start_m'] for w in worst[:5])
+        # The carbody response outlasts the rough track by about a second (the 1 Hz bounce
+        # decays over ~2 s, ≤ 110 m at 200 km/h): the first section past it may rank.
+        assert all(BAD_M[0] <= x < BAD_M[1] + 100.0 for x in starts), (point, starts)
+        assert len({x for x in starts if x < BAD_M[1]}) >= 4, (point, starts)
+        table = one_worker['sections'][point]
+        rough = [m for x, m in zip(table['start_m'], table['weighted_rms_median'])
+                 if BAD_M[0] <= x < BAD_M[1]]
+        smooth = [m for x, m in zip(table['start_m'], table['weighted_rms_median'])
+                  if x < BAD_M[0] - 300 or x > BAD_M[1] + 300]
+        assert min(rough) > 1.5 * np.median(smooth), point
+        assert all(r == 6 for r in table['runs'][3:-3]) and any(table['few_runs']) is False
+
+
+def test_the_underdamped_coach_stands_out(one_worker):
+    coaches = one_worker['coaches']
+    assert set(coaches['coaches']) == {'coachA', 'coachB', 'coachC'}
+    named = {o['coach'] for o in coaches['stand_out']}
+    assert named == {'coachC'}, coaches['stand_out']
+    assert all(o['drift_ratio'] > 1.2 for o in coaches['stand_out'])
+    for coach in ('coachA', 'coachB'):
+        for p in coaches['coaches'][coach]['points'].values():
+            assert 1 / 1.2 < p['drift_ratio'] < 1.2
+    assert coaches['band_ratios'].startswith('none')
+
+
+def test_one_and_two_workers_give_the_same_report(line, one_worker):
+    two = _report(find_bags([str(line / 'bags')]), workers=2)
+    assert two['run']['workers'] == 2
+    assert len({b['worker'] for b in two['bags']}) == 2
+    assert _content(two) == _content(one_worker)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope='module')
+def cluster(tmp_path_factory):
+    """Start ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1."""
+    logs = tmp_path_factory.mktemp('dask')
+    port = _free_port()
+    address = f'tcp://127.0.0.1:{port}'
+    dask = str(pathlib.Path(sys.executable).with_name('dask'))     # the user's command
+    env = dict(os.environ)
+    procs = [start_process([dask, 'scheduler', '--host', '127.0.0.1', '--port', str(port),
+                            '--no-dashboard'], env, logs / 'scheduler.log')]
+    worker = [dask, 'worker', address, '--nthreads', '1', '--host', '127.0.0.1',
+              '--no-dashboard']
+    procs += [start_process(worker, env, logs / f'worker{i}.log') for i in range(2)]
+    try:
+        yield address
+    finally:
+        for proc in reversed(procs):
+            stop_process(proc, signal.SIGTERM)
+
+
+def _cli(args: list[str], timeout: float = 120.0) -> tuple[int, str, str]:
+    proc = start_process(python_module('ride_vibration', 'fleet', *args), dict(os.environ))
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, out, err
+
+
+def test_a_real_scheduler_gives_the_local_report(line, cluster, tmp_path, one_worker):
+    code, out, err = _cli([str(line / 'bags'), '--out', str(tmp_path / 'remote'),
+                           '--scheduler', cluster, '--workers', '2', '--json'])
+    assert code == 0, err
+    remote = json.loads(out)
+    assert remote['run']['scheduler'] == cluster and remote['run']['workers'] == 2
+    assert 'dashboard: none' in err and '7/7 bags' in err
+    assert _content(remote) == _content(one_worker)
+    assert json.loads((tmp_path / 'remote' / 'fleet.json').read_text()) == remote
+    for name in ('bags.csv', 'sections.csv', 'coaches.csv', 'comfort_map.png', 'coaches.png'):
+        assert (tmp_path / 'remote' / name).stat().st_size > 100
+
+
+def test_a_worker_killed_mid_run_is_retried(line, cluster, tmp_path, one_worker):
+    """SIGKILL the worker process running a bag: its nanny restarts it, Dask re-runs the bag."""
+    from distributed import Client
+
+    proc = start_process(python_module('ride_vibration', 'fleet', str(line / 'bags'),
+                                       '--out', str(tmp_path / 'out'), '--scheduler', cluster,
+                                       '--workers', '2'), dict(os.environ))
+    killed = None
+    with Client(cluster, timeout=10) as client:
+        deadline = time.monotonic() + 60
+        while killed is None and time.monotonic() < deadline:
+            busy = [w for w, keys in client.processing().items()
+                    if any(str(k).startswith('ride-vibration-fleet-') for k in keys)]
+            if busy:
+                killed = client.run(os.getpid, workers=busy[:1])[busy[0]]
+                os.kill(killed, signal.SIGKILL)
+            time.sleep(0.01)
+    out, err = proc.communicate(timeout=120)
+    assert killed is not None and proc.returncode == 0, err
+    report = json.loads((tmp_path / 'out' / 'fleet.json').read_text())
+    assert report['run']['retried_tasks'] >= 1 and report['run']['bags_done'] == 7
+    assert any(b['retried'] for b in report['bags'])
+    assert _content(report) == _content(one_worker)
+
+
+def test_ctrl_c_keeps_what_was_done_and_leaves_no_worker(line, tmp_path):
+    """SIGINT to the process group (a terminal's Ctrl-C) after the first bag."""
+    many = tmp_path / 'many'
+    many.mkdir()
+    good = [p for p in find_bags([str(line / 'bags')]) if not p.endswith('corrupt')]
+    for i in range(24):
+        shutil.copytree(good[i % len(good)], many / f'run{i:02d}')
+    proc = start_process(python_module('ride_vibration', 'fleet', str(many), '--out',
+                                       str(tmp_path / 'out'), '--workers', '2'),
+                         dict(os.environ))
+    children: set[int] = set()
+    line_seen = ''
+    while proc.poll() is None and '1/24 bags' not in line_seen:
+        children |= {c.pid for c in psutil.Process(proc.pid).children(recursive=True)}
+        line_seen = proc.stderr.readline()
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    report = json.loads((tmp_path / 'out' / 'fleet.json').read_text())
+    assert report['run']['interrupted'] is True
+    assert 1 <= report['run']['bags_done'] < 24
+    assert len(children) >= 2
+    deadline = time.monotonic() + 10
+    while any(psutil.pid_exists(pid) and psutil.Process(pid).status() != 'zombie'
+              for pid in children) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = [pid for pid in children if psutil.pid_exists(pid)
+            and psutil.Process(pid).status() != 'zombie']
+    assert not left, left
+
+
+def test_every_bag_failed_is_exit_2(tmp_path):
+    bad = tmp_path / 'empty_bag'
+    bad.mkdir()
+    (bad / 'empty_0.mcap').write_bytes(b'')
+    code, out, err = _cli([str(bad), '--out', str(tmp_path / 'out'), '--workers', '1'])
+    assert code == 2 and 'none of the 1 bags' in err and 'Traceback' not in err
+    rows = (tmp_path / 'out' / 'bags.csv').read_text().splitlines()
+    assert len(rows) == 2 and 'empty_0.mcap' in rows[1]
+    assert math.isfinite(json.loads((tmp_path / 'out' / 'fleet.json').read_text())
+                         ['run']['wall_s'])
