@@ -156,3 +156,12 @@ def test_bad_arguments_are_one_line(ros_env, tmp_path):
     proc = start_recorder(ros_env, tmp_path / 'bag')
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 2 and 'exists already' in err and 'Traceback' not in err
+
+
+@pytest.mark.parametrize('topic', ['bad topic', '', '/x//y', '1abc'])
+def test_bad_topic_names_are_one_line_before_anything_is_created(ros_env, tmp_path, topic):
+    proc = start_recorder(ros_env, tmp_path / 'bag', '--topics', 'speed', topic)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2 and 'not a topic name' in err and 'Traceback' not in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / 'bag').exists()
