@@ -41,9 +41,11 @@ def test_topics_types_counts(bag):
         types = {name: info.msgtype for name, info in reader.topics.items()}
         counts = {name: info.count for name, info in reader.topics.items()}
     assert types == {name: tp.TYPES[name] for name in (
-        tp.SPEED, tp.PROFILE_SEGMENTS, *tp.ACCEL.values(), tp.UNCOVERED, tp.RIDE_COMFORT,
+        tp.SPEED, tp.PROFILE_SEGMENTS, *tp.ACCEL.values(), tp.UNCOVERED, tp.CHAINAGE,
+        tp.RIDE_COMFORT,
         tp.DIAGNOSTICS)}
     assert counts[tp.UNCOVERED] == 0   # the topic is there: profile under every axle throughout
+    assert counts[tp.CHAINAGE] == 30 * 20                           # the node's 20 Hz
     assert types['/carbody/accel/center'] == 'geometry_msgs/msg/AccelStamped'
     for topic in tp.ACCEL.values():
         assert counts[topic] == 30 * 200

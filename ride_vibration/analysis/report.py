@@ -23,6 +23,7 @@ from ride_vibration.analysis.resimulate import Resimulation, resimulate
 from ride_vibration.analysis.session_bag import (Coverage, RecordedOutputs, model_settings,
                                                  read_coverage, read_outputs,
                                                  read_speed, simulated_settings)
+from ride_vibration.analysis.track_file import Stretch, session_chainage, traversed_stretch
 from ride_vibration.bag import open_bag
 from ride_vibration.comfort import ComfortReport, comfort_report
 from ride_vibration.comfort.report import merge_reports
@@ -31,7 +32,9 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
 from ride_vibration.model.response import acceleration_psd
 from ride_vibration.params import load_params
+from ride_vibration.track.profile import axle_offsets
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+from ride_vibration.track.survey import read_survey
 
 DEFAULT_TRACK = 'ore-good'
 #: A covered stretch shorter than this is left out: it holds no settled Cc_z window (the Wb
@@ -56,6 +59,9 @@ class AnalysisOptions:
     resimulate: bool = False
     zeta_b: float | None = None
     zeta_c: float | None = None
+    #: A survey of the line (track/survey.py): the overlay then uses the spectrum of the
+    #: stretch traversed, located by the recorded chainage (analysis/track_file.py).
+    track_file: str | None = None
 
 
 @dataclasses.dataclass
@@ -92,6 +98,8 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
         speed_ns, speed = read_speed(reader)
         settings = model_settings(reader)
         described = simulated_settings(reader)
+        chainage, chainage_source = session_chainage(reader, outputs.stamps_ns, speed_ns,
+                                                     speed, described)
         warnings += outputs.notes
         params = load_params(options.config).with_damping(
             zeta_b=settings.get('zeta_b'), zeta_c=settings.get('zeta_c'))
@@ -122,8 +130,12 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
     totals = {'measured': psdmod.measured_band_power(welch, band_lo, band_hi)[:, 0]}
     mean_speed = speed_info['mean_mps']
     theory_psd = None
+    line = _line_stretch(options, params, chainage[used] if used.any() else chainage,
+                         chainage_source)
+    if line is not None and line.note(mean_speed):
+        warnings.append(line.note(mean_speed))
     if mean_speed > 0:
-        spectrum = track_spectrum(track)
+        spectrum = line.spectrum if line is not None else track_spectrum(track)
         positive = welch.f_hz > 0
         theory_psd = np.full_like(welch.psd, np.nan)
         theory_psd[:, positive] = acceleration_psd(params, mean_speed, welch.f_hz[positive],
@@ -147,7 +159,11 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
         'samples': int(a.shape[0]), 'output_rate_hz': fs,
         'coverage': coverage_info,
         'speed': speed_info,
-        'theory': _theory_summary(params, options, track, described, settings, mean_speed),
+        'theory': _theory_summary(params, options, track, described, settings, mean_speed,
+                                  line),
+        'chainage': {'source': chainage_source, 'start_m': float(chainage[0]),
+                     'end_m': float(chainage[-1])},
+        'track_file': line.summary(mean_speed) if line is not None else None,
         'psd': welch.settings(),
         'band_hz': [float(band_lo[0]), float(band_hi[0])],
         'points': {point: _point_summary(i, a[used], powers, totals, comfort.get(point))
@@ -226,13 +242,33 @@ def _speed_summary(held: np.ndarray, warnings: list[str]) -> dict:
             'max_kmh': 3.6 * float(held.max()), 'spread': spread}
 
 
+def _line_stretch(options: AnalysisOptions, params, chainage: np.ndarray,
+                  source: str) -> Stretch | None:
+    """Return the surveyed stretch the axles ran over (None without --track-file)."""
+    if not options.track_file:
+        return None
+    offsets = axle_offsets(params.a_c, params.a_b)
+    return traversed_stretch(read_survey(options.track_file),
+                             float(chainage.min() + offsets[-1]),
+                             float(chainage.max() + offsets[0]), source)
+
+
 def _theory_summary(params, options: AnalysisOptions, track: str, described: dict,
-                    settings: dict, mean_speed: float) -> dict:
+                    settings: dict, mean_speed: float, line: Stretch | None = None) -> dict:
     source = ('recorded (/diagnostics model status)' if 'zeta_b' in settings
               else 'the vehicle file (not recorded in the bag)')
     track_source = ('--track' if options.track else
                     'the simulated session' if described.get('track') == track else 'default')
     vehicle = options.config or 'the packaged reference vehicle'
+    if line is not None:
+        return {'track': f'{options.track_file} {line.start_m:.0f}-{line.end_m:.0f} m',
+                'track_source': f'--track-file (chainage: {line.chainage_source})',
+                'vehicle': params.name, 'config': options.config, 'zeta_b': params.zeta_b,
+                'zeta_c': params.zeta_c, 'damping_source': source, 'speed_mps': mean_speed,
+                'assumption': f'eq 45 at the mean speed on the spectrum estimated from the '
+                              f'survey over the stretch traversed, for {vehicle}'
+                              + (f'; {line.note(mean_speed)}' if line.note(mean_speed)
+                                 else '')}
     return {'track': track, 'track_source': track_source, 'vehicle': params.name,
             'config': options.config, 'zeta_b': params.zeta_b, 'zeta_c': params.zeta_c,
             'damping_source': source, 'speed_mps': mean_speed,

@@ -3,7 +3,10 @@ Re-run the model on a recorded session's inputs: the damping what-if of ``analyz
 
 Speed → chainage and the recorded profile → axle inputs exactly as the node does
 (:func:`ride_vibration.analysis.session.run_model`), on the node's step grid anchored at the
-first recorded output sample (the node's t0), from rest. For a bag written by ``simulate``
+first recorded output sample (the node's t0), from rest. Where the bag holds the node's
+``chainage`` the steps take it (position-fix corrections included); otherwise the chainage
+is dead-reckoned from the recorded origin (``simulate``'s settings) or 0, as the notes say.
+For a bag written by ``simulate``
 this reproduces the recorded outputs to rounding; for a live recording it is as close as the
 node's tick timing allows (the node takes a new speed at its next tick, here at its stamp).
 """
@@ -17,6 +20,7 @@ import numpy as np
 from ride_vibration.analysis.session import NS, run_model, step_chainage, step_times
 from ride_vibration.analysis.session_bag import (RecordedOutputs, read_profile, read_speed,
                                                  simulated_settings)
+from ride_vibration.analysis.track_file import chainage_at, read_chainage
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import VehicleParams
@@ -52,8 +56,9 @@ def resimulate(reader: BagReader, outputs: RecordedOutputs, params: VehicleParam
         raise RideVibrationError(f'--resimulate: output rate {outputs.rate_hz:g} Hz does not '
                                  f'divide the model rate {model_rate} Hz')
     origin = float(described.get('chainage_origin_m', 0.0))
-    if 'chainage_origin_m' not in described:
-        notes.append('chainage origin not recorded: 0 m assumed (the node\'s default)')
+    recorded = read_chainage(reader)
+    if recorded is None and 'chainage_origin_m' not in described:
+        notes.append('chainage not recorded: origin 0 m assumed (the node\'s default)')
     config = PipelineConfig(model_rate=model_rate, output_rate=output_rate)
     speed_ns, speed = read_speed(reader)
     x, z = read_profile(reader)
@@ -62,6 +67,9 @@ def resimulate(reader: BagReader, outputs: RecordedOutputs, params: VehicleParam
     t0, last = int(outputs.stamps_ns[0]), int(outputs.stamps_ns[-1])
     steps_ns = step_times(t0, (last - t0) * model_rate // NS + config.decimation, model_rate)
     s = step_chainage(steps_ns, speed_ns, speed, origin, model_rate)
+    if recorded is not None:
+        s = chainage_at(steps_ns, s, recorded)
+        origin = float(s[0])
     run = run_model(params, config, steps_ns, s, buffer)
     index = np.clip(np.searchsorted(run.stamps_ns, outputs.stamps_ns), 0, run.stamps_ns.size - 1)
     off_grid = int(np.count_nonzero(run.stamps_ns[index] != outputs.stamps_ns))

@@ -30,6 +30,8 @@ from ride_vibration.model.points import POINTS
 SESSION_KEY = 'ride_vibration.simulate'
 #: custom_data key of the true vehicle and sensors behind simulated IMU topics (JSON).
 MEASURED_KEY = 'ride_vibration.measured'
+#: Rate of the chainage topic of a simulated session (the node's chainage_rate default), Hz.
+CHAINAGE_RATE_HZ = 20
 #: Seconds of session written per slice.
 _SLICE_S = 10.0
 
@@ -59,15 +61,16 @@ def write_session(session: Session, path: os.PathLike | str,
     """
     opt = session.options
     profile_topic = tp.PROFILE_SEGMENTS if opt.profile_form == 'segments' else tp.PROFILE_SAMPLES
-    names = [tp.SPEED, profile_topic, *tp.ACCEL.values(), tp.UNCOVERED, tp.RIDE_COMFORT,
-             tp.DIAGNOSTICS]
+    names = [tp.SPEED, profile_topic, *tp.ACCEL.values(), tp.UNCOVERED, tp.CHAINAGE,
+             tp.RIDE_COMFORT, tp.DIAGNOSTICS]
     custom = {SESSION_KEY: json.dumps(session_description(session))}
     if measured is not None:
         custom[MEASURED_KEY] = json.dumps(measured.description())
     with BagWriter(path, compression=compression, custom_data=custom) as bag:
         for name in names:
             qos = tp.INPUT_QOS if name in (tp.SPEED, profile_topic) else (
-                tp.ACCEL_QOS if name in (*tp.ACCEL.values(), tp.UNCOVERED) else tp.STATUS_QOS)
+                tp.ACCEL_QOS if name in (*tp.ACCEL.values(), tp.UNCOVERED) else
+                tp.PUBLISHER_QOS[tp.CHAINAGE] if name == tp.CHAINAGE else tp.STATUS_QOS)
             bag.add_topic(name, tp.TYPES[name], qos)
         if measured is not None:
             measured.add_topics(bag)
@@ -119,6 +122,14 @@ def _write_slice(bag: BagWriter, session: Session, profile_topic: str, lo: int, 
             stamps = stamps[gap]
             bag.write_rows(tp.UNCOVERED, stamps, encode_rows(
                 tp.POINT_TYPE, stamps, {'point.x': session.accel_chainage_m[part][gap]},
+                tp.TRACK_FRAME))
+        # The node's chainage estimate at CHAINAGE_RATE_HZ, on output samples (model time).
+        pick = np.flatnonzero((session.accel_ns[part] - session.accel_ns[0])
+                              % (NS // CHAINAGE_RATE_HZ) == 0)
+        if pick.size and session.accel_chainage_m is not None:
+            stamps = session.accel_ns[part][pick]
+            bag.write_rows(tp.CHAINAGE, stamps, encode_rows(
+                tp.POINT_TYPE, stamps, {'point.x': session.accel_chainage_m[part][pick]},
                 tp.TRACK_FRAME))
     part = _span(session.comfort_ns, lo, hi)
     for j in range(part.start, part.stop):

@@ -38,6 +38,10 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--track', choices=TRACK_NAMES,
                         help='track spectrum the overlay assumes (default: the simulated '
                              'session\'s, else ore-good)')
+    parser.add_argument('--track-file', metavar='FILE',
+                        help='survey of the line (CSV or bag): the overlay uses the spectrum '
+                             'of the stretch traversed, located by the recorded chainage '
+                             '(replaces --track)')
     parser.add_argument('--weighting', choices=VERTICAL_WEIGHTINGS, default='wb-en12299',
                         help='comfort weighting (default wb-en12299)')
     parser.add_argument('--segment-s', type=positive_float, default=20.0, metavar='S',
@@ -71,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     options = AnalysisOptions(track=args.track, weighting=args.weighting,
                               segment_s=args.segment_s, config=args.config,
                               resimulate=args.resimulate, zeta_b=args.zeta_b,
-                              zeta_c=args.zeta_c)
+                              zeta_c=args.zeta_c, track_file=args.track_file)
     analysis = analyze_bag(args.bag, options, progress)
     out = args.out or f'{pathlib.Path(args.bag).resolve().name}_analysis'
     write_outputs(analysis, out)
@@ -96,6 +100,10 @@ def _print_summary(s: dict, out: str) -> None:
     print(f'theory: eq 45 at the mean speed, {theory["track"]} track ({theory["track_source"]}),'
           f' {theory["vehicle"]}, zeta_b {theory["zeta_b"]:g} zeta_c {theory["zeta_c"]:g} '
           f'({theory["damping_source"]})')
+    chainage = s.get('chainage')
+    if chainage:
+        print(f'chainage: {chainage["start_m"]:.1f}-{chainage["end_m"]:.1f} m '
+              f'({chainage["source"]})')
     print(f'PSD: Welch, {psd["window"]}, nperseg {psd["nperseg"]} ({psd["resolution_hz"]:.3g} '
           f'Hz), {psd["averages"]} averages; band {s["band_hz"][0]:g}-{s["band_hz"][1]:g} Hz')
     print(f'{"point":<7}{"rms":>8}{"band":>8}{"theory":>8}{"dB":>7}{"1/3oct":>8}'

@@ -21,6 +21,7 @@ from ride_vibration.cli.measured_options import add_measured_arguments, measurem
 from ride_vibration.cli.model_options import add_vehicle_arguments, vehicle
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.track.spectra import TRACK_NAMES
+from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.survey import read_survey
 
 
@@ -97,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
     session = generate_session(params, options)
     track = (f'{args.track} seed {args.seed}' if survey is None
              else f'{survey.source} from {origin:.1f} m')
+    note = (band_note(survey_fit(survey).band, float(session.speed_mps.mean()))
+            if survey is not None else None)
     measured = measurement(args, session, params)
     counts = write_session(session, args.out,
                            None if args.compression == 'none' else args.compression, measured)
@@ -107,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
                     'track': args.track if survey is None else None,
                     'seed': args.seed if survey is None else None,
                     'track_file': survey.describe() if survey else None,
-                    'start_chainage_m': origin,
+                    'start_chainage_m': origin, 'band_note': note,
                     'measured': measured.description() if measured else None})
     else:
         print(f'{args.out}: {args.duration:g} s session ({session.accel.shape[0]} samples per '
@@ -119,4 +122,6 @@ def run(args: argparse.Namespace) -> int:
     if session.uncovered_steps:
         print(f'warning: {session.uncovered_steps} model steps without profile under an axle',
               file=sys.stderr)
+    if note:
+        print(f'warning: {note}', file=sys.stderr)
     return 0
