@@ -34,6 +34,7 @@ SUBCOMMANDS = (
     'bench',
     'simulate',
     'analyze',
+    'identify',
     'fleet',
     'track_psd',
     'paper',

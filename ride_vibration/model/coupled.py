@@ -79,4 +79,4 @@ def axle_transfer(params: VehicleParams, omega: np.ndarray, x: np.ndarray) -> np
     shapes = W @ vectors[positions]                   # (n_x, 44)
     with np.errstate(divide='ignore', invalid='ignore'):
         poles = 1.0 / (1j * np.asarray(omega)[:, None] - eigenvalues[None, :])
-    return np.einsum('xk,fk,kj->fxj', shapes, poles, modal_input)
+    return (poles[:, None, :] * shapes[None]) @ modal_input

@@ -1,0 +1,123 @@
+"""
+``identify BAG``: the damping that explains measured accelerations, per bogie where determined.
+
+The sessions are simulated with a *true* vehicle (``simulate --measured --true-zeta-*``) whose
+damping the estimator is not told; it starts from the nominal reference vehicle and never sees
+the track spectrum, only the recorded profile (its level estimated). The true values are the
+simulation's inputs, not the estimator's outputs. The issue's full set (10-min sessions at 160
+and 200 km/h, three ζ_c, two seeds each) is marked slow; the default suite runs a 5-min worn
+rear damper and a case where noisy sensors leave the front/rear split undetermined.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+import pytest
+
+from ride_vibration.bag import open_bag
+from ride_vibration.cli import main
+from ride_vibration.params import load_params
+
+
+def _session(path: pathlib.Path, speed: int, zeta_c: str, zeta_b: str, seed: int,
+             duration: int, noise: float = 0.02) -> pathlib.Path:
+    assert main(['simulate', '--speed-kmh', str(speed), '--duration', str(duration),
+                 '--track', 'ore-good', '--seed', str(seed), '--out', str(path), '--measured',
+                 '--imu-noise', str(noise), '--true-zeta-c', zeta_c,
+                 '--true-zeta-b', zeta_b]) == 0
+    return path
+
+
+def _identify(capsys, bag: pathlib.Path, *extra: str) -> dict:
+    capsys.readouterr()
+    assert main(['identify', str(bag), '--json', *extra]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def _check(result: dict, zeta_c: tuple[float, float], zeta_b: tuple[float, float]) -> None:
+    """Front/rear estimates within ±10 % (ζ_c) and ±20 % (ζ_b) of the truth."""
+    est = result['estimates']
+    for level, truth, tol in (('zeta_c', zeta_c, 0.10), ('zeta_b', zeta_b, 0.20)):
+        for side, value in zip(('front', 'rear'), truth):
+            name = f'{level}_{side}' if f'{level}_{side}' in est else level
+            assert est[name]['determined'], f'{name} not determined: {est[name]["note"]}'
+            assert est[name]['value'] == pytest.approx(value, rel=tol), \
+                f'{name}: {est[name]["value"]:.4f}, true {value}'
+
+
+def test_halved_rear_secondary_damping_is_attributed_to_the_rear(tmp_path, capsys):
+    bag = _session(tmp_path / 'worn', 200, '0.12,0.06', '0.22', seed=3, duration=300)
+    out = tmp_path / 'identified.yaml'
+    plot = tmp_path / 'psd.png'
+    result = _identify(capsys, bag, '--write-config', str(out), '--plot', str(plot))
+    assert result['structure']['zeta_c'] == 'per_bogie'
+    _check(result, (0.12, 0.06), (0.22, 0.22))
+    front, rear = (result['estimates'][f'zeta_c_{s}'] for s in ('front', 'rear'))
+    assert rear['high'] < front['low']          # the rear, not the front, is the worn one
+    assert 0.9 < result['track_level']['value'] < 1.1
+    assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    # The written vehicle file: loads, carries the identified values and their provenance.
+    params = load_params(out)
+    assert params.bogie_zeta(2)[1] == pytest.approx(rear['value'])
+    assert params.bogie_zeta(1)[1] == pytest.approx(front['value'])
+    text = out.read_text()
+    assert str(bag.resolve()) in text and '95 % interval' in text and 'jackknife' in text
+    assert params.k_zc == load_params().k_zc     # stiffnesses stay nominal
+
+
+def test_noisy_sensors_leave_the_front_rear_split_undetermined(tmp_path, capsys):
+    bag = _session(tmp_path / 'noisy', 160, '0.12', '0.22', seed=12, duration=300, noise=1.0)
+    out = tmp_path / 'identified.yaml'
+    result = _identify(capsys, bag, '--write-config', str(out))
+    assert result['structure'] == {'zeta_c': 'common', 'zeta_b': 'common'}
+    assert {'zeta_c_front', 'zeta_c_rear', 'zeta_b_front', 'zeta_b_rear'} <= \
+        set(result['undetermined'])
+    assert any('stiffnesses' in item for item in result['undetermined'])
+    assert result['estimates']['zeta_c']['value'] == pytest.approx(0.12, rel=0.10)
+    assert 'rear_bogie' not in out.read_text()
+    assert load_params(out).is_symmetric
+
+
+def test_bad_bags_and_options_are_one_line(tmp_path, capsys):
+    plain = tmp_path / 'plain'
+    assert main(['simulate', '--speed-kmh', '120', '--duration', '20', '--out',
+                 str(plain)]) == 0
+    short = tmp_path / 'short'
+    assert main(['simulate', '--speed-kmh', '120', '--duration', '60', '--out', str(short),
+                 '--measured']) == 0
+    for argv, message in (([str(plain)], 'no measured accelerations'),
+                          ([str(short)], 'needs at least'),
+                          ([str(short), '--fmin', '5', '--fmax', '2'], 'the band must'),
+                          ([str(short), '--plot', 'x.svg'], '.png'),
+                          ([str(tmp_path / 'missing')], 'missing')):
+        capsys.readouterr()
+        assert main(['identify', *argv]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+CASES = [(speed, zeta_c, zeta_b, seed)
+         for speed in (160, 200)
+         for zeta_c, zeta_b, seeds in ((0.06, 0.30, (1, 2)), (0.12, 0.22, (3, 4)),
+                                       (0.24, 0.15, (5, 6)))
+         for seed in seeds]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('speed, zeta_c, zeta_b, seed', CASES)
+def test_ten_minute_sessions_recover_the_true_damping(tmp_path, capsys, speed, zeta_c,
+                                                      zeta_b, seed):
+    bag = _session(tmp_path / 'bag', speed, str(zeta_c), str(zeta_b), seed, duration=600)
+    _check(_identify(capsys, bag), (zeta_c, zeta_c), (zeta_b, zeta_b))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('speed, seed', [(160, 21), (200, 22)])
+def test_ten_minute_sessions_attribute_a_halved_rear_damper(tmp_path, capsys, speed, seed):
+    bag = _session(tmp_path / 'bag', speed, '0.12,0.06', '0.22', seed, duration=600)
+    result = _identify(capsys, bag)
+    _check(result, (0.12, 0.06), (0.22, 0.22))
+    with open_bag(bag) as reader:   # the estimator never read the truth; the bag holds it
+        assert 'ride_vibration.measured' in reader.metadata.custom_data
