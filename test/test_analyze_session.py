@@ -19,6 +19,7 @@ from ride_vibration.analysis.report import AnalysisOptions, analyze_bag
 from ride_vibration.analysis.report_files import json_safe, write_outputs
 from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
 from ride_vibration.analysis.session_bag import write_session
+from bag_builders import write_message
 from ride_vibration.bag import BagWriter
 from ride_vibration.cli import main
 from ride_vibration.model.points import POINTS
@@ -138,7 +139,7 @@ def test_speed_changes_warn(tmp_path, capsys):
 def test_missing_topics_exit_2(tmp_path, capsys):
     with BagWriter(tmp_path / 'speed_only') as writer:
         writer.add_topic('/speed', 'geometry_msgs/msg/TwistStamped')
-        writer.write_message('/speed', 1, {'twist': {'linear': {'x': 10.0}}})
+        write_message(writer, '/speed', 1, {'twist': {'linear': {'x': 10.0}}})
     assert main(['analyze', str(tmp_path / 'speed_only'), '--out', str(tmp_path / 'o')]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
-from ride_vibration.bag import BagWriter, SENSOR_DATA, encode_rows, open_bag, serialize
+from bag_builders import serialize, write_message
+from ride_vibration.bag import BagWriter, SENSOR_DATA, encode_rows, open_bag
 from ride_vibration.bag.msgdefs import jazzy_typestore
 from ride_vibration.errors import RideVibrationError
 
@@ -116,9 +117,9 @@ def test_read_arrays_of_many_messages(tmp_path):
         bag.write_rows('/a', stamps, encode_rows('geometry_msgs/msg/AccelStamped', stamps,
                                                  {'accel.linear.z': z}, 'carbody_center'))
         for i in range(0, count, 1000):  # another topic, different frame ids, one by one
-            bag.write_message('/v', int(stamps[i]), {'header': {'stamp': int(stamps[i]),
-                                                                'frame_id': 'f' * (i % 7)},
-                                                     'twist': {'linear': {'x': i}}})
+            write_message(bag, '/v', int(stamps[i]), {
+                'header': {'stamp': int(stamps[i]), 'frame_id': 'f' * (i % 7)},
+                'twist': {'linear': {'x': i}}})
     with open_bag(tmp_path / 'bag') as bag:
         assert bag.topics['/a'].count == count
         a = bag.read_arrays('/a', ['header.stamp', 'accel.linear.z', 'header.stamp.sec'])
@@ -330,8 +331,9 @@ def write_mixed(path: pathlib.Path, **options) -> None:
                 bag.write_rows(topic, stamps, encode_rows(accel, stamps, {'accel.linear.z': z},
                                                           frame_id + topic[1] * block))
             for i in range(40):  # another topic, a frame id of another length each message
-                bag.write_message('/v', t + i, {'header': {'stamp': t + i, 'frame_id': 'f' * i},
-                                                'twist': {'linear': {'x': float(i)}}})
+                write_message(bag, '/v', t + i, {
+                    'header': {'stamp': t + i, 'frame_id': 'f' * i},
+                    'twist': {'linear': {'x': float(i)}}})
             for i in range(200):  # one record length, the flag at two offsets
                 label = ('a', 'bb', 'xyzzy')[i % 2 if block % 2 else i % 3]
                 msg = tagged(label=label, flag=i % 256, value=i / 7, tail=-i)

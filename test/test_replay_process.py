@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 
+from bag_builders import write_message
 from ride_vibration.bag import BagWriter, encode_rows
 from ros_testing import python_module, start_process, stop_process
 
@@ -31,7 +32,7 @@ def make_bag(path) -> None:
             'geometry_msgs/msg/AccelStamped', stamps,
             {'accel.linear.z': np.arange(ACCEL_COUNT, dtype=float)}, 'carbody_center'))
         for i in range(SPEED_COUNT):
-            bag.write_message('/speed', int(stamps[10 * i]), {'twist': {'linear': {'x': i}}})
+            write_message(bag, '/speed', int(stamps[10 * i]), {'twist': {'linear': {'x': i}}})
 
 
 class Listener:

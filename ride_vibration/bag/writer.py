@@ -6,12 +6,12 @@ import datetime
 import os
 import pathlib
 from types import TracebackType
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from mcap.records import Channel, Schema
 
-from ride_vibration.bag import cdr, metadata
+from ride_vibration.bag import metadata
 from ride_vibration.bag.mcapfile import DEFAULT_CHUNK_SIZE, DiskWriteError, McapWriter
 from ride_vibration.bag.msgdefs import message_definition, type_hash
 from ride_vibration.bag.qos import QosProfile, qos_yaml
@@ -42,10 +42,9 @@ class BagWriter:
         with BagWriter('session', compression='zstd') as bag:
             bag.add_topic('carbody/accel/center', 'geometry_msgs/msg/AccelStamped')
             bag.write('carbody/accel/center', t_ns, cdr_bytes)            # one message
-            bag.write_message('speed', t_ns, {'twist': {'linear': {'x': 30.0}}})
             bag.write_rows('carbody/accel/center', stamps_ns, rows)         # many, fast
 
-    ``write`` takes CDR bytes; ``write_message`` serializes nested dicts; ``write_rows`` takes
+    ``write`` takes CDR bytes (as rclpy or a typestore serializes them); ``write_rows`` takes
     an (N, size) uint8 array of equal-size messages (see ``cdr.encode_rows``). The log time of
     each message is ``timestamp_ns``. A new file starts when the written bytes of the current
     one reach ``split_size_bytes`` (at chunk granularity, like rosbag2) or when a message is
@@ -290,11 +289,6 @@ class BagWriter:
             raise self._fail(err) from None
         self._times(timestamp_ns, timestamp_ns)
         self.message_count += 1
-
-    def write_message(self, topic: str, timestamp_ns: int, value: Mapping[str, Any] | Any) -> None:
-        """Serialize a message given as nested dicts (or a typestore message) and write it."""
-        self._channel(topic)
-        self.write(topic, timestamp_ns, cdr.serialize(self.topics[topic].msgtype, value))
 
     def write_rows(self, topic: str, timestamps_ns: Sequence[int] | np.ndarray,
                    rows: np.ndarray) -> None:
