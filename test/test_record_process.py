@@ -165,3 +165,50 @@ def test_bad_topic_names_are_one_line_before_anything_is_created(ros_env, tmp_pa
     assert proc.returncode == 2 and 'not a topic name' in err and 'Traceback' not in err
     assert len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / 'bag').exists()
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """Mount a 2 MiB tmpfs (root only, as CI runs); skip where that is not allowed."""
+    import subprocess
+    mount = tmp_path / 'disk'
+    mount.mkdir()
+    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)],
+                          capture_output=True)
+    if done.returncode:
+        pytest.skip('cannot mount a tmpfs here (not root)')
+    try:
+        yield mount
+    finally:
+        subprocess.run(['umount', '-l', str(mount)], check=True)
+
+
+def test_full_disk_stops_with_a_bag_every_reader_opens(ros_env, ros_context, small_disk):
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+    out = small_disk / 'bag'
+    proc = start_recorder(ros_env, out, '--topics', TOPIC)
+    node = rclpy.create_node('record_full_disk_publisher', context=ros_context)
+    try:
+        accel = node.create_publisher(AccelStamped, TOPIC, QoSProfile(depth=1000))
+        wait_for(lambda: accel.get_subscription_count() > 0, 20, 'the recorder to subscribe')
+        start = 0
+        while proc.poll() is None and start < 200_000:  # ~1 MiB free after the reserve
+            publish(accel, start, 2000, 5000.0)
+            start += 2000
+        code, _, err = stop_process(proc, signal.SIGINT)
+    finally:
+        node.destroy_node()
+        if proc.poll() is None:
+            stop_process(proc, signal.SIGKILL)
+    assert code == 1, err
+    errors = [line for line in err.splitlines() if 'error' in line]
+    assert len(errors) == 1 and 'No space left' in errors[0] and 'Traceback' not in err, err
+    with open_bag(out, recover=False) as bag:
+        z = bag.read_arrays('/' + TOPIC, ['accel.linear.z'])['accel.linear.z']
+        assert bag.metadata is not None and bag.metadata.count == z.size > 1000
+    np.testing.assert_array_equal(z, np.arange(z.size))  # a gap-free prefix
+    with open(out / 'bag_0.mcap', 'rb') as f:
+        assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) == z.size
+    with Reader(out) as reader:
+        assert reader.message_count == z.size
