@@ -289,6 +289,7 @@ class RideVibrationNode(Node):
                             for point in POINTS]
         # One message per publisher, refilled for each sample (publish copies it out).
         self._accel_msgs = [conv.accel_from_sample(0, frame, 0.0) for frame in self._frames]
+        self._uncovered_pub = publisher(PointStamped, topics.UNCOVERED)
         self._comfort_pub = publisher(DiagnosticArray, topics.RIDE_COMFORT)
         self._diag_pub = publisher(DiagnosticArray, topics.DIAGNOSTICS)
 
@@ -394,6 +395,10 @@ class RideVibrationNode(Node):
                 header.sec, header.nanosec = sec, nanosec
                 linear.z = value
                 pub.publish(msg)
+        gap = ~block.covered
+        if gap.any():  # issue 14: say which samples had no profile under an axle
+            for stamp, chainage in zip(block.stamps[gap].tolist(), block.chainage[gap].tolist()):
+                self._uncovered_pub.publish(conv.point_from_sample(stamp, chainage, 0.0))
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Accept new damping ratios; refuse every other run-time change, saying why."""
