@@ -123,6 +123,34 @@ def test_a_damaged_chunk_costs_that_chunk(tmp_path, compression):
         assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) == z.size
 
 
+@pytest.mark.parametrize('field, value', [(1, 2 ** 60), (9 + 2, 2 ** 32 - 16)])
+def test_a_message_index_claiming_more_than_its_record_costs_nothing(tmp_path, field, value):
+    """A record length past the file, or entries longer than their record: read anyway."""
+    stamps = 10 ** 18 + np.arange(3000, dtype=np.int64)
+    with BagWriter(tmp_path / 'bag') as bag:
+        bag.add_topic('/a', ACCEL)
+        bag.add_topic('/b', 'rosgraph_msgs/msg/Clock')
+        for i in range(0, 3000, 100):
+            part = stamps[i:i + 100]
+            bag.write_rows('/a', part, encode_rows(ACCEL, part, {}, 'c'))
+            bag.write_rows('/b', part, encode_rows('rosgraph_msgs/msg/Clock', part, {}))
+    path = tmp_path / 'bag' / 'bag_0.mcap'
+    with open(path, 'rb') as f:
+        summary = mcapfile.read_summary(mcapfile.BoundedFile(f, path.stat().st_size))
+    channel = next(c.id for c in summary.channels.values() if c.topic == '/a')
+    at = summary.chunks[0].message_index_offsets[channel] + field
+    data = bytearray(path.read_bytes())
+    size = 8 if field == 1 else 4
+    data[at:at + size] = value.to_bytes(size, 'little')
+    path.write_bytes(bytes(data))
+    start = time.monotonic()
+    with pytest.warns(BagRecoveryWarning, match='message index'):
+        with open_bag(tmp_path / 'bag') as bag:
+            assert bag.read_arrays('/a', ['header.stamp'])['header.stamp'].tolist() \
+                == stamps.tolist()
+    assert time.monotonic() - start < 2.0
+
+
 def test_a_message_index_that_misses_costs_nothing(tmp_path):
     stamps = 10 ** 18 + np.arange(3000, dtype=np.int64)
     with BagWriter(tmp_path / 'bag') as bag:

@@ -444,3 +444,39 @@ def test_zstd_chunks_are_checked(tmp_path):
     frame[-1] ^= 1
     with pytest.raises(mcapfile.McapFormatError, match='checksum'):
         mcapfile.decompress(bytes(frame), 'zstd', size, crc)
+
+
+def test_schemas_and_channels_are_placed_as_rosbag2_places_them(tmp_path):
+    """
+    As the C++ mcap writer under rosbag2's MCAP plugin (``McapWriter::write``) does it.
+
+    A channel's schema and channel records go into the chunk that holds its first message,
+    just before it, once a file; the summary repeats them, then statistics, chunk indexes,
+    metadata index (the order of that writer's ``close``).
+    """
+    from mcap.records import Channel, Chunk, ChunkIndex, MetadataIndex, Schema, Statistics
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    write_all(tmp_path / 'bag', split_size_bytes=1024, chunk_size=512)
+    files = sorted((tmp_path / 'bag').glob('*.mcap'))
+    assert len(files) > 1
+    for path in files:
+        with open(path, 'rb') as f:
+            records = list(StreamReader(f, emit_chunks=True).records)
+        data_end = next(i for i, r in enumerate(records) if type(r).__name__ == 'DataEnd')
+        seen: set[int] = set()
+        for chunk in (r for r in records[:data_end] if isinstance(r, Chunk)):
+            inner = breakup_chunk(chunk)
+            for i, record in enumerate(inner):
+                if hasattr(record, 'channel_id') and record.channel_id not in seen:
+                    channel, schema = inner[i - 1], inner[i - 2]
+                    assert isinstance(channel, Channel) and channel.id == record.channel_id
+                    assert isinstance(schema, Schema) and schema.id == channel.schema_id
+                    seen.add(record.channel_id)
+        assert not any(isinstance(r, (Schema, Channel)) for r in records[:data_end])
+        kinds = []
+        for record in records[data_end + 1:]:
+            kind = type(record)
+            if kind in (Schema, Channel, Statistics, ChunkIndex, MetadataIndex) and (
+                    not kinds or kinds[-1] is not kind):
+                kinds.append(kind)
+        assert kinds == [Schema, Channel, Statistics, ChunkIndex, MetadataIndex]
