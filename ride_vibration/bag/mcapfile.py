@@ -543,9 +543,12 @@ def scan(f: BoundedFile) -> McapContents:
             contents.problem = 'the file ends without a summary'
             return contents
         except _PARSE_ERRORS as err:
-            contents.problem = (f'the file ends inside a record at byte {start}'
-                                if f.tell() >= f.size else
-                                f'record at byte {start} is damaged: {_why(err)}')
+            if start >= f.size:
+                contents.problem = 'the file ends without a summary'
+            elif f.tell() >= f.size:
+                contents.problem = f'the file ends inside a record at byte {start}'
+            else:
+                contents.problem = f'record at byte {start} is damaged: {_why(err)}'
             return contents
         end = f.tell()
         if isinstance(record, (DataEnd, Footer)):
