@@ -10,6 +10,9 @@ are written from the subscription callbacks; on SIGINT or SIGTERM the recorder k
 what the middleware already received until the queues are empty, then closes the bag
 (metadata.yaml included) and exits 0. Chunks reach the disk at least once a second, so a
 SIGKILL loses at most about a second; ``ride_vibration.bag.recover_bag`` repairs such a bag.
+When the disk refuses a write (full, I/O error) the recorder stops, completes the bag with what
+is on disk (last whole chunk, summary, metadata.yaml), says so in one line and exits 1. Topic
+names are checked before anything is created (exit 2).
 
 Usage: ``record [--out DIR] [--topics T ...] [--compression zstd] [--split-size MB]
 [--split-duration S] [--ros-args ...]``; a status line (messages per topic, size) goes to
