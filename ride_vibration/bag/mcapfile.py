@@ -111,7 +111,7 @@ class McapWriter:
         self.chunk_size = chunk_size
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
-        self._announced: set[int] = set()  # schema and channel ids written into a chunk
+        self._announced: set[tuple[type, int]] = set()  # (Schema or Channel, id) written
         self.chunk_indexes: list[ChunkIndex] = []
         self.channel_counts: dict[int, int] = {}
         self.message_count = 0
@@ -155,7 +155,7 @@ class McapWriter:
         self._index: dict[int, array.array] = {}
         self._chunk_start = 2 ** 64 - 1
         self._chunk_end = 0
-        self._chunk_announced: list[int] = []
+        self._chunk_announced: list[tuple[type, int]] = []
 
     def add_schema(self, schema: Schema) -> None:
         """Register a schema (written into the chunk of the first message that uses it)."""
@@ -169,18 +169,18 @@ class McapWriter:
     def _announce(self, channel_id: int) -> None:
         """Put the schema and channel records into the chunk before the channel's first message."""
         channel = self.channels[channel_id]
-        if -channel.schema_id not in self._announced and channel.schema_id:
-            self._chunk += encode(self.schemas[channel.schema_id])
-            self._announced.add(-channel.schema_id)
-            self._chunk_announced.append(-channel.schema_id)
-        self._chunk += encode(channel)
-        self._announced.add(channel_id)
-        self._chunk_announced.append(channel_id)
+        records = [(Channel, channel_id, channel)]
+        if channel.schema_id and (Schema, channel.schema_id) not in self._announced:
+            records.insert(0, (Schema, channel.schema_id, self.schemas[channel.schema_id]))
+        for kind, record_id, record in records:
+            self._chunk += encode(record)
+            self._announced.add((kind, record_id))
+            self._chunk_announced.append((kind, record_id))
 
     def write(self, channel_id: int, log_time: int, data: bytes,
               publish_time: int | None = None) -> None:
         """Append one message to the pending chunk; write the chunk out once it is full."""
-        if channel_id not in self._announced:
+        if (Channel, channel_id) not in self._announced:
             self._announce(channel_id)
         chunk = self._chunk
         index = self._index.get(channel_id)
@@ -217,7 +217,7 @@ class McapWriter:
         block[:, 31:] = rows
         done = 0
         while done < count:
-            if channel_id not in self._announced:
+            if (Channel, channel_id) not in self._announced:
                 self._announce(channel_id)
             room = max(1, -(-(self.chunk_size - len(self._chunk)) // step))
             stop = min(count, done + room)
@@ -241,8 +241,11 @@ class McapWriter:
         if not self._index:
             return
         raw = bytes(self._chunk)
-        chunk = encode(Chunk(self.compression, self._compress(raw) if self._compress else raw,
-                             self._chunk_end, self._chunk_start, zlib.crc32(raw), len(raw)))
+        chunk = encode(Chunk(compression=self.compression,
+                             data=self._compress(raw) if self._compress else raw,
+                             message_end_time=self._chunk_end,
+                             message_start_time=self._chunk_start,
+                             uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw)))
         start = self._offset + len(chunk)
         offsets, records = {}, []
         for channel_id, entries in sorted(self._index.items()):  # the library's is per message
