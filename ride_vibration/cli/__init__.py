@@ -35,6 +35,7 @@ SUBCOMMANDS = (
     'simulate',
     'analyze',
     'identify',
+    'calibrate',
     'fleet',
     'track_psd',
     'paper',
