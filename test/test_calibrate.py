@@ -78,8 +78,8 @@ def test_the_papers_ten_frequencies_give_model_notes_values(capsys):
     ({'bounce': 1.2, 'pitch': 1.5}, 'k_xb', 'no given mode depends on k_xb'),
     ({'sway': 1.0}, None, "unknown mode 'sway'"),
 ])
-def test_under_determined_and_bad_files_are_refused_in_one_line(tmp_path, capsys, modes, fit,
-                                                               message):
+def test_under_determined_and_bad_files_are_refused_in_one_line(tmp_path, capsys, modes,
+                                                                fit, message):
     path = _modes_file(tmp_path / 'm.yaml', modes)
     capsys.readouterr()
     assert main(['calibrate', '--modes', path] + (['--fit', fit] if fit else [])) == 2
