@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import sys
 
 import numpy as np
 
-from ride_vibration.cli.common import (add_command, add_output_arguments, plot_path,
-                                       positive_float, print_csv, print_json)
+from ride_vibration.cli.common import (add_command, add_output_arguments, bounded_float,
+                                       plot_path, print_csv, print_json, sample_rate_hz)
+from ride_vibration.cli.limits import INPUT_BYTES, require
 from ride_vibration.comfort.classes import EN12299_SCALE
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.comfort.report import ComfortReport, comfort_report
@@ -19,6 +21,9 @@ from ride_vibration.plotting import figure
 
 #: Largest spread of the sample steps accepted, relative to the mean step.
 MAX_JITTER = 0.01
+#: An argparse type: a Cc_z window or step, s (up to a day: beyond, the sample counts
+#: of the comfort monitor's window arithmetic overflow int64 at high rates).
+comfort_seconds = bounded_float(1e-6, 86400.0, 's')
 
 
 def add_parser(subparsers) -> None:
@@ -31,13 +36,13 @@ def add_parser(subparsers) -> None:
                          'CSV with a header row and columns t (s) and a (m/s²), or a alone '
                          'with --fs.')
     parser.add_argument('--input', required=True, metavar='FILE.csv', help='the record')
-    parser.add_argument('--fs', type=positive_float, metavar='HZ',
+    parser.add_argument('--fs', type=sample_rate_hz, metavar='HZ',
                         help='sample rate (required without a t column; checked with one)')
     parser.add_argument('--weighting', choices=VERTICAL_WEIGHTINGS, default='wb-en12299',
                         help='Wb variant (default wb-en12299)')
-    parser.add_argument('--window-s', type=positive_float, default=5.0,
+    parser.add_argument('--window-s', type=comfort_seconds, default=5.0,
                         help='Cc_z window τ in s (default 5, EN 12299)')
-    parser.add_argument('--step-s', type=positive_float, default=1.0,
+    parser.add_argument('--step-s', type=comfort_seconds, default=1.0,
                         help='time between Cc_z values in s (default 1)')
     parser.add_argument('--sperling-method', choices=SPERLING_METHODS,
                         default=SPERLING_METHODS[0],
@@ -66,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
 
 def read_acceleration_csv(path: str, fs: float | None) -> tuple[float, float, np.ndarray]:
     """Return (t0, fs, a) from a CSV with a header and columns t, a (or a with ``fs``)."""
+    if os.path.exists(path) and not os.path.isfile(path):  # a FIFO would block, a device
+        raise RideVibrationError(f'{path}: not a regular file')  # never end
+    if os.path.isfile(path):
+        require(INPUT_BYTES, os.path.getsize(path), path)
     try:
         with open(path, newline='') as stream:
             header = [name.strip() for name in next(csv.reader(stream), [])]

@@ -12,6 +12,7 @@ import numpy as np
 
 from ride_vibration import strict_json
 from ride_vibration.cli.limits import FREQUENCIES, Demand, Demands, require
+from ride_vibration.comfort.digital import MAX_FS_HZ, MIN_FS_HZ
 from ride_vibration.errors import RideVibrationError
 
 #: Frequencies accepted (Hz): the model's modes (≤ 600 Hz), the weightings (ISO 8041 up to
@@ -83,6 +84,9 @@ def bounded_int(low: int, high: int, unit: str) -> Callable[[str], int]:
 
 #: An argparse type: a frequency in Hz within MIN_FREQUENCY_HZ-MAX_FREQUENCY_HZ.
 frequency_hz = bounded_float(MIN_FREQUENCY_HZ, MAX_FREQUENCY_HZ, 'Hz')
+#: Argparse types: a sample rate in Hz that the comfort filters can be designed for.
+sample_rate_hz = bounded_float(MIN_FS_HZ, MAX_FS_HZ, 'Hz')
+rate_hz = bounded_int(int(MIN_FS_HZ), int(MAX_FS_HZ), 'Hz')
 
 
 def float_list(text: str) -> list[float]:

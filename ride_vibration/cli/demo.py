@@ -32,6 +32,7 @@ import time
 
 from ride_vibration import strict_json, topics
 from ride_vibration.cli.common import add_command, positive_float
+from ride_vibration.cli.limits import LIVE_SECONDS, Demand
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
                                       ros_environment, start_process, stop_process)
@@ -55,7 +56,8 @@ def add_parser(subparsers) -> None:
     """Register ``demo``."""
     parser = add_command(subparsers, 'demo', run,
                          'run the node live, record the session, analyse it',
-                         __doc__.split('\n\n')[1].replace('\n', ' '))
+                         __doc__.split('\n\n')[1].replace('\n', ' '),
+                         demands=lambda args: [Demand(LIVE_SECONDS, args.duration, '--duration')])
     parser.add_argument('--out', default='demo_output', help='output folder (default '
                         'demo_output)')
     parser.add_argument('--duration', type=positive_float, default=30.0,

@@ -43,16 +43,19 @@ MODEL_STEPS = Limit('model steps', 1e8,
 PROFILE_SAMPLES = Limit('track profile samples', 1e8,
                         'at 0.25 m spacing, 25 000 km of track; 16 bytes each and more to '
                         'write')
-BAG_MESSAGES = Limit('bag messages', 1e8, 'about 100 bytes each: 10 GB of bag')
+BAG_MESSAGES = Limit('bag messages', 1e8, 'about 140 bytes each: 14 GB of bag')
 FREQUENCIES = Limit('frequencies', 1e6, 'about 1.3 kB each while computed: 1.3 GB')
 SPEEDS = Limit('speeds', 500, 'one damping map over the ratio grid each')
-OUTPUT_VALUES = Limit('output values', 1e7, 'a table or JSON nobody reads, of hundreds of MB')
+DAMPING_MAP = Limit('damping-map evaluations', 3e7,
+                    'about 160 bytes each: 5 GB of memory and minutes of computing')
+INPUT_BYTES = Limit('bytes of input', 1e9,
+                    'read whole into memory: about 5e7 samples, several GB while parsed')
 LIVE_SECONDS = Limit('seconds of live run', 86400.0,
-                     'one day: the recorded bag grows by about 4 MB a minute')
+                     'one day: the recorded bag grows by about 5 MB a minute')
 
 #: Every limit, in the order README lists them.
-LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, OUTPUT_VALUES,
-          LIVE_SECONDS)
+LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
+          INPUT_BYTES, LIVE_SECONDS)
 
 #: The type of a subcommand's demand function.
 Demands = Callable[[argparse.Namespace], Iterable[Demand]]

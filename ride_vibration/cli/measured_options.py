@@ -7,7 +7,7 @@ import argparse
 from ride_vibration.analysis.measured import (IMU_BIAS, IMU_NOISE, IMU_RATE, ImuOptions,
                                               MeasuredImu, measure)
 from ride_vibration.analysis.session import Session
-from ride_vibration.cli.common import non_negative_float
+from ride_vibration.cli.common import non_negative_float, rate_hz
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import VehicleParams, load_params
 
@@ -35,7 +35,7 @@ def add_measured_arguments(parser: argparse.ArgumentParser) -> None:
                        help='true secondary damping ratio, both bogies or front,rear')
     group.add_argument('--true-zeta-b', type=per_bogie, metavar='Z|FRONT,REAR',
                        help='true primary damping ratio, both bogies or front,rear')
-    group.add_argument('--imu-rate', type=int, default=IMU_RATE, metavar='HZ',
+    group.add_argument('--imu-rate', type=rate_hz, default=IMU_RATE, metavar='HZ',
                        help=f'IMU sample rate, must divide the model rate (default {IMU_RATE})')
     group.add_argument('--imu-noise', type=non_negative_float, default=IMU_NOISE,
                        metavar='M/S2', help=f'white noise r.m.s. (default {IMU_NOISE})')

@@ -11,28 +11,38 @@ import numpy as np
 from ride_vibration.analysis.damping import (DEFAULT_BAND_HZ, DEFAULT_ZETA_C_RANGE, OBJECTIVES,
                                              POINT_CHOICES, Objective, optimise_damping,
                                              plot_damping_map)
-from ride_vibration.cli.common import (add_command, add_output_arguments, plot_path,
-                                       positive_float, print_json)
-from ride_vibration.cli.model_options import add_vehicle_arguments, vehicle
+from ride_vibration.cli.common import (add_command, add_output_arguments, frequency_hz,
+                                       plot_path, positive_float, print_json)
+from ride_vibration.cli.limits import DAMPING_MAP, SPEEDS, Demand, limit_message
+from ride_vibration.cli.model_options import add_vehicle_arguments, speed_kmh, vehicle
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.track.spectra import TRACK_NAMES
+
+
+#: Damping ratios of the map per axis (the optimum is then refined between them).
+ZETA_C_POINTS = 50
+ZETA_B_POINTS = 12
 
 
 def speed_range(text: str) -> list[float]:
     """Parse ``START:STOP:STEP`` (inclusive) or ``V1,V2,...`` in km/h (an argparse type)."""
     try:
         if ':' not in text:
-            values = [float(item) for item in text.split(',') if item.strip()]
+            values = [speed_kmh(item) for item in text.split(',') if item.strip()]
         else:
-            start, stop, step = (float(item) for item in text.split(':'))
-            if not step > 0 or stop < start:
+            start, stop, step = (speed_kmh(item) if n < 2 else positive_float(item)
+                                 for n, item in enumerate(text.split(':')))
+            if stop < start:
                 raise ValueError
-            values = list(start + step * np.arange(math.floor((stop - start) / step + 1e-9) + 1))
+            count = math.floor((stop - start) / step + 1e-9) + 1  # before allocating any
+            if count > SPEEDS.maximum:
+                raise argparse.ArgumentTypeError(limit_message(SPEEDS, count, text))
+            values = list(start + step * np.arange(count))
     except ValueError:
         raise argparse.ArgumentTypeError(f'expected START:STOP:STEP or V1,V2,... km/h, '
                                          f'got {text!r}') from None
-    if not values or not all(math.isfinite(v) and v > 0 for v in values) or len(values) > 500:
-        raise argparse.ArgumentTypeError(f'speeds must be 1-500 positive numbers, got {text!r}')
+    if not values or len(values) > SPEEDS.maximum:
+        raise argparse.ArgumentTypeError(limit_message(SPEEDS, len(values), text))
     return values
 
 
@@ -57,7 +67,7 @@ def add_parser(subparsers) -> None:
         '(eq 45) on a track spectrum: rms (m/s²), n_mv_z (6·Wb-weighted r.m.s., the stationary '
         'frequency-domain estimate of EN 12299 N_MV,z, not a measured percentile) or wz '
         '(Sperling, spectral form). --point all minimises the largest of the three points. '
-        'Without --zeta-b-range ζ_b stays at the vehicle value.')
+        'Without --zeta-b-range ζ_b stays at the vehicle value.', demands=demands)
     parser.add_argument('--speeds-kmh', type=speed_range, required=True,
                         help='START:STOP:STEP (inclusive) or V1,V2,... km/h')
     parser.add_argument('--point', choices=POINT_CHOICES, default='center')
@@ -67,23 +77,35 @@ def add_parser(subparsers) -> None:
                         metavar='A:B', help='ζ_c searched (default %(default)s)')
     parser.add_argument('--zeta-b-range', type=ratio_range, metavar='A:B',
                         help='also search ζ_b (2-D)')
-    parser.add_argument('--fmin', type=positive_float, default=DEFAULT_BAND_HZ[0],
+    parser.add_argument('--fmin', type=frequency_hz, default=DEFAULT_BAND_HZ[0],
                         help='band low edge, Hz (default %(default)s)')
-    parser.add_argument('--fmax', type=positive_float, default=DEFAULT_BAND_HZ[1],
+    parser.add_argument('--fmax', type=frequency_hz, default=DEFAULT_BAND_HZ[1],
                         help='band high edge, Hz (default %(default)s)')
     add_vehicle_arguments(parser, speed=False)
     add_output_arguments(parser, csv_output=False)
 
 
+def _objective(args: argparse.Namespace) -> Objective:
+    if args.fmax <= args.fmin:
+        raise RideVibrationError(f'--fmax ({args.fmax}) must be above --fmin ({args.fmin})')
+    return Objective(args.objective, args.point, args.track, (args.fmin, args.fmax))
+
+
+def demands(args: argparse.Namespace) -> list[Demand]:
+    """Return the size of the damping map: speeds × damping pairs × band frequencies."""
+    pairs = ZETA_C_POINTS * (ZETA_B_POINTS if args.zeta_b_range else 1)
+    return [Demand(DAMPING_MAP, len(args.speeds_kmh) * pairs * len(_objective(args).frequencies()),
+                   f'{len(args.speeds_kmh)} speeds × {pairs} damping pairs × the '
+                   '--fmin..--fmax grid')]
+
+
 def run(args: argparse.Namespace) -> int:
     """Map, optimise and report."""
     plot = plot_path(args.plot)
-    if args.fmax <= args.fmin:
-        raise RideVibrationError(f'--fmax ({args.fmax}) must be above --fmin ({args.fmin})')
-    objective = Objective(args.objective, args.point, args.track, (args.fmin, args.fmax))
+    objective = _objective(args)
     speeds = np.asarray(args.speeds_kmh) / 3.6
     study = optimise_damping(vehicle(args), speeds, objective, args.zeta_c_range,
-                             args.zeta_b_range)
+                             args.zeta_b_range, n_zeta_c=ZETA_C_POINTS, n_zeta_b=ZETA_B_POINTS)
     if args.json:
         print_json({'objective': objective.kind, 'unit': objective.unit,
                     'point': objective.point, 'track': objective.track,

@@ -16,23 +16,37 @@ import time
 from ride_vibration.analysis.session import (PROFILE_FORMS, SessionOptions, SpeedProfile,
                                              generate_session, survey_start)
 from ride_vibration.analysis.session_bag import write_session
-from ride_vibration.cli.common import add_command, finite_float, positive_float, print_json
+from ride_vibration.cli.common import (add_command, finite_float, positive_float, print_json,
+                                       rate_hz)
+from ride_vibration.cli.limits import BAG_MESSAGES, MODEL_STEPS, PROFILE_SAMPLES, Demand
 from ride_vibration.cli.measured_options import add_measured_arguments, measurement
-from ride_vibration.cli.model_options import add_vehicle_arguments, vehicle
+from ride_vibration.cli.model_options import add_vehicle_arguments, speed_kmh, vehicle
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.pipeline import PipelineConfig
 from ride_vibration.track.spectra import TRACK_NAMES
 from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.survey import read_survey
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f'must be > 0, got {text!r}')
-    return value
+def demands(args: argparse.Namespace) -> list[Demand]:
+    """
+    Return the work the options ask for, checked against the limits before ``run``.
+
+    The profile spans the distance run at the top speed (the node's ``max_speed`` for a
+    speed profile) plus the look-ahead; the bag holds speed, accelerations, profile, comfort
+    and diagnostics (and the IMUs with ``--measured``) at their rates.
+    """
+    top_speed = args.speed_kmh / 3.6 if args.speed_kmh else PipelineConfig.max_speed
+    profile = (top_speed * args.duration + SessionOptions.lookahead_m) / \
+        SessionOptions.profile_spacing_m
+    profile_messages = (profile if args.profile_form == 'samples'
+                        else args.duration / SessionOptions.segment_period_s)
+    rates = (args.speed_rate + 3 * args.output_rate + 2 / SessionOptions.comfort_period_s
+             + (3 * args.imu_rate if args.measured else 0))
+    return [Demand(MODEL_STEPS, args.duration * args.model_rate, '--duration × --model-rate'),
+            Demand(PROFILE_SAMPLES, profile, '--duration × speed / profile spacing'),
+            Demand(BAG_MESSAGES, args.duration * rates + profile_messages,
+                   '--duration × the message rates')]
 
 
 def add_parser(subparsers) -> None:
@@ -42,9 +56,10 @@ def add_parser(subparsers) -> None:
                          'Simulate a session offline and write it as a rosbag2 MCAP bag with '
                          'the topics, types and frames of telemetry_sim and the node. Speed '
                          'profile CSV: a header naming t (s) and speed_kmh or speed_mps; t '
-                         'strictly increasing; speed linear between rows, held beyond them.')
+                         'strictly increasing; speed linear between rows, held beyond them.',
+                         demands=demands)
     speed = parser.add_mutually_exclusive_group(required=True)
-    speed.add_argument('--speed-kmh', type=positive_float, help='constant train speed, km/h')
+    speed.add_argument('--speed-kmh', type=speed_kmh, help='constant train speed, km/h')
     speed.add_argument('--speed-profile', metavar='FILE.csv',
                        help='speed against time: columns t and speed_kmh or speed_mps')
     parser.add_argument('--duration', type=positive_float, required=True, metavar='S',
@@ -61,9 +76,9 @@ def add_parser(subparsers) -> None:
                         help='carbody-centre chainage on the line at the start, m (default: '
                              'the first with every axle on the survey)')
     add_vehicle_arguments(parser, speed=False)
-    parser.add_argument('--model-rate', type=_positive_int, default=1000, metavar='HZ',
+    parser.add_argument('--model-rate', type=rate_hz, default=1000, metavar='HZ',
                         help='model steps per second (default 1000)')
-    parser.add_argument('--output-rate', type=_positive_int, default=200, metavar='HZ',
+    parser.add_argument('--output-rate', type=rate_hz, default=200, metavar='HZ',
                         help='acceleration samples per second, must divide the model rate '
                              '(default 200)')
     parser.add_argument('--speed-rate', type=positive_float, default=50.0, metavar='HZ',

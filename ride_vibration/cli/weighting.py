@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from ride_vibration.cli.common import (add_command, add_output_arguments, float_list,
-                                       plot_path, positive_float, print_csv, print_json)
+                                       plot_path, print_csv, print_json, sample_rate_hz)
 from ride_vibration.comfort.weighting import WEIGHTINGS, weighting_design, weighting_response
 from ride_vibration.plotting import figure
 
@@ -29,7 +29,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--freqs', type=float_list,
                         help='frequencies in Hz, e.g. 1,2.5,8 (default: nominal one-third-'
                              'octave centres 0.5-80 Hz)')
-    parser.add_argument('--fs', type=positive_float, metavar='HZ',
+    parser.add_argument('--fs', type=sample_rate_hz, metavar='HZ',
                         help='also evaluate the digital filter at this sample rate')
     add_output_arguments(parser)
 

@@ -29,6 +29,9 @@ from ride_vibration.errors import RideVibrationError
 
 #: Lowest sample rate accepted: the fit band 0.1 Hz … 0.4·fs must hold the 0.5–8 Hz core.
 MIN_FS_HZ = 20.0
+#: Highest: the poles exp(p/fs) crowd at z = 1 and the fit degrades above it (max magnitude
+#: error 2e-5 at 100 kHz, 77 % at 1 MHz; LinAlgError at 1e300 Hz).
+MAX_FS_HZ = 1e5
 _FIT_LOW_HZ = 0.1
 _FIT_HIGH_HZ = 150.0
 _EVAL_LOW_HZ = 0.5
@@ -73,6 +76,9 @@ def check_fs(fs: float) -> float:
     fs = float(fs)
     if not math.isfinite(fs) or fs < MIN_FS_HZ:
         raise RideVibrationError(f'sample rate must be >= {MIN_FS_HZ:g} Hz, got {fs}')
+    if fs > MAX_FS_HZ:
+        raise RideVibrationError(f'sample rate must be <= {MAX_FS_HZ:g} Hz (the digital '
+                                 f'weighting filters lose their accuracy above), got {fs:g}')
     return fs
 
 
