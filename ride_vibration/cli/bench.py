@@ -20,6 +20,7 @@ BENCHES = {
     'bag': 'ride_vibration.bag.bench:bench_bag',
     'node': 'ride_vibration.ros.bench:bench_node',
     'analysis': 'ride_vibration.analysis.bench:bench_analysis',
+    'identify': 'ride_vibration.analysis.identify_bench:bench_identify',
 }
 
 

@@ -162,23 +162,20 @@ def _read_csv(path: pathlib.Path) -> Survey:
             header_line, header, band = _header(f, path)
             layout = _layout(header, path, header_line)
             columns = [layout.chainage, *layout.levels]
-            chunks = []
-            while True:
-                lines = f.readlines(_CHUNK_BYTES)
-                if not lines:
-                    break
-                chunks.append(_parse_chunk(''.join(lines), columns, path))
+            data = _read_rows(f, path, header_line, columns)
     except (OSError, UnicodeDecodeError) as err:
         raise RideVibrationError(f'{path}: cannot read ({err})') from None
-    data = np.concatenate(chunks) if chunks else np.zeros((0, len(columns)))
     if data.shape[0] < 2:
         raise RideVibrationError(f'{path}: fewer than two data rows after the header '
                                  f'(line {header_line})')
-    x = data[:, 0] * layout.chainage_scale
-    levels = data[:, 1:] * np.asarray(layout.level_scales)
+    x = np.ascontiguousarray(data[:, 0])
+    if layout.chainage_scale != 1.0:
+        x *= layout.chainage_scale
+    if len(layout.levels) == 1:
+        eta = data[:, 1] * layout.level_scales[0]
+    else:
+        eta = (data[:, 1] * layout.level_scales[0] + data[:, 2] * layout.level_scales[1]) / 2
     del data
-    eta = levels[:, 0] if levels.shape[1] == 1 else levels.mean(axis=1)
-    del levels
     _check_values(path, x, eta, layout)
     keep = np.isfinite(eta)
     missing = int(keep.size - np.count_nonzero(keep))
@@ -187,6 +184,29 @@ def _read_csv(path: pathlib.Path) -> Survey:
     if x.size < 2:
         raise RideVibrationError(f'{path}: fewer than two samples with a level')
     return Survey(str(path), x, eta, missing, layout.form, band)
+
+
+def _read_rows(f: io.TextIOBase, path: pathlib.Path, header_line: int,
+               columns: list[int]) -> np.ndarray:
+    """
+    Return the data rows' columns as floats (n, len(columns)); empty cells are NaN.
+
+    Fast path: numpy's C reader over the whole file (no empty cells). If it fails (an empty
+    cell, or a real error), the rows are read again in chunks with empty cells filled with
+    NaN, and a chunk that still fails is searched for the bad line.
+    """
+    try:
+        return np.loadtxt(path, delimiter=',', comments='#', skiprows=header_line,
+                          usecols=columns, ndmin=2, dtype=float, encoding='utf-8')
+    except ValueError:
+        pass
+    chunks = []
+    while True:
+        lines = f.readlines(_CHUNK_BYTES)
+        if not lines:
+            break
+        chunks.append(_parse_chunk(''.join(lines), columns, path))
+    return np.concatenate(chunks) if chunks else np.zeros((0, len(columns)))
 
 
 def _header(f: io.TextIOBase, path: pathlib.Path) -> tuple[int, list[str], tuple | None]:
@@ -311,7 +331,8 @@ def _check_values(path: pathlib.Path, x: np.ndarray, eta: np.ndarray, layout: _L
         raise RideVibrationError(f'{path}:{_line_of_row(path, i)}: {what} chainage '
                                  f'{x[i]:.6g} m after {x[i - 1]:.6g} m (chainage must increase '
                                  'strictly)')
-    bad = np.flatnonzero(np.isinf(eta) | (np.abs(np.nan_to_num(eta)) > MAX_ABS_ETA_M))
+    with np.errstate(invalid='ignore'):
+        bad = np.flatnonzero(np.abs(eta) > MAX_ABS_ETA_M)  # inf too; NaN (a gap) is not
     if bad.size:
         i = int(bad[0])
         raise RideVibrationError(f'{path}:{_line_of_row(path, i)}: level {eta[i]:.6g} m is '
