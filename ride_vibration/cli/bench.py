@@ -20,6 +20,8 @@ BENCHES = {
     'bag': 'ride_vibration.bag.bench:bench_bag',
     'node': 'ride_vibration.ros.bench:bench_node',
     'analysis': 'ride_vibration.analysis.bench:bench_analysis',
+    'track': 'ride_vibration.track.bench:bench_track',
+    'track_server': 'ride_vibration.ros.bench_track_server:bench_track_server',
     'identify': 'ride_vibration.analysis.identify_bench:bench_identify',
 }
 
