@@ -29,6 +29,8 @@ from ride_vibration.ros import conversions as conv
 from ride_vibration.ros import print_json_line, run_node
 from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offsets,
                                           synthesize_profile)
+from ride_vibration.track.extension import (DEFAULT_CROSSFADE_M, ExtendedProfile, FixedProfile,
+                                            ProfileStream)
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
 from ride_vibration.track.survey import read_survey
 
@@ -70,7 +72,13 @@ PARAMETERS = {
                                         IntegerRange(from_value=0, to_value=2**31 - 1,
                                                      step=1)])),
     'profile_spacing': (0.25, _float('chainage spacing of profile samples [m]', 0.01, 10.0)),
-    'profile_length': (20000.0, _float('length of the synthetic profile [m]', 100.0, 1e6)),
+    'profile_length': (20000.0, _float('length of one synthetic realisation [m]; the track '
+                                       'goes on beyond it unless profile_extend is false',
+                                       100.0, 1e6)),
+    'profile_extend': (True, ParameterDescriptor(
+        description='true: the synthetic track never ends (further realisations of the same '
+                    'spectrum and seed, cross-faded: track/extension.py); false: it ends '
+                    'after profile_length (warned). A track_file always ends', read_only=True)),
     'lookahead': (100.0, _float('profile published ahead of the leading axle [m]',
                                 0.0, 10000.0)),
     'profile_form': ('segments', ParameterDescriptor(
@@ -157,6 +165,9 @@ class TelemetrySim(Node):
         params = load_params(get('vehicle_params_file') or None)
         offsets = axle_offsets(params.a_c, params.a_b)
         self.lead = float(offsets[0]) + get('lookahead')
+        self.lookahead = get('lookahead')
+        self.track_name = get('track_file') or f'{get("track")} seed {get("seed")}, ' \
+            f'profile_length {get("profile_length"):g} m'
         self.rear = float(offsets[-1])
         self.origin = get('chainage_origin')
         start = self.origin + float(offsets[-1]) - BEHIND_M
@@ -165,11 +176,17 @@ class TelemetrySim(Node):
         band = (max(DEFAULT_WAVELENGTH_BAND_M[0], 2.0 * spacing),
                 min(DEFAULT_WAVELENGTH_BAND_M[1], length))
         if get('track_file'):  # views of the survey from behind the rear axle on
-            self.chainage, self.eta = _survey_from(get('track_file'), start)
+            source = FixedProfile(*_survey_from(get('track_file'), start))
+        elif get('profile_extend'):
+            source = ExtendedProfile(track_spectrum(get('track')), length, spacing, get('seed'),
+                                     wavelength_band_m=band, start_m=start,
+                                     crossfade_m=min(DEFAULT_CROSSFADE_M, 0.25 * length))
         else:
-            self.chainage, self.eta = synthesize_profile(
+            source = FixedProfile(*synthesize_profile(
                 track_spectrum(get('track')), length, spacing, get('seed'),
-                wavelength_band_m=band, start_m=start)
+                wavelength_band_m=band, start_m=start))
+        self.profile = ProfileStream(source)
+        self.end_warned = 0
         self.next_index = 0
         self.t_start: int | None = None
         self.t_preload: int | None = None
@@ -191,10 +208,11 @@ class TelemetrySim(Node):
             self.create_timer(get('segment_period'), self._publish_profile)
         self.wait = bool(get('wait_for_subscriber'))
         self.create_timer(1.0 / get('speed_rate'), self._tick)
+        extent = (f'to {source.end_m:.2f} m' if self.profile.bounded else
+                  f'every {spacing:g} m, extended as the run needs')
         self.get_logger().info(
-            f'{get("track_file") or get("track")} seed {get("seed")}: {self.chainage.size} '
-            f'samples from '
-            f'{self.chainage[0]:.2f} m every {get("profile_spacing"):g} m, {form}; speed '
+            f'{get("track_file") or get("track")} seed {get("seed")}: profile from '
+            f'{source.start_m:.2f} m {extent}, {form}; speed '
             f'{self.motion.mode} {self.motion.target:.3f} m/s')
 
     def _param(self, name: str):
@@ -214,7 +232,7 @@ class TelemetrySim(Node):
                 return None
             self.t_preload = now
             front = self.origin + self.lead
-            self.preloaded = int(np.searchsorted(self.chainage, front, 'right'))
+            self.preloaded = self.profile.index_after(front)
             self._publish_profile()
         if self.t_start is None:
             if self.form == 'samples':
@@ -241,12 +259,13 @@ class TelemetrySim(Node):
             return
         now = self.get_clock().now().nanoseconds
         run = 0.0 if self.t_start is None else self.motion.distance((now - self.t_start) / 1e9)
-        end = int(np.searchsorted(self.chainage, self.origin + run + self.lead, 'right'))
+        self._warn_track_end(run)
+        end = self.profile.index_after(self.origin + run + self.lead)
         if self.form == 'samples':
             end = min(end, self.next_index + self.max_per_tick)
             if end <= self.next_index:
                 return
-            x, z = self.chainage[self.next_index:end], self.eta[self.next_index:end]
+            x, z = self.profile.samples(self.next_index, end)
             for chainage, eta in zip(x.tolist(), z.tolist()):
                 self.profile_pub.publish(conv.point_from_sample(now, chainage, eta))
             self.sent['profile_messages'] += int(x.size)
@@ -255,14 +274,33 @@ class TelemetrySim(Node):
             # segment (best-effort readers) or a late subscriber is covered by the next one,
             # and the node's buffer replaces the samples it already has.
             rear = self.origin + run + self.rear - SEGMENT_BEHIND_M
-            start = min(int(np.searchsorted(self.chainage, rear, 'left')), self.next_index)
+            start = min(self.profile.index_from(rear), self.next_index)
             if end <= start:
                 return
-            x, z = self.chainage[start:end], self.eta[start:end]
+            x, z = self.profile.samples(start, end)
             self.profile_pub.publish(conv.cloud_from_profile(now, x, z))
             self.sent['profile_messages'] += 1
         self.sent['profile_samples'] += int(x.size)
         self.next_index = max(self.next_index, end)
+        self.profile.discard_before(self.origin + run + self.rear - BEHIND_M)
+
+    def _warn_track_end(self, run: float) -> None:
+        """Warn when the look-ahead, then the leading axle, reach the end of a bounded track."""
+        if not self.profile.bounded or self.end_warned == 2:
+            return
+        end = self.profile.end_m
+        lead = self.origin + run + self.lead - self.lookahead
+        if self.end_warned == 0 and self.origin + run + self.lead > end:
+            self.end_warned = 1
+            self.sent['track_end_m'] = end
+            self.get_logger().warning(
+                f'the track ends at {end:.1f} m ({self.track_name}): nothing more to publish; '
+                f'{end - lead:.0f} m on, the node predicts without profile (zero excitation, '
+                'flagged on ride_comfort and carbody/accel/uncovered)')
+        if self.end_warned == 1 and lead > end:
+            self.end_warned = 2
+            self.get_logger().warning(f'the leading axle has run off the end of the track at '
+                                      f'{end:.1f} m: the node now sees no profile')
 
 
 def main(args: Sequence[str] | None = None) -> int:
