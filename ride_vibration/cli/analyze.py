@@ -97,6 +97,13 @@ def _print_summary(s: dict, out: str) -> None:
     speed, theory, psd = s['speed'], s['theory'], s['psd']
     print(f'{s["bag"]}: {s["duration_s"]:.1f} s at {s["output_rate_hz"]:g} Hz, speed mean '
           f'{speed["mean_kmh"]:.1f} km/h ({speed["min_kmh"]:.0f}-{speed["max_kmh"]:.0f})')
+    cov = s['coverage']
+    if not cov['recorded']:
+        print('coverage: not recorded in this bag (every sample taken as predicted with profile)')
+    else:
+        print(f'coverage: {cov["covered_s"]:.1f} s of {cov["duration_s"]:.1f} s predicted with '
+              f'track profile under every axle; analysed {cov["analysed_s"]:.1f} s in '
+              f'{len(cov["stretches_s"])} stretch(es)')
     print(f'theory: eq 45 at the mean speed, {theory["track"]} track ({theory["track_source"]}),'
           f' {theory["vehicle"]}, zeta_b {theory["zeta_b"]:g} zeta_c {theory["zeta_c"]:g} '
           f'({theory["damping_source"]})')

@@ -49,7 +49,7 @@ STOP_TIMEOUT_S = {topics.NODE_NAME: 10.0, topics.SIM_NODE_NAME: 10.0, 'record': 
 BAG_NAME = 'session_bag'
 ANALYSIS_NAME = 'analysis'
 COLUMNS = ('time_s', 'point', 'Cc_z', 'N_MV_z', 'N_MV_z_partial', 'Sperling_Wz',
-           'rms_weighted', 'en12299_class', 'warming_up')
+           'rms_weighted', 'en12299_class', 'warming_up', 'covered_fraction')
 
 
 def add_parser(subparsers) -> None:
@@ -108,7 +108,21 @@ def _line(t: float, rows: list[dict[str, str]]) -> str:
                      f'{_num(nmv, 2)}  Wz {_num(row["Sperling_Wz"], 2)}  '
                      f'{row["en12299_class"] or "-"}')
     warm = '  (warming up)' if any(row['warming_up'] == 'true' for row in rows) else ''
+    covered = min((_fraction(row['covered_fraction']) for row in rows), default=1.0)
+    if covered < 1.0:  # issue 14: the window holds samples predicted without profile
+        withheld = all(_num(row['Cc_z'], 3) == '-' for row in rows)
+        warm += (f'  NO TRACK PROFILE under an axle for {100 * (1 - covered):.0f} % of the '
+                 'window: comfort ' + ('withheld' if withheld
+                                       else 'of the covered stretch since the gap only'))
     return f't={t:5.1f} s | ' + ' | '.join(parts) + warm
+
+
+def _fraction(text: str) -> float:
+    """Return a covered_fraction value (1 when the node does not send one)."""
+    try:
+        return float(text)
+    except ValueError:
+        return 1.0
 
 
 def _num(text: str, digits: int) -> str:
