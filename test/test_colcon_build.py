@@ -24,7 +24,7 @@ from node_testing import Probe
 from ros_testing import REPO, start_process, stop_process
 
 PACKAGE = 'ride_vibration'
-EXECUTABLES = ('ride_vibration_node', 'telemetry_sim')
+EXECUTABLES = ('ride_vibration_node', 'telemetry_sim', 'track_server')
 IGNORE = shutil.ignore_patterns('.venv', '.git', 'build', 'install', 'log', 'test',
                                 '__pycache__', '*.egg-info', '.pytest_cache', 'demo_output')
 
