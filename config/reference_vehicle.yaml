@@ -52,3 +52,10 @@ track:
 damping:
   zeta_c:  {value: 0.12, unit: "1", provenance: "paper, reference secondary damping ratio (eq 46)"}
   zeta_b:  {value: 0.22, unit: "1", provenance: "paper, reference primary damping ratio (eq 46)"}
+
+# Optional: the rear bogie's suspension where it differs from the front's (sections above),
+# e.g. a worn damper. Any of k_zc, k_xc, c_xc, k_thc, c_thc, k_zb, k_xb, c_xb and zeta_c|c_zc,
+# zeta_b|c_zb, same units; a rear ratio uses the rear's stiffness in eq 46, a damper not
+# given is the front's (same c). The model then couples the two systems (model/coupled.py).
+# rear_bogie:
+#   zeta_c:  {value: 0.06, unit: "1", provenance: "rear secondary dampers worn (workshop test)"}
