@@ -21,4 +21,11 @@ ride_vibration_node:
     comfort_period: 1.0         # ride_comfort period [s]
     weighting: wb-en12299       # comfort weighting variant
     diagnostics_period: 1.0     # /diagnostics period [s]
+    chainage_rate: 20.0         # rate of the chainage estimate on `chainage` [Hz], 10..1000
+    # Position fixes (position_fix): the thresholds are this project's choice (issue 9): a
+    # balise or map-matched GNSS fix is good to ~1 m, a 1 %-off odometer drifts 10 m per km.
+    fix_slew_max: 20.0          # a fix this close to the estimate is slewed in, no jump [m]
+    fix_reanchor_max: 2000.0    # up to this: re-anchor (model restarted, flagged); beyond:
+                                # rejected as absurd [m]
+    fix_max_age: 10.0           # fixes stamped longer ago are rejected as stale [s]
     use_sim_time: false         # true: follow /clock (e.g. a replayed bag)
