@@ -24,13 +24,19 @@ BENCHES = {
     'track_server': 'ride_vibration.ros.bench_track_server:bench_track_server',
     'identify': 'ride_vibration.analysis.identify_bench:bench_identify',
 }
+#: Groups run only when named with --only: they take many minutes of real time.
+LONG_BENCHES = {
+    'demo-900': 'ride_vibration.cli.demo_bench:bench_demo_long',
+}
 
 
 def add_parser(subparsers) -> None:
     """Register the subcommand."""
     parser = add_command(subparsers, 'bench', run, 'performance figures of the fast paths')
-    parser.add_argument('--only', nargs='+', choices=sorted(BENCHES), metavar='GROUP',
-                        help=f'run only these groups ({", ".join(BENCHES)})')
+    parser.add_argument('--only', nargs='+', choices=sorted({**BENCHES, **LONG_BENCHES}),
+                        metavar='GROUP',
+                        help=f'run only these groups ({", ".join(BENCHES)}; and, only when '
+                             f'named, {", ".join(LONG_BENCHES)})')
     parser.add_argument('--json', action='store_true', help='print JSON on stdout')
 
 
@@ -38,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the selected benchmarks and print their figures."""
     figures: dict[str, object] = {}
     for name in args.only or BENCHES:
-        module, function = BENCHES[name].split(':')
+        module, function = {**BENCHES, **LONG_BENCHES}[name].split(':')
         figures.update(getattr(importlib.import_module(module), function)())
     if args.json:
         print_json(figures)
