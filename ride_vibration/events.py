@@ -33,6 +33,7 @@ class Event(enum.StrEnum):
     SPEED_DUPLICATE_STAMP = ('speed_rejected_duplicate_stamp',
                              'speed sample rejected (duplicate_stamp)')
     SPEED_OUT_OF_ORDER = 'speed_rejected_out_of_order', 'speed sample rejected (out_of_order)'
+    SPEED_MALFORMED = 'speed_rejected_malformed', 'speed message rejected (truncated)'
     SPEED_SHED = ('speed_rejected_shed', 'speed samples shed: more than the node takes per tick '
                   '(the newest kept)')
     SPEED_STAMP_RESTART = ('speed_stamp_restart', 'speed stamps restarted after a stale '

@@ -52,6 +52,11 @@ KEEP_BEHIND_M = 5.0
 MAX_ABS_ETA_M = 0.5
 #: Queued profile samples are moved into the buffer at least every this many.
 MAX_PENDING_PROFILE = 20000
+#: Queued profile samples wait at most this long (node clock) before reaching the buffer,
+#: unless they lie within reach of the leading axle sooner (PROFILE_FLUSH_REACH_S of travel):
+#: one buffer update per few ticks instead of one per tick (each copies the stored span).
+PROFILE_FLUSH_NS = NS // 10
+PROFILE_FLUSH_REACH_S = 0.5
 #: Bytes per stored profile sample (chainage and η, float64).
 PROFILE_SAMPLE_BYTES = 16
 _PROFILE_EVENTS = {'non_finite': Event.PROFILE_NON_FINITE, 'absurd': Event.PROFILE_ABSURD,
@@ -192,6 +197,7 @@ class Pipeline:
         self._pending_x: list[np.ndarray] = []
         self._pending_z: list[np.ndarray] = []
         self._pending_n = 0
+        self._flushed_ns: int | None = None
         self._last_output_ns: int | None = None
         self.lag_ns: int | None = None
         self._lags: list[int] = []
@@ -207,6 +213,11 @@ class Pipeline:
     def started(self) -> bool:
         """Return whether the model runs (a speed was accepted and the clock read)."""
         return self._t0 is not None
+
+    @property
+    def model_start_ns(self) -> int | None:
+        """Return the model start t0 (the time of step 0), ns; None before the start."""
+        return self._t0
 
     @property
     def chainage(self) -> float:
@@ -361,6 +372,16 @@ class Pipeline:
         for reason, event in _PROFILE_EVENTS.items():
             self.note(event, getattr(result, reason))
 
+    def _profile_due(self, now_ns: int) -> bool:
+        """Return whether the queued profile must reach the buffer before this advance."""
+        if not self._pending_n:
+            return False
+        if self._flushed_ns is None or not 0 <= now_ns - self._flushed_ns < PROFILE_FLUSH_NS:
+            return True
+        reach = (self.chainage + self._lead + self.config.profile_max_gap
+                 + (self._speed or 0.0) * PROFILE_FLUSH_REACH_S)
+        return any(x.size and x.min() <= reach for x in self._pending_x)
+
     def _limit_profile_ahead(self, s_center: float) -> None:
         """Refuse profile samples more than profile_max_length ahead of the leading axle."""
         self._buffer.refuse_beyond(s_center + self._lead + self.config.profile_max_length)
@@ -369,7 +390,9 @@ class Pipeline:
     def advance(self, now_ns: int, steady_ns: int | None = None) -> Block | None:
         """Run every model step whose time is <= ``now_ns``; return the output samples."""
         self.observe_clock(now_ns, steady_ns)
-        self.flush_profile()
+        if self._profile_due(now_ns):
+            self.flush_profile()
+            self._flushed_ns = now_ns
         if now_ns <= 0 or self._speed is None:
             return None
         if self.speed_stale(now_ns) and not self._was_stale:
@@ -466,6 +489,7 @@ class Pipeline:
 
     def health(self, now_ns: int) -> list[Health]:
         """Return the statuses of speed, profile and model since the last call."""
+        self.flush_profile()
         statuses = [self._speed_health(now_ns), self._profile_health(),
                     self._model_health(now_ns), self._chainage_health(now_ns)]
         self._reported = collections.Counter(self.counts)

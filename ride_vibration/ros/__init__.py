@@ -8,13 +8,15 @@ from typing import Callable, Sequence
 
 
 def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | None = None,
-             on_exit: Callable[[object], None] | None = None) -> int:
+             on_exit: Callable[[object], None] | None = None,
+             spin: Callable[[object], None] | None = None) -> int:
     """
     Spin ``make_node()`` until SIGINT or SIGTERM; return the process exit code.
 
     0 on a clean stop by either signal (no traceback: rclpy's handlers shut the context
     down, so a callback that was publishing at that instant may see an invalid context);
-    2, with one line on stderr, when the node refuses its parameters.
+    2, with one line on stderr, when the node refuses its parameters. ``spin(node)``
+    replaces ``rclpy.spin`` (a node that runs its own loop).
     """
     import rclpy
     from rclpy.exceptions import ParameterException
@@ -28,7 +30,7 @@ def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | N
     code = 0
     try:
         node = make_node()
-        rclpy.spin(node)
+        (spin or rclpy.spin)(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except rclpy_implementation.RCLError:

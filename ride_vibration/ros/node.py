@@ -14,8 +14,8 @@ numbers are computed by :mod:`ride_vibration.pipeline` and the core.
 from __future__ import annotations
 
 import math
-import struct
 import sys
+import time
 from typing import Sequence
 
 import numpy as np
@@ -24,9 +24,9 @@ from geometry_msgs.msg import PointStamped, TwistStamped
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.callback_groups import CallbackGroup
-from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import PointCloud2
@@ -50,6 +50,10 @@ MAX_TAKE = {topics.SPEED: 200, topics.PROFILE_SAMPLES: 1000, topics.PROFILE_SEGM
             topics.POSITION_FIX: 20}
 #: Most profile samples (of clouds) taken per tick: one buffer update of this many per tick.
 MAX_CLOUD_SAMPLES = 50000
+#: Rate at which the node serves its parameter services between ticks, Hz.
+SERVICE_RATE_HZ = 10.0
+#: A tick on the system clock comes this long after an output sample's time, ns.
+TICK_MARGIN_NS = 300_000
 #: Parameters that may change while the node runs.
 RUNTIME_PARAMETERS = ('zeta_b', 'zeta_c')
 TYPE_DESCRIPTION_PARAM = 'start_type_description_service'
@@ -190,24 +194,6 @@ def _ignore(msg: object) -> None:
     """Do nothing: a polled subscription's callback is never called."""
 
 
-#: PointStamped CDR after the frame id: x, y, z (float64, 8-aligned).
-_POINT = {True: struct.Struct('<d8xd'), False: struct.Struct('>d8xd')}
-
-
-def point_from_cdr(data: bytes) -> tuple[float, float]:
-    """
-    Return (chainage, η) of a raw ``track/vertical_irregularity`` PointStamped (CDR bytes).
-
-    Layout: 4-byte encapsulation (byte 1: 1 little-endian, 0 big-endian), stamp (8 bytes),
-    frame_id (uint32 length with the NUL, then the bytes), point x, y, z (float64, aligned to
-    8 from the end of the encapsulation). Four times cheaper than a deserialized take.
-    """
-    little = data[1] == 1
-    length = int.from_bytes(data[12:16], 'little' if little else 'big')
-    offset = 4 + ((12 + length + 7) & ~7)
-    return _POINT[little].unpack_from(data, offset)
-
-
 def user_type_description_setting(args: Sequence[str] | None) -> bool | None:
     """
     Return the user's explicit ``start_type_description_service`` (None if not given).
@@ -246,6 +232,7 @@ class RideVibrationNode(Node):
         self._log = RateLimitedLog(self.get_logger().warning, WARN_PERIOD_S)
         self._hardware_id = self._param('hardware_id') or topics.hardware_id(
             self.get_namespace())
+        self._clock = self.get_clock()
         self._create_outputs()
         self._create_inputs()
         self._create_timer()
@@ -287,9 +274,10 @@ class RideVibrationNode(Node):
         self._frames = [topics.FRAMES[point] for point in POINTS]
         self._accel_pubs = [publisher(conv.AccelStamped, topics.ACCEL[point])
                             for point in POINTS]
-        # One message per publisher, refilled for each sample (publish copies it out).
-        self._accel_msgs = [conv.accel_from_sample(0, frame, 0.0) for frame in self._frames]
+        # One CDR template per publisher, refilled for each sample.
+        self._accel_cdr = [conv.AccelCdr(frame) for frame in self._frames]
         self._uncovered_pub = publisher(PointStamped, topics.UNCOVERED)
+        self._chainage_pub = publisher(PointStamped, topics.CHAINAGE)
         self._comfort_pub = publisher(DiagnosticArray, topics.RIDE_COMFORT)
         self._diag_pub = publisher(DiagnosticArray, topics.DIAGNOSTICS)
 
@@ -298,34 +286,74 @@ class RideVibrationNode(Node):
         def polled(msg_type: type, topic: str, raw: bool = False) -> PolledInput:
             return PolledInput(self, msg_type, topics.ros_name(topic), conv.rclpy_qos(
                 topics.SUBSCRIPTION_QOS[topic]), MAX_TAKE[topic], raw)
-        self._speed_in = polled(TwistStamped, topics.SPEED)
+        self._speed_in = polled(TwistStamped, topics.SPEED, raw=True)
         self._point_in = polled(PointStamped, topics.PROFILE_SAMPLES, raw=True)
         self._cloud_in = polled(PointCloud2, topics.PROFILE_SEGMENTS)
         self._fix_in = polled(PointStamped, topics.POSITION_FIX)
 
     def _create_timer(self) -> None:
         """
-        Create the one timer, on the steady clock.
+        Set the tick period and when comfort and diagnostics messages are due (steady clock).
 
-        It only prompts: the node's clock (ROS or sim time) says how far the model advances,
-        so a paused or looping /clock is harmless. Comfort and diagnostics messages are due on
-        the same steady clock.
+        The tick only prompts: the node's clock (ROS or sim time) says how far the model
+        advances, so a paused or looping /clock is harmless.
         """
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._tick_ns = int(NS / self._param('tick_rate'))
         self._comfort_ns = int(self._param('comfort_period') * NS)
         self._diag_ns = int(self._param('diagnostics_period') * NS)
-        start = self._steady.now().nanoseconds
+        self._chainage_ns = int(NS / self._param('chainage_rate'))
+        start = time.monotonic_ns()
+        self._chainage_due = start
         self._comfort_due = start + self._comfort_ns
         self._diag_due = start + self._diag_ns
-        self._chainage_ns = int(NS / self._param('chainage_rate'))
-        self._chainage_due = start
-        self.create_timer(1.0 / self._param('tick_rate'), self._tick, clock=self._steady)
+
+    def spin(self) -> None:
+        """
+        Tick at ``tick_rate`` until shutdown, serving the node's services between ticks.
+
+        The node's own loop, not an rclpy timer: one executor wake-up (a wait set rebuilt
+        over every entity) costs more than a tick's work, so the executor runs only at
+        SERVICE_RATE_HZ, for the parameter services (the inputs are polled by the tick).
+        On the system clock a tick comes just after an output sample is due, so that each
+        sample is published within one tick period of its time.
+        """
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        every = max(1, round(self._param('tick_rate') / SERVICE_RATE_HZ))
+        count = 0
+        try:
+            while self.context.ok():
+                self._tick()
+                count += 1
+                if count % every == 0:
+                    executor.spin_once(timeout_sec=0.0)
+                time.sleep(self._until_next_tick() / NS)
+        except ExternalShutdownException:
+            pass
+        finally:
+            executor.remove_node(self)
+            executor.shutdown(timeout_sec=0.0)
+
+    def _until_next_tick(self) -> int:
+        """Return the ns to sleep: to the next tick on the model grid, else one period."""
+        start = self.pipeline.model_start_ns
+        period = self._tick_ns
+        if start is None or self._clock.ros_time_is_active:
+            return period
+        return period - (self._now() - start - TICK_MARGIN_NS) % period
 
     def _param(self, name: str):
         return self.get_parameter(name).value
 
     def _now(self) -> int:
-        return self.get_clock().now().nanoseconds
+        """
+        Return the node's clock, ns: sim time when ``use_sim_time``, else the system time.
+
+        ``time.time_ns()`` is the ROS clock without sim time (rcl reads the same system
+        clock) at a tenth of the cost of ``Clock.now()``, which the tick calls several times.
+        """
+        clock = self._clock
+        return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
 
     # -- inputs -----------------------------------------------------------------------------
     def _take_inputs(self) -> None:
@@ -334,14 +362,19 @@ class RideVibrationNode(Node):
         now = self._now()
         msgs, lost = self._speed_in.take()
         pipeline.shed(Event.SPEED_SHED, lost)
-        for msg in msgs:
-            pipeline.offer_speed(*conv.speed_from_twist(msg), now)
+        for data in msgs:
+            try:
+                stamp, speed = conv.speed_from_cdr(data)
+            except (ValueError, IndexError):  # struct.error is a ValueError
+                pipeline.note(Event.SPEED_MALFORMED)
+                continue
+            pipeline.offer_speed(stamp, speed, now)
         msgs, lost = self._point_in.take()
         pipeline.shed(Event.PROFILE_SHED, lost)
         if msgs:
             try:
-                samples = np.array([point_from_cdr(data) for data in msgs])
-            except (struct.error, IndexError):
+                samples = np.array([conv.point_from_cdr(data) for data in msgs])
+            except (ValueError, IndexError):  # struct.error is a ValueError
                 pipeline.reject_profile_message(len(msgs), 'truncated PointStamped')
             else:
                 pipeline.offer_profile(samples[:, 0], samples[:, 1], now)
@@ -367,7 +400,7 @@ class RideVibrationNode(Node):
     def _tick(self) -> None:
         self._take_inputs()
         now = self._now()
-        steady = self._steady.now().nanoseconds
+        steady = time.monotonic_ns()
         block = self.pipeline.advance(now, steady)
         if block is not None:
             self._publish_block(block)
@@ -387,14 +420,11 @@ class RideVibrationNode(Node):
             self._publish_diagnostics()
 
     def _publish_block(self, block) -> None:
-        """Publish a block's samples on carbody/accel/* (one reused message per topic)."""
-        stamps = [divmod(stamp, NS) for stamp in block.stamps.tolist()]
-        for i, (pub, msg) in enumerate(zip(self._accel_pubs, self._accel_msgs)):
-            header, linear = msg.header.stamp, msg.accel.linear
-            for (sec, nanosec), value in zip(stamps, block.accel[:, i].tolist()):
-                header.sec, header.nanosec = sec, nanosec
-                linear.z = value
-                pub.publish(msg)
+        """Publish a block's samples on carbody/accel/* (CDR bytes from one template each)."""
+        stamps = block.stamps.tolist()
+        for i, (pub, cdr) in enumerate(zip(self._accel_pubs, self._accel_cdr)):
+            for stamp, value in zip(stamps, block.accel[:, i].tolist()):
+                pub.publish(cdr.fill(stamp, value))
         gap = ~block.covered
         if gap.any():  # issue 14: say which samples had no profile under an axle
             for stamp, chainage in zip(block.stamps[gap].tolist(), block.chainage[gap].tolist()):
@@ -454,7 +484,7 @@ class RideVibrationNode(Node):
 def main(args: Sequence[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; return 0 on a clean stop, 2 on a bad setup."""
     return run_node(lambda: RideVibrationNode(user_type_description_setting(args)),
-                    NODE_NAME, args)
+                    NODE_NAME, args, spin=RideVibrationNode.spin)
 
 
 if __name__ == '__main__':
