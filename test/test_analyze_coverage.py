@@ -47,7 +47,7 @@ def _bag(path: pathlib.Path, survey: Survey, duration: float) -> pathlib.Path:
 
 @pytest.fixture(scope='module')
 def ended(tmp_path_factory):
-    """A 150-s run on a line that ends at 5000 m (about 90 s in), and its covered part."""
+    """Simulate 150 s on a line that ends at 5000 m (about 90 s in), and its covered part."""
     where = tmp_path_factory.mktemp('cov')
     survey = _line(lambda x: x <= 5000.0)
     bag = _bag(where / 'ended', survey, 150.0)

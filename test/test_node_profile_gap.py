@@ -1,6 +1,8 @@
 """
-A live run over a 30-s profile gap (issue 14): ride_comfort is not OK during it and for one
-comfort window after it, and the node names every sample it predicted without profile.
+A live run over a 30-s profile gap (issue 14): ride_comfort is not OK during it and after it.
+
+It stays not OK for one comfort window after the gap, and the node names every sample it
+predicted without profile.
 
 Real processes over DDS: the node runs on ``use_sim_time`` and the test publishes /clock at
 up to four times real time (40 ms of sim time per 10-ms tick), the speed (50 m/s) and the profile:
