@@ -1,11 +1,12 @@
 """
 The live node fed by ``track_server`` over DDS predicts what ``simulate --track-file`` does.
 
-Three processes' worth of parts: ``track_server`` and ``ride_vibration_node`` run as their own
-processes; the test process publishes a constant speed and position fixes and collects the
-node's accelerations and ``chainage``. The same speed history offline (``simulate
---track-file`` at the same start chainage) must give the same accelerations (≤ 1 % r.m.s.),
-which holds only if the server followed the node's chainage and served the right stretch.
+``record``, ``track_server`` and ``ride_vibration_node`` run as their own processes; the test
+process publishes a constant speed and position fixes and collects the node's accelerations
+and ``chainage``. The same speed history offline (``simulate --track-file`` at the same start
+chainage) must give the same accelerations (≤ 1 % r.m.s.), which holds only if the server
+followed the node's chainage and served the right stretch. The recorded bag knows where the
+train was: its resimulation, at the recorded chainage, reproduces the live outputs.
 """
 
 from __future__ import annotations
@@ -13,14 +14,19 @@ from __future__ import annotations
 import signal
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import PointStamped, TwistStamped
 from sensor_msgs.msg import PointCloud2
 
 from node_testing import Probe, accel_arrays, relative_rms
 from ride_vibration import topics as tp
+from ride_vibration.analysis.resimulate import resimulate
+from ride_vibration.analysis.session_bag import read_outputs
+from ride_vibration.analysis.track_file import read_chainage
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main as cli
 from ride_vibration.model.statespace import POINTS
+from ride_vibration.params import load_params
 from ride_vibration.ros.conversions import (PROFILE_QOS, point_from_sample, stamp_to_ns,
                                             twist_from_speed)
 from ride_vibration.track.profile import synthesize_profile
@@ -32,11 +38,15 @@ ORIGIN = 1500.0
 N_OUTPUT = 1600  # 8 s at 200 Hz: 444 m of line, served segment by segment
 
 
+@pytest.mark.slow  # ~25-45 s: three processes start, 8 s of live session
 def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, tmp_path):
     x, z = synthesize_profile(track_spectrum('ore-poor'), 3000.0, 0.25, 23, start_m=1000.0)
     survey = tmp_path / 'line.csv'
     np.savetxt(survey, np.column_stack((x, 1e3 * z)), delimiter=',',
                header='# a surveyed line\nchainage_m,eta_mm', comments='', fmt='%.10g')
+    recorded = tmp_path / 'recorded'
+    recorder = start_process(python_module('ride_vibration.ros.recorder', '--out',
+                                           str(recorded)), ros_env)
     node = start_process(python_module(
         'ride_vibration.ros.node', '--ros-args', '-p', f'chainage_origin:={ORIGIN}'), ros_env)
     server = start_process(python_module(
@@ -80,7 +90,7 @@ def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, 
         probe.spin_until(flagged, 20.0, 'the re-anchor and the rejection in /diagnostics')
         level, message, values = probe.status('chainage')
     finally:
-        codes = [stop_process(proc, signal.SIGINT) for proc in (server, node)]
+        codes = [stop_process(proc, signal.SIGINT) for proc in (server, node, recorder)]
         probe.close()
     for code, _, err in codes:
         assert code == 0 and 'Traceback' not in err, err
@@ -106,3 +116,16 @@ def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, 
                 'accel.linear.z'][:N_OUTPUT]
             assert np.sqrt(np.mean(offline ** 2)) > 0.05
             assert relative_rms(live[point], offline) < 0.01, point
+
+    # The recording: chainage and both fixes stored; resimulated at the recorded chainage,
+    # it gives the live outputs up to the re-anchor (where the node restarted its model).
+    with open_bag(recorded) as reader:
+        assert reader.topics[tp.POSITION_FIX].count == 2
+        stamps, x_rec = read_chainage(reader)
+        assert x_rec[0] == pytest.approx(ORIGIN, abs=V * 0.06)
+        outputs = read_outputs(reader)
+        resim = resimulate(reader, outputs, load_params(), 1000)
+    first = slice(0, N_OUTPUT)
+    assert resim.chainage_origin_m == pytest.approx(ORIGIN, abs=1e-6)
+    for i, point in enumerate(POINTS):
+        assert relative_rms(resim.accel[first, i], outputs.accel[first, i]) < 0.01, point
