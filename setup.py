@@ -34,7 +34,6 @@ setup(
     maintainer_email='ride-vibration@example.com',
     description='Real-time railway carbody vertical vibration and ride comfort for ROS 2.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'ride-vibration = ride_vibration.cli:main',

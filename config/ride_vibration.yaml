@@ -2,7 +2,9 @@
 #   ros2 run ride_vibration ride_vibration_node --ros-args --params-file config/ride_vibration.yaml
 # Units are SI; the README documents each parameter (meaning, unit, default, range).
 # Only zeta_b and zeta_c can be changed while the node runs (ros2 param set ...).
-ride_vibration_node:
+# Keyed by the wildcard /** (not the bare node name) so that it applies to the node under any
+# namespace or name, e.g. one node per coach: --ros-args -r __ns:=/coach7 --params-file ...
+/**:
   ros__parameters:
     vehicle_params_file: ''     # '' = the packaged reference vehicle (reference_vehicle.yaml)
     zeta_b: 0.22                # primary vertical damping ratio, eq 46 [1], 0..2
@@ -16,11 +18,13 @@ ride_vibration_node:
     max_catchup: 1.0            # a clock leap longer than this restarts the model [s]
     profile_max_gap: 1.0        # widest sample spacing still interpolated [m]
     profile_max_length: 20000.0 # longest profile span kept [m]
+    profile_resolution: 0.01    # closer samples merge: <= 2e6 stored (32 MB) [m]
     min_lookahead: 10.0         # WARN below this much profile ahead of the leading axle [m]
     comfort_window: 5.0         # Cc_z / Sperling window [s]
     comfort_period: 1.0         # ride_comfort period [s]
     weighting: wb-en12299       # comfort weighting variant
     diagnostics_period: 1.0     # /diagnostics period [s]
+    hardware_id: ''             # '' = carbody, prefixed by the namespace (coach7/carbody)
     chainage_rate: 20.0         # rate of the chainage estimate on `chainage` [Hz], 10..1000
     # Position fixes (position_fix): the thresholds are this project's choice (issue 9): a
     # balise or map-matched GNSS fix is good to ~1 m, a 1 %-off odometer drifts 10 m per km.

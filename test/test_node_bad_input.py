@@ -4,7 +4,7 @@ Bad input never stops the node: each problem is named in /diagnostics, counted, 
 The node runs on ``use_sim_time``; the test publishes /clock (10 ms of sim time per 10 ms),
 speed and the profile itself and walks through: no profile at all, bad speed samples (NaN,
 negative, absurd, duplicate stamp, out-of-order stamp), a profile with a gap and non-finite
-samples, a clock jump back (bag loop), then good input again.
+samples, a clock jump back (bag loop), then good input again, and last a /clock that stops.
 """
 
 from __future__ import annotations
@@ -39,9 +39,12 @@ class Scenario:
         self.last_stamp = self.sim_ns
         self.ticks = 0
         self.injected: list[tuple[str, float]] = []
+        self.clock_on = True
         node.create_timer(0.01, self.tick)
 
     def tick(self) -> None:
+        if not self.clock_on:
+            return
         self.sim_ns += NS // 100
         self.clock_pub.publish(Clock(clock=ns_to_stamp(self.sim_ns)))
         self.ticks += 1
@@ -134,6 +137,11 @@ def test_bad_input_is_rejected_named_counted_and_recovered(ros_env, ros_context)
             'every status OK again')
         probe.spin_until(lambda: len(probe.accel['center']) >= n_before + 200, 15.0,
                          'outputs after the restart')
+        # 5. /clock stops (a bag's end, a paused player): not 'running, lag 0.0 ms', OK.
+        scenario.clock_on = False
+        probe.spin_until(lambda: 'clock stopped' in status('model and clock')[1]
+                         and status('model and clock')[0] == 1, 10.0, 'the stopped clock named')
+        assert float(status('model and clock')[2]['clock_stopped_s']) >= 1.0
         assert node.poll() is None  # it never stopped
     finally:
         code, _, err = stop_process(node, signal.SIGINT)

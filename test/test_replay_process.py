@@ -111,6 +111,19 @@ def test_replay_clock_topics_and_start_offset(ros_env, ros_context, tmp_path):
     assert np.median(np.diff(clock)) == pytest.approx(1.5 / 50 * 1e9, rel=0.01)
 
 
+def test_replay_inputs_only_leaves_the_outputs_to_a_live_node(ros_env, ros_context, tmp_path):
+    """--inputs-only: speed is replayed, the recorded carbody/accel/* are not (issue 11)."""
+    make_bag(tmp_path / 'bag')
+    listener = Listener(ros_context)
+    try:
+        code, err = listener.run(replay(ros_env, tmp_path / 'bag', '--inputs-only'), 0)
+    finally:
+        listener.close()
+    assert code == 0 and 'Traceback' not in err, err
+    assert f'published {SPEED_COUNT} messages' in err
+    assert listener.speed == list(range(SPEED_COUNT)) and listener.accel == []
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_replay_stops_cleanly_on_a_signal(ros_env, ros_context, tmp_path, sig):
     make_bag(tmp_path / 'bag')

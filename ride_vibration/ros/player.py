@@ -6,11 +6,13 @@ the start, times ``--rate``, reaches its log time since the bag's first message 
 ``--start-offset``. Publishers offer the QoS the bag recorded (as ``ros2 bag play``). With
 ``--clock`` a ``rosgraph_msgs/Clock`` on /clock follows the bag's time at the given rate
 (100 Hz by default), so a node with ``use_sim_time`` re-runs the session; a recorded /clock
-is then not replayed. Exits 0 at the end of the bag (never with ``--loop``) and on SIGINT or
-SIGTERM.
+is then not replayed. ``--inputs-only`` replays only the node's inputs (speed, profile,
+position fixes), for a live node re-running the session: replaying its recorded outputs too
+would put a second publisher beside it on ``carbody/accel/*``. Exits 0 at the end of the bag
+(never with ``--loop``) and on SIGINT or SIGTERM.
 
-Usage: ``replay BAG [--rate R] [--loop] [--topics T ...] [--start-offset S] [--clock [HZ]]
-[--delay S] [--wait-for-subscribers S] [--ros-args ...]``.
+Usage: ``replay BAG [--rate R] [--loop] [--topics T ... | --inputs-only] [--start-offset S]
+[--clock [HZ]] [--delay S] [--wait-for-subscribers S] [--ros-args ...]``.
 """
 
 from __future__ import annotations
@@ -140,6 +142,16 @@ class Player(Node):
             publisher.wait_for_all_acked(Duration(seconds=timeout_s))
 
 
+def input_topics(bag: BagReader) -> list[str]:
+    """Return the bag's topics that are the node's inputs (also under a namespace)."""
+    found = [contract.find_topic(bag.topics, topic) for topic in contract.NODE_INPUTS]
+    found = [topic for topic in found if topic is not None]
+    if not found:
+        raise RideVibrationError(f'{bag.path}: none of the node\'s inputs '
+                                 f'({", ".join(contract.NODE_INPUTS)}) is in the bag')
+    return found
+
+
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     """Parse the command line (ROS arguments already removed)."""
     parser = argparse.ArgumentParser(prog='replay', description=__doc__.splitlines()[0])
@@ -147,8 +159,12 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument('--rate', '-r', type=positive_float, default=1.0,
                         help='playback speed factor (default 1)')
     parser.add_argument('--loop', '-l', action='store_true', help='play again and again')
-    parser.add_argument('--topics', nargs='+', metavar='T', help='topics to replay '
+    chosen = parser.add_mutually_exclusive_group()
+    chosen.add_argument('--topics', nargs='+', metavar='T', help='topics to replay '
                         '(default: all)')
+    chosen.add_argument('--inputs-only', action='store_true',
+                        help="replay only the node's inputs (speed, track profile, position "
+                        'fixes), e.g. for a live node re-running the session')
     parser.add_argument('--start-offset', type=non_negative_float, default=0.0, metavar='S',
                         help='start this many seconds into the bag')
     parser.add_argument('--clock', nargs='?', type=positive_float, const=100.0, metavar='HZ',
@@ -175,7 +191,8 @@ def main(args: Sequence[str] | None = None) -> int:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = Player(bag, options.topics, options.clock)
+        node = Player(bag, input_topics(bag) if options.inputs_only else options.topics,
+                      options.clock)
         if options.wait_for_subscribers:
             node.wait_for_subscribers(options.wait_for_subscribers, stop)
         end = time.monotonic() + options.delay
