@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.events import Event, Notice, RateLimitedLog
 from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import load_params
 from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
@@ -179,3 +180,76 @@ def test_corrupt_profile_values_cannot_break_the_model(params, profile):
     assert pipe.counts['profile_dropped'] == 0
     assert all(b.covered.all() for b in outputs if b is not None)
     assert 'rejected_absurd' in _health(pipe, T0 + 2 * NS)['track profile input'].values
+
+
+def test_zero_stamp_is_taken_as_now_and_counted(params):
+    """``ros2 topic pub`` leaves the stamp at zero: each such speed is a fresh sample."""
+    pipe = _pipeline(params)
+    for i in range(5):
+        assert pipe.offer_speed(0, 20.0 + i, T0 + i * 50 * MS) is None
+    assert pipe.speed == 24.0 and pipe.counts[Event.SPEED_ZERO_STAMP] == 5
+    assert pipe.counts[Event.SPEED_DUPLICATE_STAMP] == 0
+    values = _health(pipe, T0 + NS // 4)['speed input'].values
+    assert values['zero_stamps_taken_as_now'] == 5 and values['accepted'] == 5
+
+
+def test_a_stopped_clock_is_reported_not_running_ok(params, profile):
+    pipe = _pipeline(params)
+    pipe.offer_profile(*profile, T0)
+    pipe.offer_speed(T0, 30.0, T0)
+    for i in range(50):                          # clock and steady time move together
+        pipe.advance(T0 + i * 10 * MS, steady_ns=i * 10 * MS)
+    assert _health(pipe, T0 + 490 * MS)['model and clock'].level == OK
+    for i in range(50, 200):                     # /clock stopped: steady time goes on
+        pipe.advance(T0 + 490 * MS, steady_ns=i * 10 * MS)
+    health = _health(pipe, T0 + 490 * MS)['model and clock']
+    assert health.level == WARN and 'clock stopped' in health.message
+    assert health.values['clock_stopped_s'] == pytest.approx(1.5)
+
+
+def test_events_are_counted_once_and_returned_as_notices(params):
+    pipe = _pipeline(params)
+    pipe.offer_speed(T0, 20.0, T0)
+    assert pipe.offer_speed(T0, 21.0, T0 + MS) is Event.SPEED_DUPLICATE_STAMP
+    pipe.shed(Event.PROFILE_SHED, 7)
+    notices = {n.event: n for n in pipe.take_notices()}
+    assert notices[Event.SPEED_DUPLICATE_STAMP].count == 1
+    assert '21.0 m/s' in notices[Event.SPEED_DUPLICATE_STAMP].text()
+    assert notices[Event.PROFILE_SHED].count == 7 and pipe.counts['profile_received'] == 7
+    assert pipe.take_notices() == []
+    assert _health(pipe, T0 + 2 * MS)['track profile input'].values['rejected_shed'] == 7
+
+
+def test_rate_limited_log_reports_the_count_since_the_last_line():
+    lines, now = [], [0.0]
+    log = RateLimitedLog(lines.append, period_s=5.0, clock=lambda: now[0])
+    assert log.report(Notice(Event.PROFILE_ABSURD, 1))
+    assert lines == ['profile samples rejected (absurd)']
+    now[0] = 1.0
+    assert not log.report(Notice(Event.PROFILE_ABSURD, 3))
+    assert not log.report(Notice(Event.PROFILE_ABSURD, 2))
+    now[0] = 6.0
+    assert log.report(Notice(Event.PROFILE_ABSURD, 1))
+    assert lines[-1].endswith('(6 times since the last report)')
+
+
+def test_scattered_dense_clouds_keep_the_buffer_within_its_bound(params):
+    """
+    Clouds of 20 000 samples at scattered chainages in the kept span cannot grow memory.
+
+    At most one sample per profile_resolution is stored (the newest wins), so the count is
+    bounded by profile_max_length / profile_resolution, whatever arrives.
+    """
+    config = dict(profile_max_length=200.0, profile_resolution=0.01)
+    pipe = _pipeline(params, **config)
+    bound = PipelineConfig(**config).max_profile_samples()
+    rng = np.random.default_rng(7)
+    pipe.offer_speed(T0, 0.0, T0)
+    for i in range(30):
+        x = rng.uniform(-10.0, 150.0, 20000)
+        pipe.offer_profile(x, rng.normal(0.0, 1e-3, x.size), T0 + i * 10 * MS)
+        pipe.advance(T0 + i * 10 * MS)
+        assert pipe.stored_profile_samples <= bound
+    assert pipe.stored_profile_samples >= 0.9 * 160.0 / 0.01  # nearly every cell filled
+    values = _health(pipe, T0 + NS)['track profile input'].values
+    assert values['rejected_duplicate'] > 0 and values['max_stored_samples'] == bound

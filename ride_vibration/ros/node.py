@@ -220,12 +220,17 @@ def user_type_description_setting(args: Sequence[str] | None) -> bool | None:
 class RideVibrationNode(Node):
     """The node of DESIGN.md's contract: converts messages and calls the pipeline."""
 
-    def __init__(self, type_description: bool | None = None) -> None:
-        """Declare and check parameters, build the pipeline, then its inputs and outputs."""
+    def __init__(self, type_description: bool | None = None, **options) -> None:
+        """
+        Declare and check parameters, build the pipeline, then its inputs and outputs.
+
+        ``options`` go to rclpy's Node (a context, parameter overrides: tests).
+        """
         # No type-description service unless the user asks for it: every entity in the wait
-        # set costs the Python executor time at each wake-up (hundreds per second here).
-        super().__init__(NODE_NAME, parameter_overrides=[
-            Parameter(TYPE_DESCRIPTION_PARAM, value=bool(type_description))])
+        # set costs the Python executor time at each wake-up.
+        overrides = [*options.pop('parameter_overrides', []),
+                     Parameter(TYPE_DESCRIPTION_PARAM, value=bool(type_description))]
+        super().__init__(NODE_NAME, parameter_overrides=overrides, **options)
         params = self._declare_parameters()
         self.config = self._config()
         self.pipeline = Pipeline(params, self.config, comfort_factory(self.config))

@@ -149,9 +149,9 @@ def _survey_from(path: str, start: float) -> tuple[np.ndarray, np.ndarray]:
 class TelemetrySim(Node):
     """Publish speed and the profile ahead of the train on the node's chainage origin."""
 
-    def __init__(self) -> None:
+    def __init__(self, **options) -> None:
         """Declare parameters, synthesise the profile, create publishers and timers."""
-        super().__init__(NODE_NAME)
+        super().__init__(NODE_NAME, **options)
         for name, (default, descriptor) in PARAMETERS.items():
             self.declare_parameter(name, default, descriptor)
         get = self._param

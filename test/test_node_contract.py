@@ -1,0 +1,112 @@
+"""
+One contract (topics.py): the node, the simulator, the recorder and the offline tools agree.
+
+The ROS entities are read from real rclpy nodes built in this process (no spinning): what
+they subscribe and publish, with which type, must be what topics.py says, what telemetry_sim
+publishes must be what the node takes, what ``record`` records by default must cover both,
+and the documented ride_comfort keys must be the ones published. The CDR shortcuts of the
+node (raw takes, byte publishing) are checked against rclpy's own (de)serialization.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import re
+
+import numpy as np
+import pytest
+
+from ride_vibration import topics
+from ride_vibration.comfort import ComfortMonitor
+
+rclpy = pytest.importorskip('rclpy')
+from geometry_msgs.msg import AccelStamped  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+
+from ride_vibration.ros import conversions as conv  # noqa: E402
+from ride_vibration.ros.diagnostics import comfort_status  # noqa: E402
+
+README = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
+
+
+def _type_name(cls: type) -> str:
+    module = cls.__module__.split('.')
+    return f'{module[0]}/{module[1]}/{cls.__name__}'
+
+
+def _entities(node) -> tuple[dict[str, str], dict[str, str]]:
+    """Return (subscribed, published): absolute topic name -> message type of ``node``."""
+    subs = {s.topic_name: _type_name(s.msg_type) for s in node.subscriptions}
+    pubs = {p.topic_name: _type_name(p.msg_type) for p in node.publishers}
+    for ros_default in ('/rosout', '/parameter_events'):
+        subs.pop(ros_default, None)
+        pubs.pop(ros_default, None)
+    return subs, pubs
+
+
+@pytest.fixture
+def built_nodes(ros_context):
+    """The node and the simulator (both profile forms), built but not spun."""
+    from ride_vibration.ros.node import RideVibrationNode
+    from ride_vibration.ros.telemetry_sim import TelemetrySim
+    from rclpy.parameter import Parameter
+    made = [RideVibrationNode(context=ros_context)]
+    for form in ('samples', 'segments'):
+        sim = TelemetrySim(context=ros_context, parameter_overrides=[
+            Parameter('profile_form', value=form)])
+        made.append(sim)
+    yield made
+    for node in made:
+        node.destroy_node()
+
+
+def test_node_simulator_recorder_and_offline_tools_agree(built_nodes):
+    from ride_vibration.ros.recorder import DEFAULT_TOPICS
+    node, *sims = built_nodes
+    subs, pubs = _entities(node)
+    assert subs == {topic: topics.TYPES[topic] for topic in topics.NODE_INPUTS}
+    assert {topic: pubs[topic] for topic in topics.NODE_OUTPUTS} == {
+        topic: topics.TYPES[topic] for topic in topics.NODE_OUTPUTS}
+    assert set(pubs) == set(topics.NODE_OUTPUTS)
+    for sim in sims:
+        _, sim_pubs = _entities(sim)
+        assert sim_pubs and all(subs[topic] == msgtype for topic, msgtype in sim_pubs.items())
+    recorded = {topic if topic.startswith('/') else '/' + topic for topic in DEFAULT_TOPICS}
+    assert recorded == set(subs) | set(pubs) | {topics.CLOCK}
+    # The offline tools read and write the same table (simulate's bag, analyze's reader).
+    assert all(topics.TYPES[topic] for topic in (*topics.ACCEL.values(), topics.SPEED,
+                                                 topics.RIDE_COMFORT, topics.DIAGNOSTICS))
+
+
+def test_node_qos_comes_from_the_contract(built_nodes):
+    node = built_nodes[0]
+    for sub in node.subscriptions:
+        if sub.topic_name in topics.SUBSCRIPTION_QOS:
+            assert sub.qos_profile == conv.rclpy_qos(topics.SUBSCRIPTION_QOS[sub.topic_name])
+    for pub in node.publishers:
+        if pub.topic_name in topics.PUBLISHER_QOS:
+            assert pub.qos_profile == conv.rclpy_qos(topics.PUBLISHER_QOS[pub.topic_name])
+
+
+def test_documented_ride_comfort_keys_are_the_published_ones():
+    row = next(line for line in README.read_text().splitlines()
+               if line.startswith('| `ride_comfort` | out'))
+    documented = set(re.findall(r'`(\w+)`', row.split('keys', 1)[1]))
+    monitor = ComfortMonitor(200.0)
+    monitor.update(np.random.default_rng(3).normal(0.0, 0.3, 200 * 12))
+    published = set(conv.values_of(comfort_status('carbody_center', monitor, True)))
+    assert documented == published
+    assert 'N_MV_z_blocks' in published
+
+
+@pytest.mark.parametrize('frame', ['', 'a', 'track', 'carbody_center', 'x' * 33])
+def test_cdr_shortcuts_match_rclpy_serialization(frame):
+    point = serialize_message(conv.point_from_sample(5, 12.5, -0.003, frame))
+    assert conv.point_from_cdr(point) == (12.5, -0.003)
+    twist = serialize_message(conv.twist_from_speed(7_000_000_001, 33.3, frame))
+    assert conv.speed_from_cdr(twist) == (7_000_000_001, 33.3)
+    accel = deserialize_message(conv.AccelCdr(frame).fill(1_234_567_890_123, -0.25),
+                                AccelStamped)
+    assert accel.header.frame_id == frame
+    assert (accel.header.stamp.sec, accel.header.stamp.nanosec) == (1234, 567_890_123)
+    assert (accel.accel.linear.x, accel.accel.linear.z, accel.accel.angular.z) == (0, -0.25, 0)
