@@ -4,8 +4,9 @@ YAML from untrusted files (configs, bag metadata) parsed with limits, errors in 
 PyYAML's ``safe_load`` builds anchors and aliases into shared objects: a 3 KB file of nested
 aliases ("billion laughs") becomes a structure of 10^9 nodes that the first walk over it (or
 an error message that prints it) expands. Deep nesting ends in a RecursionError traceback.
-``load`` refuses aliases (neither rosbag2 nor a vehicle file uses them), nesting deeper than
-``MAX_DEPTH`` and texts longer than ``MAX_BYTES``, and turns every parser error into a
+``load`` walks the parser's events first and refuses aliases (neither rosbag2 nor a vehicle
+file uses them), nesting deeper than ``MAX_DEPTH``, more than ``MAX_NODES`` nodes and texts
+longer than ``MAX_BYTES``, then builds the document; every parser error becomes a
 ``RideVibrationError`` of one line. Numbers are left as YAML reads them (``.inf`` and 1e400
 are float inf): ``finite_int`` checks the integer fields of a file.
 """
@@ -23,31 +24,13 @@ from ride_vibration.errors import RideVibrationError
 #: Deeper than any real metadata.yaml (6 levels) or parameter file (3), far below Python's
 #: recursion limit.
 MAX_DEPTH = 64
-#: A metadata.yaml of a bag of thousands of files is a few hundred kB.
+#: A metadata.yaml of a bag of thousands of files is a few hundred kB and some 10^4 nodes.
 MAX_BYTES = 8 * 2 ** 20
-
-
-class _LimitedLoader(yaml.SafeLoader):
-    """The safe loader (pure Python: its composer can be limited) without aliases."""
-
-    def __init__(self, stream: str) -> None:
-        super().__init__(stream)
-        self._depth = 0
-
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise yaml.YAMLError(f'aliases (*{event.anchor}) are not accepted, at line '
-                                 f'{event.start_mark.line + 1}')
-        self._depth += 1
-        if self._depth > MAX_DEPTH:
-            mark = self.peek_event().start_mark
-            raise yaml.YAMLError(f'nested deeper than {MAX_DEPTH} levels, at line '
-                                 f'{mark.line + 1}')
-        try:
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
+MAX_NODES = 200_000
+# libyaml where PyYAML has it (the pure-Python scanner takes minutes on a long flow list).
+_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+_OPEN = (yaml.SequenceStartEvent, yaml.MappingStartEvent)
+_CLOSE = (yaml.SequenceEndEvent, yaml.MappingEndEvent)
 
 
 def _one_line(err: yaml.YAMLError) -> str:
@@ -56,8 +39,27 @@ def _one_line(err: yaml.YAMLError) -> str:
         problem = err.problem or err.context or 'syntax error'
         mark = err.problem_mark or err.context_mark
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
-        return f'{problem}{where}'
+        return ' '.join(f'{problem}{where}'.split())
     return ' '.join(str(err).split()) or 'syntax error'
+
+
+def _check(text: str) -> None:
+    """Walk the parser's events once: refuse aliases, deep nesting and too many nodes."""
+    depth = nodes = 0
+    for event in yaml.parse(text, Loader=_LOADER):
+        if isinstance(event, yaml.AliasEvent):
+            raise ValueError(f'aliases (*{event.anchor}) are not accepted, at line '
+                             f'{event.start_mark.line + 1}')
+        if isinstance(event, _OPEN):
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise ValueError(f'nested deeper than {MAX_DEPTH} levels, at line '
+                                 f'{event.start_mark.line + 1}')
+        elif isinstance(event, _CLOSE):
+            depth -= 1
+        nodes += 1
+        if nodes > MAX_NODES:
+            raise ValueError(f'more than {MAX_NODES} nodes')
 
 
 def load(text: str, where: str) -> Any:
@@ -66,15 +68,13 @@ def load(text: str, where: str) -> Any:
         raise RideVibrationError(f'{where}: larger than {MAX_BYTES // 2 ** 20} MiB, not read')
     if '\x00' in text:
         raise RideVibrationError(f'{where}: not a text file (it holds NUL bytes)')
-    loader = _LimitedLoader(text)
     try:
-        return loader.get_single_data()
+        _check(text)
+        return yaml.load(text, Loader=_LOADER)  # checked: no aliases, shallow, bounded
     except yaml.YAMLError as err:
         raise RideVibrationError(f'{where}: not valid YAML ({_one_line(err)})') from None
-    except RecursionError:  # a deep structure the composer's limit did not see (flow keys)
-        raise RideVibrationError(f'{where}: not valid YAML (nested too deep)') from None
-    finally:
-        loader.dispose()
+    except ValueError as err:
+        raise RideVibrationError(f'{where}: not valid YAML ({err})') from None
 
 
 def read_text(path: str | pathlib.Path) -> str:

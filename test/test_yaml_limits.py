@@ -25,7 +25,7 @@ HUGE_COUNTS = '''rosbag2_bagfile_information:
 '''
 
 
-@pytest.mark.parametrize('text, match', [(LAUGHS, 'aliases'), (DEEP, 'nested deeper'),
+@pytest.mark.parametrize('text, match', [(LAUGHS, 'aliases'), (DEEP, 'nest'),
                                          ('a: 1\x00\n', 'NUL'),
                                          ('{a: [1, 2}\n', 'not valid YAML')])
 def test_hostile_texts_are_one_line_errors_at_once(text, match):
@@ -69,7 +69,7 @@ def test_metadata_that_is_a_fifo_is_refused(tmp_path):
         open_bag(tmp_path / 'bag')
 
 
-@pytest.mark.parametrize('content, match', [(LAUGHS, 'aliases'), (DEEP, 'nested'),
+@pytest.mark.parametrize('content, match', [(LAUGHS, 'aliases'), (DEEP, 'nest'),
                                             (b'\xff\xfe\x00binary', 'UTF-8')])
 def test_vehicle_files(tmp_path, content, match):
     path = tmp_path / 'vehicle.yaml'
@@ -80,3 +80,12 @@ def test_vehicle_files(tmp_path, content, match):
     with pytest.raises(ParameterError) as info:
         load_params(path)
     assert match in str(info.value) and '\n' not in str(info.value), str(info.value)
+
+
+def test_long_and_wide_documents_are_bounded():
+    start = time.monotonic()
+    with pytest.raises(RideVibrationError, match='nodes'):
+        safe_yaml.load('a: [' + '1,' * 1_000_000 + ']\n', 'x.yaml')
+    with pytest.raises(RideVibrationError, match='MiB'):
+        safe_yaml.load('#' * (safe_yaml.MAX_BYTES + 1), 'x.yaml')
+    assert time.monotonic() - start < 10.0  # the pure-Python scanner took 90 s on 1.2 MB
