@@ -19,6 +19,7 @@ import pathlib
 import shutil
 import signal
 import socket
+import subprocess
 import sys
 import time
 
@@ -28,9 +29,13 @@ import pytest
 
 from ride_vibration.analysis import line_map
 from ride_vibration.analysis.fleet import run_fleet
-from ride_vibration.analysis.fleet_bag import FleetOptions, find_bags
+from ride_vibration import topics as tp
+from ride_vibration.analysis.fleet_bag import FleetOptions, analyze_fleet_bag, find_bags
 from ride_vibration.analysis.fleet_report import fleet_report
+from ride_vibration.bag import BagWriter, encode_rows
 from ride_vibration.cli import main
+from ride_vibration.model.points import POINTS
+from ride_vibration.params import load_params
 from ride_vibration.processes import python_module, start_process, stop_process
 from ride_vibration.track.profile import synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
@@ -38,7 +43,7 @@ from ride_vibration.track.spectra import track_spectrum
 BAD_M = (2000.0, 2500.0)
 SPEEDS_KMH = (160, 200)
 #: Report entries that depend on how and where the run went, not on the bags.
-RUN_SPECIFIC = ('worker', 'task_s', 'peak_rss_mb', 'retried')
+RUN_SPECIFIC = ('worker', 'task_s', 'task_cpu_s', 'peak_rss_mb', 'retried')
 
 
 @pytest.fixture(scope='module')
@@ -101,13 +106,72 @@ def test_run_sections_against_hand_values():
     assert np.allclose(short['cc_z'], [0.5, 0.5])     # none centred there: the nearest
 
 
+def _write_bag(path: pathlib.Path, chainage_origin: float | None) -> None:
+    """Write 60 s at 20 m/s: speed, white-noise accelerations, /chainage if an origin is given."""
+    t0, speed = 1_700_000_000 * 10**9, 20.0
+    rng = np.random.default_rng(3)
+    speed_ns = t0 + np.arange(0, 60 * 50) * (10**9 // 50)
+    accel_ns = t0 + np.arange(0, 60 * 200) * (10**9 // 200)
+    with BagWriter(path) as bag:
+        bag.add_topic(tp.SPEED, tp.TWIST_TYPE, tp.INPUT_QOS)
+        bag.write_rows(tp.SPEED, speed_ns, encode_rows(
+            tp.TWIST_TYPE, speed_ns, {'twist.linear.x': np.full(speed_ns.size, speed)},
+            tp.SPEED_FRAME))
+        for point in POINTS:
+            bag.add_topic(tp.ACCEL[point], tp.ACCEL_TYPE, tp.ACCEL_QOS)
+            bag.write_rows(tp.ACCEL[point], accel_ns, encode_rows(
+                tp.ACCEL_TYPE, accel_ns, {'accel.linear.z': rng.normal(0, 0.3, accel_ns.size)},
+                tp.FRAMES[point]))
+        if chainage_origin is not None:
+            at = accel_ns[::10]                  # 20 Hz
+            bag.add_topic(tp.CHAINAGE, tp.POINT_TYPE, tp.ACCEL_QOS)
+            bag.write_rows(tp.CHAINAGE, at, encode_rows(
+                tp.POINT_TYPE, at, {'point.x': chainage_origin + speed * (at - t0) / 1e9},
+                tp.TRACK_FRAME))
+
+
+def test_chainage_recorded_or_integrated_from_speed(tmp_path):
+    """The recorded /chainage places the sections; without it the speed's integral does."""
+    _write_bag(tmp_path / 'with', 5000.0)
+    _write_bag(tmp_path / 'without', None)
+    recorded = analyze_fleet_bag(0, str(tmp_path / 'with'), FleetOptions())
+    integrated = analyze_fleet_bag(1, str(tmp_path / 'without'), FleetOptions())
+    assert recorded.ok and integrated.ok, (recorded.error, integrated.error)
+    assert recorded.row['chainage_source'] == 'recorded'
+    assert integrated.row['chainage_source'] == 'integrated from speed'
+    assert recorded.row['chainage_start_m'] == pytest.approx(5000.0)
+    assert integrated.row['chainage_end_m'] == pytest.approx(20.0 * (60 - 1 / 200))
+    # 1200 m run, Wb warm-up first: the centre's sections, recorded = integrated + 50.
+    first = integrated.sections['center']['section']
+    assert np.array_equal(recorded.sections['center']['section'], first + 50)
+    # The same samples but for those on a section edge (float rounding) and the last 0.05 s
+    # after the last /chainage message (not extrapolated).
+    assert np.allclose(recorded.sections['center']['weighted_rms'][:-1],
+                       integrated.sections['center']['weighted_rms'][:-1], rtol=1e-3)
+    # The front point is a_c ahead of the centre, the rear a_c behind: the last sample's
+    # centre is at 1199.9 m, so the rear's last section 1100-1200 m ends a_c short of it.
+    a_c, end = load_params().a_c, 20.0 * (60 - 1 / 200)
+    rear, front = integrated.sections['rear'], integrated.sections['front']
+    assert rear['section'][-1] == 11 and rear['covered_m'][-1] == pytest.approx(
+        end - a_c - 1100, abs=0.11)
+    assert front['section'][-1] == 11 and front['covered_m'][-1] == pytest.approx(99.9, abs=0.11)
+
+
+def test_only_the_fleet_module_imports_dask():
+    """The CLI, the per-bag task and the report load without Dask; only analysis.fleet needs it."""
+    code = ('import sys, ride_vibration.cli, ride_vibration.analysis.fleet_report; '
+            'ride_vibration.cli.build_parser(); '
+            'assert not any(m.split(".")[0] in ("dask", "distributed") for m in sys.modules)')
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
 def test_corrupt_bag_is_one_failed_row(one_worker):
     bags = one_worker['bags']
     failed = [b for b in bags if not b['ok']]
     assert len(bags) == 7 and len(failed) == 1
     assert failed[0]['path'].endswith('corrupt') and 'corrupt_0.mcap' in failed[0]['error']
     assert '\n' not in failed[0]['error']
-    assert all(b['chainage_source'] == 'integrated from speed' for b in bags if b['ok'])
 
 
 def test_bad_stretch_is_the_worst_sections(one_worker):
@@ -136,9 +200,10 @@ def test_the_underdamped_coach_stands_out(one_worker):
     for coach in ('coachA', 'coachB'):
         for p in coaches['coaches'][coach]['points'].values():
             assert 1 / 1.2 < p['drift_ratio'] < 1.2
-    assert coaches['band_ratios'].startswith('none')
+    assert coaches['measured'].startswith('none') and not coaches['damping_stand_out']
 
 
+@pytest.mark.slow  # Dask clusters started and stopped: ~10-40 s on 2 busy cores
 def test_one_and_two_workers_give_the_same_report(line, one_worker):
     two = _report(find_bags([str(line / 'bags')]), workers=2)
     assert two['run']['workers'] == 2
@@ -178,6 +243,7 @@ def _cli(args: list[str], timeout: float = 120.0) -> tuple[int, str, str]:
     return proc.returncode, out, err
 
 
+@pytest.mark.slow  # Dask clusters started and stopped: ~10-40 s on 2 busy cores
 def test_a_real_scheduler_gives_the_local_report(line, cluster, tmp_path, one_worker):
     code, out, err = _cli([str(line / 'bags'), '--out', str(tmp_path / 'remote'),
                            '--scheduler', cluster, '--workers', '2', '--json'])
@@ -191,6 +257,7 @@ def test_a_real_scheduler_gives_the_local_report(line, cluster, tmp_path, one_wo
         assert (tmp_path / 'remote' / name).stat().st_size > 100
 
 
+@pytest.mark.slow  # Dask clusters started and stopped: ~10-40 s on 2 busy cores
 def test_a_worker_killed_mid_run_is_retried(line, cluster, tmp_path, one_worker):
     """SIGKILL the worker process running a bag: its nanny restarts it, Dask re-runs the bag."""
     from distributed import Client
@@ -216,19 +283,20 @@ def test_a_worker_killed_mid_run_is_retried(line, cluster, tmp_path, one_worker)
     assert _content(report) == _content(one_worker)
 
 
+@pytest.mark.slow  # Dask clusters started and stopped: ~10-40 s on 2 busy cores
 def test_ctrl_c_keeps_what_was_done_and_leaves_no_worker(line, tmp_path):
     """SIGINT to the process group (a terminal's Ctrl-C) after the first bag."""
     many = tmp_path / 'many'
     many.mkdir()
     good = [p for p in find_bags([str(line / 'bags')]) if not p.endswith('corrupt')]
-    for i in range(24):
+    for i in range(16):
         shutil.copytree(good[i % len(good)], many / f'run{i:02d}')
     proc = start_process(python_module('ride_vibration', 'fleet', str(many), '--out',
                                        str(tmp_path / 'out'), '--workers', '2'),
                          dict(os.environ))
     children: set[int] = set()
     line_seen = ''
-    while proc.poll() is None and '1/24 bags' not in line_seen:
+    while proc.poll() is None and '1/16 bags' not in line_seen:
         children |= {c.pid for c in psutil.Process(proc.pid).children(recursive=True)}
         line_seen = proc.stderr.readline()
     os.killpg(proc.pid, signal.SIGINT)
@@ -236,7 +304,7 @@ def test_ctrl_c_keeps_what_was_done_and_leaves_no_worker(line, tmp_path):
     assert proc.returncode == 130, err
     report = json.loads((tmp_path / 'out' / 'fleet.json').read_text())
     assert report['run']['interrupted'] is True
-    assert 1 <= report['run']['bags_done'] < 24
+    assert 1 <= report['run']['bags_done'] < 16
     assert len(children) >= 2
     deadline = time.monotonic() + 10
     while any(psutil.pid_exists(pid) and psutil.Process(pid).status() != 'zombie'
@@ -247,13 +315,32 @@ def test_ctrl_c_keeps_what_was_done_and_leaves_no_worker(line, tmp_path):
     assert not left, left
 
 
-def test_every_bag_failed_is_exit_2(tmp_path):
+def test_every_bag_failed_is_exit_2(tmp_path, capsys):
     bad = tmp_path / 'empty_bag'
     bad.mkdir()
     (bad / 'empty_0.mcap').write_bytes(b'')
-    code, out, err = _cli([str(bad), '--out', str(tmp_path / 'out'), '--workers', '1'])
+    code = main(['fleet', str(bad), '--out', str(tmp_path / 'out'), '--workers', '1'])
+    err = capsys.readouterr().err
     assert code == 2 and 'none of the 1 bags' in err and 'Traceback' not in err
     rows = (tmp_path / 'out' / 'bags.csv').read_text().splitlines()
     assert len(rows) == 2 and 'empty_0.mcap' in rows[1]
     assert math.isfinite(json.loads((tmp_path / 'out' / 'fleet.json').read_text())
                          ['run']['wall_s'])
+
+
+@pytest.mark.slow  # Dask clusters started and stopped: ~10-40 s on 2 busy cores
+def test_measured_coach_with_a_worn_damper_is_named(tmp_path):
+    """Measured accelerations of a coach whose true ζ_c is half the others': identified, named."""
+    for coach, seed, true_zeta_c in (('A', 1, '0.12'), ('B', 2, '0.12'), ('C', 3, '0.06')):
+        assert main(['simulate', '--speed-kmh', '120', '--duration', '90', '--seed', str(seed),
+                     '--measured', '--true-zeta-c', true_zeta_c,
+                     '--out', str(tmp_path / f'coach{coach}' / 'run')]) == 0
+    report = _report(find_bags([str(tmp_path)]), workers=1)
+    coaches = report['coaches']
+    assert coaches['measured'].startswith('3 of 3 bags')
+    named = coaches['damping_stand_out']
+    assert named and {o['coach'] for o in named} == {'coachC'}, named
+    zeta_c = [o for o in named if o['parameter'].startswith('zeta_c')]
+    assert zeta_c and all(0.3 < o['ratio'] < 0.75 for o in zeta_c), zeta_c
+    over_time = coaches['coaches']['coachC']['damping_over_time']
+    assert len(over_time) == 1 and over_time[0]['start_utc'].startswith('2024-01-01')

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import importlib.util
 import logging
 import os
 import signal
@@ -140,11 +139,6 @@ def _retries(client: Client, keys: list[str]) -> dict[int, int]:
     return {position[key]: int(n) for key, n in counts.items()}
 
 
-def dashboard_available() -> bool:
-    """Return whether a local scheduler can serve the dashboard (bokeh is installed)."""
-    return importlib.util.find_spec('bokeh') is not None
-
-
 @contextlib.contextmanager
 def _connect(scheduler: str | None, workers: int | None) -> Iterator[tuple[Client, dict]]:
     """Yield a client with its workers up and a description of the cluster; close on exit."""
@@ -152,7 +146,7 @@ def _connect(scheduler: str | None, workers: int | None) -> Iterator[tuple[Clien
         n = workers or os.cpu_count() or 1
         with _sigint_ignored_by_children():
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=':0' if dashboard_available() else None,
+                                   dashboard_address=':0',   # a free port, never 8787's
                                    silence_logs=logging.ERROR)
         with cluster, Client(cluster) as client:
             client.wait_for_workers(n, timeout=WORKERS_TIMEOUT_S)

@@ -12,11 +12,16 @@ Chainage per sample: the recorded ``chainage`` topic (``geometry_msgs/PointStamp
 the acceleration stamps (none outside its span); a bag without it gets the chainage
 integrated from its speed (held between messages, as the node does) from the simulated
 session's origin or 0, and is flagged ``chainage_source: integrated from speed``.
+
+A bag with measured accelerations (``carbody/imu/*``) also gets the damping ``identify``
+finds in it (ζ_c, ζ_b, per bogie where the data tell them apart, with 95 % intervals): the
+coaches' damping over time.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import glob
 import os
 import pathlib
@@ -28,6 +33,7 @@ import numpy as np
 
 from ride_vibration import topics as tp
 from ride_vibration.analysis import line_map
+from ride_vibration.analysis.identify import identify
 from ride_vibration.analysis.report import Analysis, AnalysisOptions, analyze_bag
 from ride_vibration.analysis.session_bag import bag_topics, simulated_settings
 from ride_vibration.bag import BagReader, open_bag
@@ -36,10 +42,6 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS, point_positions
 from ride_vibration.params import load_params
 
-#: The node's chainage topic (DESIGN.md "Round 2"): point.x, carbody centre, m.
-CHAINAGE = '/chainage'
-#: Measured carbody accelerations (DESIGN.md "Round 2"), one topic per point.
-MEASURED = {point: f'/carbody/imu/{point}' for point in POINTS}
 #: metadata.yaml custom_data key that names a bag's coach, unless --group-by says another.
 COACH_KEY = 'coach'
 CHAINAGE_RECORDED = 'recorded'
@@ -68,15 +70,17 @@ class BagResult:
     row: dict = dataclasses.field(default_factory=dict)
     sections: dict[str, dict[str, np.ndarray]] = dataclasses.field(default_factory=dict)
     measured_topics: list[str] = dataclasses.field(default_factory=list)
+    damping: dict | None = None
     host: str = ''
     pid: int = 0
     task_s: float = 0.0
+    task_cpu_s: float = 0.0
     peak_rss_mb: float = 0.0
 
 
 def analyze_fleet_bag(index: int, path: str, options: FleetOptions) -> BagResult:
     """Analyse one bag for the fleet report; any failure is the result's one-line error."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     result = BagResult(index, path, ok=False, coach=bag_directory_name(path),
                        coach_source='directory', host=socket.gethostname(), pid=os.getpid())
     try:
@@ -87,8 +91,26 @@ def analyze_fleet_bag(index: int, path: str, options: FleetOptions) -> BagResult
     except Exception as err:  # noqa: BLE001 (a fleet run must survive any bag)
         result.error = _one_line(f'{type(err).__name__}: {err}')
     result.task_s = time.perf_counter() - start
-    result.peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    result.task_cpu_s = time.process_time() - cpu     # the worker runs one bag at a time
+    result.peak_rss_mb = peak_rss_mb()
     return result
+
+
+def peak_rss_mb() -> float:
+    """
+    Return this process's peak resident memory, MB.
+
+    VmHWM of /proc/self/status where there is one: it belongs to this process image, whereas
+    ``ru_maxrss`` carries the parent's peak across the exec that started a spawned worker.
+    """
+    try:
+        with open('/proc/self/status', encoding='ascii') as f:
+            for line in f:
+                if line.startswith('VmHWM:'):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def find_bags(specs: list[str]) -> list[str]:
@@ -164,29 +186,66 @@ def _analyze_into(result: BagResult, options: FleetOptions) -> None:
         chainage, source = sample_chainage(reader, analysis)
         names = bag_topics(reader)
         result.measured_topics = [name for name in (tp.find_topic(names, topic)
-                                                    for topic in MEASURED.values()) if name]
-    params = load_params(options.analysis.config)
+                                                    for topic in tp.IMU.values()) if name]
+        params = load_params(options.analysis.config)
+        if result.measured_topics:
+            result.damping = identified_damping(reader, params, analysis)
     lever = params.L / 2 - point_positions(params)      # centre 0, front +a_c, rear -a_c
     outputs, fs = analysis.outputs, analysis.outputs.rate_hz
-    t = (outputs.stamps_ns - outputs.stamps_ns[0]) / 1e9
     speed = _held_speed(analysis, outputs.stamps_ns)
+    stretches = analysed_stretches(summary, fs)
     for i, point in enumerate(POINTS):
         rep = analysis.comfort[point]
-        weighted = weighting_filter(options.analysis.weighting, fs).process(outputs.accel[:, i])
-        settled = rep.cc_z[~rep.cc_z_warmup]
-        centre_t = rep.cc_z_t[~rep.cc_z_warmup] - rep.window_s / 2
-        centre_s = np.interp(centre_t, t, chainage) + lever[i]
+        weighted = np.zeros(outputs.accel.shape[0])
+        settled = np.zeros(outputs.accel.shape[0], bool)
+        for lo, hi in stretches:        # each stretch filtered from rest, as analyze does
+            weighted[lo:hi] = weighting_filter(options.analysis.weighting, fs).process(
+                outputs.accel[lo:hi, i])
+            settled[lo:hi] = np.arange(hi - lo) >= rep.warmup_s * fs
+        # Cc_z times are sample-index times from the first sample (analyze's convention).
+        centre = (rep.cc_z_t[~rep.cc_z_warmup] - rep.window_s / 2) * fs
+        centre_s = np.interp(centre, np.arange(chainage.size), chainage) + lever[i]
         result.sections[point] = line_map.run_sections(
-            chainage + lever[i], weighted, t >= rep.warmup_s, speed, settled, centre_s,
-            options.section_m)
+            chainage + lever[i], weighted, settled, speed, rep.cc_z[~rep.cc_z_warmup],
+            centre_s, options.section_m)
     finite = chainage[np.isfinite(chainage)]
     result.row = _row(summary, analysis, source, finite)
+
+
+def analysed_stretches(summary: dict, rate_hz: float) -> list[tuple[int, int]]:
+    """
+    Return the [start, stop) sample ranges analyze used (its covered stretches, issue 14).
+
+    Samples predicted over a profile gap (zero excitation) belong to no section, as they
+    count in no comfort figure; a summary without coverage means the whole record.
+    """
+    spans = (summary.get('coverage') or {}).get('stretches_s')
+    if not spans:
+        return [(0, int(summary['samples']))]
+    return [(int(round(a * rate_hz)), int(round(b * rate_hz))) for a, b in spans]
+
+
+def identified_damping(reader: BagReader, params, analysis: Analysis) -> dict:
+    """
+    Return the damping ``identify`` finds from the bag's measured accelerations.
+
+    {'start_utc', 'estimates': name -> {value, low, high, determined}, 'notes'}; a bag
+    that cannot be identified (too short, too noisy) keeps its comfort row and says why
+    under 'error'.
+    """
+    start = datetime.datetime.fromtimestamp(int(analysis.outputs.stamps_ns[0]) / 1e9,
+                                            datetime.timezone.utc).isoformat()
+    try:
+        found = identify(reader, params).summary()
+    except RideVibrationError as err:
+        return {'start_utc': start, 'error': _one_line(str(err))}
+    return {'start_utc': start, 'estimates': found['estimates'], 'notes': found['notes']}
 
 
 def sample_chainage(reader: BagReader, analysis: Analysis) -> tuple[np.ndarray, str]:
     """Return the carbody-centre chainage (m) at each acceleration sample, and its source."""
     stamps = analysis.outputs.stamps_ns
-    name = tp.find_topic(bag_topics(reader), CHAINAGE)
+    name = tp.find_topic(bag_topics(reader), tp.CHAINAGE)
     if name is not None and reader.topics[name].msgtype == tp.POINT_TYPE:
         cols = reader.read_arrays(name, ['header.stamp', 'point.x'])
         at, x = cols['header.stamp'], cols['point.x']

@@ -70,7 +70,8 @@ def bag_row(result: BagResult, retries: dict[int, int]) -> dict:
             'sections': {p: int(c['section'].size) for p, c in result.sections.items()},
             'measured_topics': result.measured_topics,
             'worker': f'{result.host}:{result.pid}' if result.pid else None,
-            'task_s': result.task_s, 'peak_rss_mb': result.peak_rss_mb}
+            'task_s': result.task_s, 'task_cpu_s': result.task_cpu_s,
+            'peak_rss_mb': result.peak_rss_mb}
 
 
 def write_fleet_outputs(report: dict, out_dir: str | pathlib.Path) -> dict[str, str]:
@@ -155,16 +156,18 @@ def _plot_map(report: dict, path: str) -> None:
                             color=f'C{n}', alpha=0.2, lw=0)
             ax.step(mid, median, where='mid', color=f'C{n}', lw=1.2, label=point)
             if few.any():
-                ax.plot(mid[few], median[few], 'o', mfc='none', mec=f'C{n}', ms=4,
-                        label=f'{point}: fewer than {min_runs} runs')
+                ax.plot(mid[few], median[few], 'o', mfc='none', mec=f'C{n}', ms=4)
+    if any(any(report['sections'][p]['few_runs']) for p in POINTS):
+        axes[0].plot([], [], 'o', mfc='none', mec='k', ms=4,
+                     label=f'fewer than {min_runs} runs')
     axes[0].set(ylabel='section weighted r.m.s. (m/s²)',
                 title=f'Line comfort map: {report["run"]["bags_ok"]} runs, '
                       f'{report["run"]["section_m"]:g}-m sections (median, p5-p95 band)')
     axes[1].set(ylabel='Cc_z in the section (m/s²)', xlabel='chainage (m)')
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize='small', ncol=2)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize='small', ncol=4)
     fig.savefig(path, dpi=90)
 
 

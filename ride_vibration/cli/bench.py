@@ -22,6 +22,7 @@ BENCHES = {
     'analysis': 'ride_vibration.analysis.bench:bench_analysis',
     'track': 'ride_vibration.track.bench:bench_track',
     'track_server': 'ride_vibration.ros.bench_track_server:bench_track_server',
+    'fleet': 'ride_vibration.analysis.fleet_bench:bench_fleet',
     'identify': 'ride_vibration.analysis.identify_bench:bench_identify',
 }
 #: Groups run only when named with --only: they take many minutes of real time.

@@ -72,7 +72,7 @@ def add_parser(subparsers) -> None:
                         help='metadata.yaml custom_data key naming the coach (default '
                              f'{COACH_KEY!r}; bags without it: their folder\'s name)')
     parser.add_argument('--drift-ratio', type=_ratio, default=DRIFT_RATIO, metavar='R',
-                        help='a coach stands out above R or below 1/R times the others on '
+                        help='a coach stands out above R or below 1/R times the fleet on '
                              f'the same sections (default {DRIFT_RATIO:g})')
     parser.add_argument('--track', choices=TRACK_NAMES,
                         help='track spectrum of the theory figures (default: as analyze)')
@@ -160,9 +160,13 @@ def _print_report(report: dict, out: str) -> None:
     if coaches['stand_out']:
         for o in coaches['stand_out']:
             print(f'coach {o["coach"]} stands out ({o["point"]}): {o["drift_ratio"]:.2f} × the '
-                  f'others on {o["shared_sections"]} shared sections ({o["direction"]})')
+                  f'fleet on {o["shared_sections"]} shared sections ({o["direction"]})')
     else:
         print(f'no coach stands out ({len(coaches["coaches"])} coaches, drift ratio within '
               f'{coaches["threshold"]:g}×)')
-    print(f'measured/predicted band ratios: {coaches["band_ratios"]}')
+    for o in coaches['damping_stand_out']:
+        print(f'coach {o["coach"]} stands out in identified {o["parameter"]}: '
+              f'{o["coach_median"]:.3f} against {o["fleet_median"]:.3f} for the fleet '
+              f'(× {o["ratio"]:.2f}, {o["bags"]} bags)')
+    print(f'measured accelerations: {coaches["measured"]}')
     print(f'files: {out}/ ({", ".join(FILES)})')
