@@ -152,7 +152,7 @@ class Identification:
 # -- data ----------------------------------------------------------------------------------
 
 
-def _resample(x: np.ndarray, rate: float, target: int) -> np.ndarray:
+def resample(x: np.ndarray, rate: float, target: int) -> np.ndarray:
     """Anti-alias resample ``x`` (along axis 0) from ``rate`` to ``target`` Hz (polyphase)."""
     ratio = Fraction(target / rate).limit_denominator(1000)
     if abs(float(ratio) * rate - target) > 1e-6 * target:
@@ -213,11 +213,11 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
     series = []
     for p in points:
         keep = (measured.stamps_ns[p] >= t0) & (measured.stamps_ns[p] <= t1)
-        series.append(_resample(measured.accel[p][keep], measured.rate_hz[p], fa))
+        series.append(resample(measured.accel[p][keep], measured.rate_hz[p], fa))
     eta, covered, more = axle_input_series(reader, params, t0, t1 + NS // options.model_rate,
                                            options.model_rate)
     notes += more
-    u = _resample(eta, options.model_rate, fa)
+    u = resample(eta, options.model_rate, fa)
     step = options.model_rate // fa if options.model_rate % fa == 0 else None
     if step is None:
         raise RideVibrationError(f'the analysis rate {fa} Hz must divide the model rate '

@@ -36,6 +36,7 @@ SUBCOMMANDS = (
     'analyze',
     'identify',
     'calibrate',
+    'health',
     'fleet',
     'track_psd',
     'paper',

@@ -1,0 +1,84 @@
+"""
+suspension_health, offline: measured against predicted in the suspension bands.
+
+Sessions from ``simulate --measured`` with a true vehicle the monitor is not told about; it
+compares the bag's predicted accelerations (nominal vehicle) with the IMUs. It must raise an
+alarm within 120 s of observing a halved secondary damping, name the right bogie, and raise
+none on nominal running (1 h, three seeds: slow), at low speed, or while warming up.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+
+import pytest
+
+from ride_vibration import topics as tp
+from ride_vibration.analysis.health import HealthConfig, health_timeline
+from ride_vibration.bag import open_bag
+from ride_vibration.cli import main
+from ride_vibration.params import reference_params
+
+
+def _session(path: pathlib.Path, speed: int, zeta_c: str, seed: int, duration: int):
+    assert main(['simulate', '--speed-kmh', str(speed), '--duration', str(duration), '--seed',
+                 str(seed), '--out', str(path), '--measured', '--true-zeta-c', zeta_c]) == 0
+    return path
+
+
+def _timeline(bag: pathlib.Path, **config):
+    with open_bag(bag) as reader:
+        return health_timeline(reader, reference_params(),
+                               dataclasses.replace(HealthConfig(), **config))
+
+
+def test_halved_rear_damper_raises_the_alarm_on_the_rear_within_120_s(tmp_path, capsys):
+    bag = _session(tmp_path / 'worn', 160, '0.12,0.06', seed=11, duration=240)
+    capsys.readouterr()
+    assert main(['health', str(bag), '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['first_alarm_s'] is not None and result['first_alarm_s'] <= 120
+    assert result['changes'][0]['level'] == 'OK' and 'warming up' in \
+        result['changes'][0]['message']
+    final = result['final']
+    assert final['level'] in ('WARN', 'ERROR')
+    assert 'rear secondary damping low' in final['message']
+    values = final['values']
+    assert values['zeta_c_rear_eff'] == pytest.approx(0.06, rel=0.2)
+    assert values['zeta_c_front_eff'] == pytest.approx(0.12, rel=0.15)
+
+
+def test_nominal_running_raises_nothing_and_ratios_are_one(tmp_path):
+    timeline = _timeline(_session(tmp_path / 'ok', 200, '0.12', seed=13, duration=240))
+    assert timeline.first_alarm_s() is None
+    values = timeline.final['values']
+    for band in ('bounce', 'bogie'):
+        for point in ('center', 'front', 'rear'):
+            assert values[f'{band}_{point}_ratio'] == pytest.approx(1.0, abs=0.06)
+
+
+def test_no_alarm_at_low_speed_even_with_a_worn_damper(tmp_path):
+    timeline = _timeline(_session(tmp_path / 'slow', 30, '0.06', seed=14, duration=120))
+    assert timeline.first_alarm_s() is None
+    values = timeline.final['values']
+    assert values['warming_up'] and values['rejected_low_speed'] > 0
+    assert timeline.final['level'] == tp.OK
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('seed', [31, 32, 33])
+def test_an_hour_of_nominal_running_raises_no_alarm(tmp_path, seed):
+    bag = _session(tmp_path / 'hour', 160 if seed % 2 else 200, '0.12', seed, duration=3600)
+    timeline = _timeline(bag, estimate_period_s=math.inf)
+    assert timeline.first_alarm_s() is None, timeline.messages[-1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('seed', [41, 42, 43])
+def test_halved_secondary_damping_alarms_within_120_s(tmp_path, seed):
+    bag = _session(tmp_path / 'worn', 200, '0.06', seed, duration=180)
+    timeline = _timeline(bag, estimate_period_s=math.inf)
+    assert timeline.first_alarm_s() is not None and timeline.first_alarm_s() <= 120
