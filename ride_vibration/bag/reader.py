@@ -306,6 +306,8 @@ class BagReader:
         text = f'{f.path}: chunk at byte {ref.chunk_start_offset}: {err}'
         if self.strict:
             raise RideVibrationError(text) from None
+        if (f.path.name, ref.chunk_start_offset) in self.report.lost_chunks:
+            return  # named when it was first met
         self.report.lost.append(f'{f.path.name}: chunk at byte {ref.chunk_start_offset} '
                                 f'({ref.message_start_time}..{ref.message_end_time} ns): {err}')
         self.report.lost_chunks.add((f.path.name, ref.chunk_start_offset))
