@@ -106,13 +106,14 @@ def test_run_sections_against_hand_values():
     assert np.allclose(short['cc_z'], [0.5, 0.5])     # none centred there: the nearest
 
 
-def _write_bag(path: pathlib.Path, chainage_origin: float | None) -> None:
+def _write_bag(path: pathlib.Path, chainage_origin: float | None, custom: dict | None = None
+               ) -> None:
     """Write 60 s at 20 m/s: speed, white-noise accelerations, /chainage if an origin is given."""
     t0, speed = 1_700_000_000 * 10**9, 20.0
     rng = np.random.default_rng(3)
     speed_ns = t0 + np.arange(0, 60 * 50) * (10**9 // 50)
     accel_ns = t0 + np.arange(0, 60 * 200) * (10**9 // 200)
-    with BagWriter(path) as bag:
+    with BagWriter(path, custom_data=custom) as bag:
         bag.add_topic(tp.SPEED, tp.TWIST_TYPE, tp.INPUT_QOS)
         bag.write_rows(tp.SPEED, speed_ns, encode_rows(
             tp.TWIST_TYPE, speed_ns, {'twist.linear.x': np.full(speed_ns.size, speed)},
@@ -130,13 +131,17 @@ def _write_bag(path: pathlib.Path, chainage_origin: float | None) -> None:
                 tp.TRACK_FRAME))
 
 
-def test_chainage_recorded_or_integrated_from_speed(tmp_path):
+def test_chainage_and_coach_of_a_bag(tmp_path):
     """The recorded /chainage places the sections; without it the speed's integral does."""
-    _write_bag(tmp_path / 'with', 5000.0)
+    _write_bag(tmp_path / 'with', 5000.0, {'vehicle': '61 80 29-91 001-3'})
     _write_bag(tmp_path / 'without', None)
-    recorded = analyze_fleet_bag(0, str(tmp_path / 'with'), FleetOptions())
-    integrated = analyze_fleet_bag(1, str(tmp_path / 'without'), FleetOptions())
+    by_vehicle = FleetOptions(group_by='vehicle')
+    recorded = analyze_fleet_bag(0, str(tmp_path / 'with'), by_vehicle)
+    integrated = analyze_fleet_bag(1, str(tmp_path / 'without'), by_vehicle)
     assert recorded.ok and integrated.ok, (recorded.error, integrated.error)
+    # The coach: the --group-by metadata key where the bag has it, else the folder's name.
+    assert (recorded.coach, recorded.coach_source) == ('61 80 29-91 001-3', 'metadata vehicle')
+    assert (integrated.coach, integrated.coach_source) == (tmp_path.name, 'directory')
     assert recorded.row['chainage_source'] == 'recorded'
     assert integrated.row['chainage_source'] == 'integrated from speed'
     assert recorded.row['chainage_start_m'] == pytest.approx(5000.0)

@@ -46,6 +46,10 @@ WORKERS_TIMEOUT_S = 60.0
 _RETRY_POLL_S = 2.0
 
 
+class RetryCountError(RideVibrationError):
+    """The scheduler would not say how many tasks it re-ran."""
+
+
 @dataclasses.dataclass
 class FleetProgress:
     """Where a run stands: bags done (failed among them), tasks re-run, seconds so far."""
@@ -98,25 +102,32 @@ def run_fleet(paths: list[str], options: FleetOptions, scheduler: str | None = N
         done: dict[int, BagResult] = {}
         retries: dict[int, int] = {}
         interrupted, polled, tasks_start = False, 0.0, time.perf_counter()
+        retry_note: str | None = None
         try:
             for future in as_completed(futures):
                 i = index[future.key]
                 done[i] = _result(future, i, paths[i])
                 now = time.perf_counter()
                 if progress:
-                    if now - polled >= _RETRY_POLL_S or len(done) == len(paths):
-                        retries, polled = _retries(client, keys), now
+                    if retry_note is None and (now - polled >= _RETRY_POLL_S
+                                               or len(done) == len(paths)):
+                        try:
+                            retries, polled = _retries(client, keys), now
+                        except RetryCountError as err:
+                            retry_note = f'retries not counted: {err}'
                     progress(FleetProgress(len(done), len(paths),
                                            sum(1 for r in done.values() if not r.ok),
                                            len(retries), now - tasks_start))
         except KeyboardInterrupt:
             interrupted = True
             client.cancel([f for f in futures if not f.done()])
-        with contextlib.suppress(Exception):
+        try:
             retries = _retries(client, keys)
+        except RetryCountError as err:
+            retry_note = f'retries not counted: {err}'
         del futures
-    return FleetRun([done[i] for i in sorted(done)], len(paths), interrupted, retries, cluster,
-                    startup, time.perf_counter() - begin)
+    return FleetRun([done[i] for i in sorted(done)], len(paths), interrupted, retries,
+                    {**cluster, 'retry_note': retry_note}, startup, time.perf_counter() - begin)
 
 
 def _result(future, i: int, path: str) -> BagResult:
@@ -134,7 +145,10 @@ def _retries(client: Client, keys: list[str]) -> dict[int, int]:
         tasks = dask_scheduler.tasks
         return {k: tasks[k].suspicious for k in keys if k in tasks and tasks[k].suspicious}
 
-    counts = client.run_on_scheduler(suspicious, keys=keys)
+    try:
+        counts = client.run_on_scheduler(suspicious, keys=keys)
+    except Exception as err:  # noqa: BLE001 (e.g. a scheduler that refuses pickled functions)
+        raise RetryCountError(' '.join(f'{type(err).__name__}: {err}'.split())) from None
     position = {key: i for i, key in enumerate(keys)}
     return {position[key]: int(n) for key, n in counts.items()}
 
