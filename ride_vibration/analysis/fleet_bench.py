@@ -6,8 +6,9 @@ All in one run, in this order: the plain loop in this process over the same per-
 then the fleet on a local cluster of 1 and of 2 worker processes. Fleet wall times are given
 with and without the cluster's start (``*_tasks_s``: from the first submit to the last
 result); the scaling is the ratio of the task times. Peak memory is each worker process's
-peak RSS after its bags (VmHWM). The load average at the start and at the end says
-how busy the shared machine was.
+peak RSS after its bags (VmHWM), beside its peak after its first bag: bounded by one bag, it
+does not grow with the fleet. The load average at the start and at the end says how busy the
+shared machine was.
 """
 
 from __future__ import annotations
@@ -65,6 +66,11 @@ def bench_fleet(bags: int = BAGS) -> dict:
             figures[f'fleet_{workers}w_tasks_s'] = run.wall_s - run.startup_s
             figures[f'fleet_{workers}w_peak_rss_mb_per_worker'] = max(
                 r.peak_rss_mb for r in run.results)
+            # VmHWM only grows: a worker's smallest figure is the one after its first bag.
+            firsts: dict[int, float] = {}
+            for r in run.results:
+                firsts[r.pid] = min(firsts.get(r.pid, r.peak_rss_mb), r.peak_rss_mb)
+            figures[f'fleet_{workers}w_peak_rss_mb_after_first_bag'] = max(firsts.values())
             figures[f'fleet_{workers}w_task_cpu_s'] = sum(r.task_cpu_s for r in run.results)
     figures['fleet_scaling_2w_vs_1w'] = figures['fleet_1w_tasks_s'] / figures['fleet_2w_tasks_s']
     figures['fleet_2w_vs_loop'] = figures['fleet_loop_s'] / figures['fleet_2w_s']

@@ -143,6 +143,8 @@ def _print_report(report: dict, out: str) -> None:
     print(f'{run_info["bags_ok"]} of {run_info["bags_total"]} bags analysed, '
           f'{run_info["bags_failed"]} failed, {run_info["retried_tasks"]} retried after a '
           f'worker died; {run_info["wall_s"]:.1f} s on {run_info["workers"]} workers')
+    if run_info.get('retry_note'):
+        print(run_info['retry_note'])
     for bag in report['bags']:
         if not bag['ok']:
             print(f'failed: {bag["path"]}: {bag["error"]}')
