@@ -82,3 +82,25 @@ def test_large_error_reanchors_with_a_flag_and_absurd_is_rejected(pipeline):
     # The model keeps running after the restart, from the new chainage.
     now, chain = _run(pipeline, 1.0, now)
     assert chain[-1][1] == pytest.approx(here - 50.0 + V * 1.0, abs=1.0)
+
+
+def test_fast_speed_sensor_with_fixes_every_km_through_the_pipeline():
+    """The node's pipeline, fed a speed 1 % fast and a true fix every km, stays within 0.5 m."""
+    p = Pipeline(load_params(), PipelineConfig(chainage_origin=0.0))
+    now, true_x, next_fix, fixes, errors = T0, 0.0, 1000.0, 0, []
+    p.offer_speed(now, 1.01 * V, now)
+    for tick in range(int(100.0 * NS / TICK)):        # 100 s at 50 m/s: 5 km
+        now += TICK
+        p.offer_speed(now, 1.01 * V, now)
+        p.advance(now)
+        # The true run at the model time of the last step (the model started at T0 + TICK).
+        true_x = V * (p.last_step_chainage()[0] - (T0 + TICK)) / NS
+        if true_x >= next_fix:
+            assert p.offer_fix(p.last_step_chainage()[0], true_x, now) is None
+            fixes, next_fix, settle = fixes + 1, next_fix + 1000.0, tick + 1000  # 10 s
+        elif fixes and tick >= settle:
+            errors.append(abs(p.last_step_chainage()[1] - true_x))
+    assert fixes >= 4 and p.counts['fix_slewed'] == fixes
+    assert max(errors) < 0.5
+    assert {h.name: h for h in p.health(now)}['chainage'].values['odometer_scale'] == \
+        pytest.approx(1 / 1.01, rel=1e-4)
