@@ -124,6 +124,8 @@ def read_survey(path: os.PathLike | str) -> Survey:
     p = pathlib.Path(path)
     if p.is_dir() or p.suffix.lower() == '.mcap':
         return _read_bag(p)
+    if p.exists() and not p.is_file():  # a FIFO would block the read, a device never end
+        raise RideVibrationError(f'{p}: not a regular file')
     return _read_csv(p)
 
 
@@ -345,7 +347,12 @@ def _read_bag(path: pathlib.Path) -> Survey:
     from ride_vibration.bag import open_bag
 
     with open_bag(path) as reader:
-        x, z = read_profile(reader)
+        try:
+            x, z = read_profile(reader)
+        except RideVibrationError:
+            raise RideVibrationError(
+                f'{path}: a bag track source needs profile messages, and it has no samples on '
+                'track/vertical_profile or track/vertical_irregularity') from None
     good = np.isfinite(x) & np.isfinite(z) & (np.abs(z) <= MAX_ABS_ETA_M)
     x, z = x[good], z[good]
     order = np.argsort(x, kind='stable')
