@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import sys
 from typing import Any, Callable, Mapping, Sequence
 
@@ -143,6 +144,9 @@ def frequencies(args: argparse.Namespace) -> np.ndarray:
         raise RideVibrationError(f'--fmax ({args.fmax}) must be above --fmin ({args.fmin})')
     for demand in frequency_demands(args):  # also when a subcommand forgot its demands
         require(demand.limit, demand.amount, demand.options)
+    if _frequency_count(args) < 2:
+        raise RideVibrationError(f'--df ({args.df:g} Hz) leaves one frequency in --fmin..--fmax'
+                                 f' ({args.fmin:g}-{args.fmax:g} Hz): lower it')
     return args.fmin + args.df * np.arange(int(_frequency_count(args)))
 
 
@@ -169,7 +173,12 @@ def print_csv(header: Sequence[str], columns: Sequence[Sequence[float]]) -> None
 
 
 def plot_path(path: str | None) -> str | None:
-    """Check that a ``--plot`` path is a PNG file name."""
-    if path is not None and not path.lower().endswith('.png'):
+    """Check that a ``--plot`` path is a PNG file name in a folder, before any computing."""
+    if path is None:
+        return None
+    if not path.lower().endswith('.png'):
         raise RideVibrationError(f'--plot must name a .png file, got {path!r}')
+    folder = os.path.dirname(path) or '.'
+    if not os.path.isdir(folder):
+        raise RideVibrationError(f'--plot {path}: {folder} is not a folder')
     return path

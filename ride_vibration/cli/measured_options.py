@@ -7,9 +7,13 @@ import argparse
 from ride_vibration.analysis.measured import (IMU_BIAS, IMU_NOISE, IMU_RATE, ImuOptions,
                                               MeasuredImu, measure)
 from ride_vibration.analysis.session import Session
-from ride_vibration.cli.common import non_negative_float, rate_hz
+from ride_vibration.cli.common import bounded_float, non_negative_float, rate_hz
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import VehicleParams, load_params
+
+#: An argparse type: an IMU noise or bias r.m.s., m/s² (100 m/s², 10 g, is past any
+#: carbody accelerometer's range).
+imu_error = bounded_float(0.0, 100.0, 'm/s²')
 
 
 def per_bogie(text: str) -> tuple[float, float]:
@@ -37,9 +41,9 @@ def add_measured_arguments(parser: argparse.ArgumentParser) -> None:
                        help='true primary damping ratio, both bogies or front,rear')
     group.add_argument('--imu-rate', type=rate_hz, default=IMU_RATE, metavar='HZ',
                        help=f'IMU sample rate, must divide the model rate (default {IMU_RATE})')
-    group.add_argument('--imu-noise', type=non_negative_float, default=IMU_NOISE,
+    group.add_argument('--imu-noise', type=imu_error, default=IMU_NOISE,
                        metavar='M/S2', help=f'white noise r.m.s. (default {IMU_NOISE})')
-    group.add_argument('--imu-bias', type=non_negative_float, default=IMU_BIAS, metavar='M/S2',
+    group.add_argument('--imu-bias', type=imu_error, default=IMU_BIAS, metavar='M/S2',
                        help='r.m.s. of each sensor\'s constant bias, drawn from the seed '
                             f'(default {IMU_BIAS})')
 
