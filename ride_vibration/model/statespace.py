@@ -100,15 +100,16 @@ def continuous_model(params: VehicleParams) -> ContinuousModel:
 
 
 def discretise(model: ContinuousModel, dt: float) -> DiscreteModel:
-    """Return the exact ZOH discretisation: expm([[A, B], [0, 0]]·dt) = [[Ad, Bd], [0, I]]."""
+    """
+    Return the exact ZOH discretisation: expm([[A, B], [0, 0]]·dt) = [[Ad, Bd], [0, I]].
+
+    scipy.signal.cont2discrete's 'zoh' computes exactly that matrix exponential.
+    """
     if not np.isfinite(dt) or dt <= 0:
         raise RideVibrationError(f'time step must be finite and positive, got {dt}')
-    n, m = model.B.shape
-    augmented = np.zeros((n + m, n + m))
-    augmented[:n, :n] = model.A
-    augmented[:n, n:] = model.B
-    exponential = scipy.linalg.expm(augmented * dt)
-    return DiscreteModel(exponential[:n, :n], exponential[:n, n:], model.C, model.D, dt)
+    Ad, Bd, _, _, _ = scipy.signal.cont2discrete((model.A, model.B, model.C, model.D), dt,
+                                                 method='zoh')
+    return DiscreteModel(Ad, Bd, model.C, model.D, dt)
 
 
 def _discrete(params: VehicleParams, dt: float) -> DiscreteModel:
