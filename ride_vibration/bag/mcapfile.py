@@ -70,6 +70,7 @@ _HEAD = np.dtype({'names': ['opcode', 'length', 'channel', 'log_time'],
                   'formats': ['u1', '<u8', '<u2', '<u8'], 'offsets': [0, 1, 9, 15],
                   'itemsize': MESSAGE_HEADER})  # a message record's header
 _REC = struct.Struct('<BQ')
+_OP_MESSAGE = int(Opcode.MESSAGE)  # an int: the enum costs 10 % of the one-message path
 _PARSE_ERRORS = (McapError, struct.error, UnicodeDecodeError, ValueError, KeyError,
                  IndexError, TypeError)
 
@@ -112,6 +113,7 @@ class McapWriter:
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self._announced: set[tuple[type, int]] = set()  # (Schema or Channel, id) written
+        self._live: set[int] = set()  # the channels announced (a set of ints: per message)
         self.chunk_indexes: list[ChunkIndex] = []
         self.channel_counts: dict[int, int] = {}
         self.message_count = 0
@@ -176,11 +178,12 @@ class McapWriter:
             self._chunk += encode(record)
             self._announced.add((kind, record_id))
             self._chunk_announced.append((kind, record_id))
+        self._live.add(channel_id)
 
     def write(self, channel_id: int, log_time: int, data: bytes,
               publish_time: int | None = None) -> None:
         """Append one message to the pending chunk; write the chunk out once it is full."""
-        if (Channel, channel_id) not in self._announced:
+        if channel_id not in self._live:
             self._announce(channel_id)
         chunk = self._chunk
         index = self._index.get(channel_id)
@@ -188,7 +191,7 @@ class McapWriter:
             index = self._index[channel_id] = array.array('Q')
         index.append(log_time)
         index.append(len(chunk))
-        chunk += _MSG.pack(Opcode.MESSAGE, 22 + len(data), channel_id, 0, log_time,
+        chunk += _MSG.pack(_OP_MESSAGE, 22 + len(data), channel_id, 0, log_time,
                            log_time if publish_time is None else publish_time)
         chunk += data
         self.channel_counts[channel_id] += 1
@@ -217,7 +220,7 @@ class McapWriter:
         block[:, 31:] = rows
         done = 0
         while done < count:
-            if (Channel, channel_id) not in self._announced:
+            if channel_id not in self._live:
                 self._announce(channel_id)
             room = max(1, -(-(self.chunk_size - len(self._chunk)) // step))
             stop = min(count, done + room)
@@ -272,6 +275,7 @@ class McapWriter:
     def drop_pending(self) -> None:
         """Forget the pending chunk: its messages, their counts, the records it announced."""
         self._announced.difference_update(self._chunk_announced)
+        self._live = {i for kind, i in self._announced if kind is Channel}
         for channel_id, entries in self._index.items():
             self.channel_counts[channel_id] -= len(entries) // 2
             self.message_count -= len(entries) // 2
