@@ -20,6 +20,7 @@ from ride_vibration.analysis.measured import read_measured
 from ride_vibration.analysis.session_bag import MEASURED_KEY
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
+from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
 
 NOISE = 0.02
@@ -113,3 +114,37 @@ def test_bad_measured_options_are_one_line(tmp_path, capsys, argv, message):
     assert code == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def _imu_bag(path: pathlib.Path, stamps: np.ndarray, z: np.ndarray) -> pathlib.Path:
+    from ride_vibration.bag import BagWriter, encode_rows
+    with BagWriter(path) as bag:
+        bag.add_topic(tp.IMU['front'], tp.IMU_TYPE, tp.INPUT_QOS)
+        bag.write_rows(tp.IMU['front'], stamps, encode_rows(
+            tp.IMU_TYPE, stamps, {'linear_acceleration.z': z}, tp.IMU_FRAMES['front']))
+    return path
+
+
+def test_read_measured_takes_jitter_and_drops_bad_samples(tmp_path):
+    rng = np.random.default_rng(5)
+    n = 4000
+    t = (np.arange(n) * 2.5e6 + rng.uniform(-2e5, 2e5, n)).astype(np.int64) + 10 ** 18
+    z = tp.GRAVITY + 0.1 * np.sin(2 * np.pi * 1.2 * (t - t[0]) / 1e9)
+    z[100] = np.nan
+    t[200] = t[199]                      # a repeated stamp
+    with open_bag(_imu_bag(tmp_path / 'jitter', t, z)) as reader:
+        measured = read_measured(reader)
+    assert set(measured.accel) == {'front'} and measured.rate_hz['front'] == 400.0
+    assert '2 samples dropped' in ' '.join(measured.notes)
+    grid = measured.stamps_ns['front']
+    assert np.all(np.diff(grid) == 2_500_000)       # 400 Hz, integer ns
+    expected = 0.1 * np.sin(2 * np.pi * 1.2 * (grid - t[0]) / 1e9)
+    a = measured.accel['front']
+    np.testing.assert_allclose(a - a.mean(), expected - expected.mean(), atol=2e-3)
+
+
+def test_read_measured_refuses_a_rate_outside_100_to_2000_hz(tmp_path):
+    t = (np.arange(200) * 20e6).astype(np.int64) + 10 ** 18      # 50 Hz
+    with open_bag(_imu_bag(tmp_path / 'slow', t, np.full(200, tp.GRAVITY))) as reader:
+        with pytest.raises(RideVibrationError, match='100..2000 Hz'):
+            read_measured(reader)

@@ -74,7 +74,6 @@ class IdentifyOptions:
     segment_s: float = 40.96
     groups: int = 8
     model_rate: int = 1000
-    gravity_included: bool = True
     per_bogie: str = 'auto'    # auto: split where the data determine it; yes; no
 
     def __post_init__(self) -> None:
@@ -204,7 +203,7 @@ def _segment_ffts(x: np.ndarray, n: int, window: np.ndarray) -> np.ndarray:
 def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
             measured: MeasuredSignals | None = None) -> Spectra:
     """Return the per-segment measured and input spectra of a bag in the band."""
-    measured = measured or read_measured(reader, options.gravity_included)
+    measured = measured or read_measured(reader)
     points = tuple(p for p in POINTS if p in measured.accel)
     notes = list(measured.notes)
     t0 = max(int(measured.stamps_ns[p][0]) for p in points)

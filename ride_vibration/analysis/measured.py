@@ -134,12 +134,17 @@ class MeasuredSignals:
     notes: list[str]
 
 
-def read_measured(reader: BagReader, gravity_included: bool = True) -> MeasuredSignals:
+def read_measured(reader: BagReader) -> MeasuredSignals:
     """
-    Return the measured points of a bag: gravity and the sensor bias removed (the mean).
+    Return the measured points of a bag on uniform grids, gravity and sensor bias removed.
 
-    Samples are ordered by header stamp; non-finite ones and stamps going back are dropped
-    and counted in ``notes``. A point without a topic is absent; none at all is an error.
+    Removing each signal's mean removes gravity (REP 145: included) and the bias alike, so a
+    sensor that already removes gravity needs no option here. Samples are ordered by header
+    stamp; non-finite ones and repeated stamps are dropped and counted in ``notes``. The
+    samples are interpolated (linearly) onto a uniform grid at the median rate rounded to a
+    whole Hz from the first stamp: jitter and the odd lost sample cost nothing below 20 Hz;
+    gaps longer than two intervals are counted in ``notes``. A point without a topic is
+    absent; none at all is an error.
     """
     topics = {name: info.msgtype for name, info in reader.topics.items()}
     found = {point: tp.find_topic(topics, tp.IMU[point]) for point in POINTS}
@@ -162,7 +167,20 @@ def read_measured(reader: BagReader, gravity_included: bool = True) -> MeasuredS
         t, z = t[keep], z[keep]
         if t.size < 2:
             raise RideVibrationError(f'{reader.path}: {name} has fewer than two samples')
-        rate = NS / float(np.median(np.diff(t)))
-        z = z - (tp.GRAVITY if gravity_included else 0.0)
-        stamps[point], accel[point], rates[point] = t, z - z.mean(), rate
+        step = float(np.median(np.diff(t)))
+        rate = float(round(NS / step))
+        lo, hi = IMU_RATE_RANGE
+        if not lo <= rate <= hi:
+            raise RideVibrationError(f'{reader.path}: {name} at {rate:g} Hz; measured '
+                                     f'accelerations must be sampled at {lo:g}..{hi:g} Hz')
+        gaps = int(np.count_nonzero(np.diff(t) > 2 * step))
+        if gaps:
+            notes.append(f'{point}: {gaps} gaps longer than two sample intervals, bridged by '
+                         'interpolation')
+        whole = int(rate)
+        offsets = (np.arange(int((t[-1] - t[0]) * whole // NS) + 1, dtype=np.int64) * NS) \
+            // whole
+        z = np.interp(offsets.astype(float), (t - t[0]).astype(float), z)
+        stamps[point] = t[0] + offsets
+        accel[point], rates[point] = z - z.mean(), rate
     return MeasuredSignals(stamps, accel, rates, notes)

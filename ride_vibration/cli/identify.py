@@ -43,8 +43,6 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--per-bogie', choices=('auto', 'yes', 'no'), default='auto',
                         help='front/rear values: where determined (auto, default), always, '
                              'never')
-    parser.add_argument('--gravity-removed', action='store_true',
-                        help='the IMUs already remove gravity (REP 145 default: they do not)')
     parser.add_argument('--plot', metavar='FILE.png', help='measured vs fitted PSD per point')
     parser.add_argument('--write-config', metavar='FILE.yaml',
                         help='write the nominal vehicle with the identified damping and its '
@@ -58,8 +56,7 @@ def run(args: argparse.Namespace) -> int:
     plot_path(args.plot)
     nominal = load_params(args.config)
     options = IdentifyOptions(fmin=args.fmin, fmax=args.fmax, segment_s=args.segment,
-                              per_bogie=args.per_bogie,
-                              gravity_included=not args.gravity_removed)
+                              per_bogie=args.per_bogie)
     with open_bag(args.bag) as reader:
         result = identify(reader, nominal, options)
     source = f'bag {pathlib.Path(args.bag).resolve()}'
