@@ -32,6 +32,7 @@ from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offset
 from ride_vibration.track.extension import (DEFAULT_CROSSFADE_M, ExtendedProfile, FixedProfile,
                                             ProfileStream)
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.survey import read_survey
 
 NODE_NAME = topics.SIM_NODE_NAME
@@ -137,13 +138,19 @@ class SpeedProfile:
         return self.v0 * tau + 0.5 * sign * rate * tau * tau + self.target * max(0.0, t - t_end)
 
 
-def _survey_from(path: str, start: float) -> tuple[np.ndarray, np.ndarray]:
-    """Return the survey's samples from ``start`` (m) on, as views; refuse a start off it."""
+def _survey_from(path: str, start: float,
+                 speed: float) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """
+    Return the survey's samples from ``start`` (m) on, as views, and its band-limit note.
+
+    A start off the survey is refused; the note (None for a full-band survey) says what the
+    node cannot predict on it at ``speed`` (m/s; track/spatial_psd.py).
+    """
     survey = read_survey(path)
     if not survey.start_m <= start + BEHIND_M < survey.end_m:
         raise RideVibrationError(f'chainage_origin puts the train off the survey {path} '
                                  f'({survey.start_m:g}-{survey.end_m:g} m)')
-    return survey.window(start, survey.end_m)
+    return (*survey.window(start, survey.end_m), band_note(survey_fit(survey).band, speed))
 
 
 class TelemetrySim(Node):
@@ -175,8 +182,10 @@ class TelemetrySim(Node):
         spacing, length = get('profile_spacing'), get('profile_length')
         band = (max(DEFAULT_WAVELENGTH_BAND_M[0], 2.0 * spacing),
                 min(DEFAULT_WAVELENGTH_BAND_M[1], length))
+        note = None
         if get('track_file'):  # views of the survey from behind the rear axle on
-            source = FixedProfile(*_survey_from(get('track_file'), start))
+            x, z, note = _survey_from(get('track_file'), start, get('speed'))
+            source = FixedProfile(x, z)
         elif get('profile_extend'):
             source = ExtendedProfile(track_spectrum(get('track')), length, spacing, get('seed'),
                                      wavelength_band_m=band, start_m=start,
@@ -214,6 +223,8 @@ class TelemetrySim(Node):
             f'{get("track_file") or get("track")} seed {get("seed")}: profile from '
             f'{source.start_m:.2f} m {extent}, {form}; speed '
             f'{self.motion.mode} {self.motion.target:.3f} m/s')
+        if note:
+            self.get_logger().warning(note)
 
     def _param(self, name: str):
         return self.get_parameter(name).value

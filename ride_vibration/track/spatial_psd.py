@@ -182,15 +182,16 @@ def band_note(band: SurveyBand, speed_mps: float | None = None) -> str | None:
     if not band.limited:
         return None
     name = band.name()
-    what = (f'the survey holds only wavelengths {band.shortest_m:g}-{band.longest_m:g} m'
+    what = (f'the survey holds only wavelengths {band.shortest_m:.3g}-{band.longest_m:.3g} m'
             f'{" (" + name + ")" if name else ""}, {band.how}')
     if speed_mps and speed_mps > 0:
         lo, hi = speed_mps / band.longest_m, speed_mps / band.shortest_m
         return (f'{what}: at {3.6 * speed_mps:.0f} km/h the response below {lo:.2g} Hz '
                 f'(carbody bounce and pitch) and above {hi:.3g} Hz is NOT predicted (no such '
                 'excitation in the file)')
-    return (f'{what}: the response below V/{band.longest_m:g} m (carbody bounce and pitch) and '
-            f'above V/{band.shortest_m:g} m is NOT predicted (no such excitation in the file)')
+    return (f'{what}: the response below V/{band.longest_m:.3g} m (carbody bounce and pitch) '
+            f'and above V/{band.shortest_m:.3g} m is NOT predicted (no such excitation in the '
+            'file)')
 
 
 @dataclasses.dataclass(frozen=True)
