@@ -15,7 +15,7 @@ import time
 
 from ride_vibration.analysis.session import (PROFILE_FORMS, SessionOptions, SpeedProfile,
                                              generate_session, survey_start)
-from ride_vibration.analysis.session_bag import write_session
+from ride_vibration.analysis.session_bag import CHAINAGE_RATE_HZ, write_session
 from ride_vibration.cli.common import (add_command, finite_float, positive_float, print_json,
                                        rate_hz)
 from ride_vibration.cli.limits import BAG_MESSAGES, MODEL_STEPS, PROFILE_SAMPLES, Demand
@@ -33,8 +33,8 @@ def demands(args: argparse.Namespace) -> list[Demand]:
     Return the work the options ask for, checked against the limits before ``run``.
 
     The profile spans the distance run at the top speed (the node's ``max_speed`` for a
-    speed profile) plus the look-ahead; the bag holds speed, accelerations, profile, comfort
-    and diagnostics (and the IMUs with ``--measured``) at their rates.
+    speed profile) plus the look-ahead; the bag holds speed, accelerations, profile, comfort,
+    diagnostics and chainage (and the IMUs with ``--measured``) at their rates.
     """
     top_speed = args.speed_kmh / 3.6 if args.speed_kmh else PipelineConfig.max_speed
     profile = (top_speed * args.duration + SessionOptions.lookahead_m) / \
@@ -42,7 +42,7 @@ def demands(args: argparse.Namespace) -> list[Demand]:
     profile_messages = (profile if args.profile_form == 'samples'
                         else args.duration / SessionOptions.segment_period_s)
     rates = (args.speed_rate + 3 * args.output_rate + 2 / SessionOptions.comfort_period_s
-             + (3 * args.imu_rate if args.measured else 0))
+             + CHAINAGE_RATE_HZ + (3 * args.imu_rate if args.measured else 0))
     return [Demand(MODEL_STEPS, args.duration * args.model_rate, '--duration × --model-rate'),
             Demand(PROFILE_SAMPLES, profile, '--duration × speed / profile spacing'),
             Demand(BAG_MESSAGES, args.duration * rates + profile_messages,

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from typing import Callable, Sequence
+
+from ride_vibration import strict_json
 
 
 def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | None = None,
@@ -50,5 +51,5 @@ def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | N
 
 def print_json_line(data: dict) -> None:
     """Print one JSON line on stdout (for benches and tests reading a process's output)."""
-    sys.stdout.write(json.dumps(data) + '\n')
+    sys.stdout.write(strict_json.dumps(data, indent=None) + '\n')
     sys.stdout.flush()

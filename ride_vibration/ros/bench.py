@@ -34,6 +34,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ride_vibration import strict_json
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
                                       ros_environment, start_process, stop_process)
 
@@ -168,7 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--duration', type=float, default=20.0, help='measured seconds')
     parser.add_argument('--tick-rate', type=float, default=100.0, help='node tick rate, Hz')
     args = parser.parse_args(argv)
-    json.dump(bench_node(args.duration, tick_rate=args.tick_rate), sys.stdout, indent=1)
+    sys.stdout.write(strict_json.dumps(bench_node(args.duration, tick_rate=args.tick_rate)))
     sys.stdout.write('\n')
     return 0
 
