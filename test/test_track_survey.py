@@ -76,6 +76,14 @@ def test_every_form_reads_to_the_same_profile(forms, form):
     assert survey.missing == 0
 
 
+def test_excel_export_with_bom_and_crlf_reads(tmp_path):
+    path = tmp_path / 'excel.csv'
+    path.write_bytes(b'\xef\xbb\xbfchainage_m,eta_mm\r\n0,1\r\n0.25,2\r\n0.5,\r\n0.75,1\r\n')
+    survey = read_survey(path)
+    assert survey.chainage_m.tolist() == [0.0, 0.25, 0.75] and survey.missing == 1
+    np.testing.assert_allclose(survey.eta_m, [1e-3, 2e-3, 1e-3])
+
+
 def test_window_is_a_view_with_the_interval_covered(forms):
     survey = read_survey(forms['eta_m'])
     x, z = survey.window(13_000.0, 13_100.0)
@@ -110,6 +118,7 @@ BAD = {
     'no level column': ('chainage_m,speed\n0,1\n', 1, 'needs eta_m'),
     'mm labelled m': ('chainage_m,eta_m\n0,1.5\n0.25,2\n', 2, 'absurd'),
     'missing chainage': ('chainage_m,eta_mm\n0,1\n,2\n', 3, 'chainage missing'),
+    'semicolons': ('chainage_m;eta_mm\n0;1\n', 1, 'separated by ";"'),
 }
 
 

@@ -160,7 +160,7 @@ class _Layout:
 
 def _read_csv(path: pathlib.Path) -> Survey:
     try:
-        with open(path, encoding='utf-8', newline='') as f:
+        with open(path, encoding='utf-8-sig', newline='') as f:  # -sig: Excel's BOM
             header_line, header, band = _header(f, path)
             layout = _layout(header, path, header_line)
             columns = [layout.chainage, *layout.levels]
@@ -199,7 +199,7 @@ def _read_rows(f: io.TextIOBase, path: pathlib.Path, header_line: int,
     """
     try:
         return np.loadtxt(path, delimiter=',', comments='#', skiprows=header_line,
-                          usecols=columns, ndmin=2, dtype=float, encoding='utf-8')
+                          usecols=columns, ndmin=2, dtype=float, encoding='utf-8-sig')
     except ValueError:
         pass
     chunks = []
@@ -237,6 +237,9 @@ def _unit(name: str, path: pathlib.Path, line: int) -> float:
 
 def _layout(header: list[str], path: pathlib.Path, line: int) -> _Layout:
     """Find the chainage and level columns of a header, or raise naming what is wrong."""
+    if len(header) == 1 and ';' in header[0]:
+        raise RideVibrationError(f'{path}:{line}: the columns are separated by ";": the reader '
+                                 'expects commas (and decimal points)')
     if len(set(header)) != len(header):
         raise RideVibrationError(f'{path}:{line}: duplicated column name in the header')
     chainage = [name for name in header if name.startswith('chainage')]
@@ -280,7 +283,7 @@ def _parse_chunk(text: str, columns: list[int], path: pathlib.Path) -> np.ndarra
 
 def _data_rows(path: pathlib.Path):
     """Yield (line number, cells) of every data row after the header (the slow path)."""
-    with open(path, encoding='utf-8', newline='') as f:
+    with open(path, encoding='utf-8-sig', newline='') as f:
         header_seen = False
         for number, line in enumerate(f, start=1):
             text = line.strip()
