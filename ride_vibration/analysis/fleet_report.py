@@ -186,7 +186,7 @@ def _plot_coaches(report: dict, path: str) -> None:
         ax.axhline(level, color='k', ls='--', lw=0.8)
     ax.axhline(1.0, color='k', lw=0.5)
     ax.set_xticks(np.arange(len(names)), names, rotation=30, ha='right')
-    ax.set(ylabel='drift ratio', title='Coaches against the rest of the fleet, same sections')
+    ax.set(ylabel='drift ratio', title='Coaches against the fleet on the same sections')
     ax.grid(True, axis='y', alpha=0.3)
     if names:
         ax.legend(fontsize='small')
