@@ -134,6 +134,10 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
                          chainage_source)
     if line is not None and line.note(mean_speed):
         warnings.append(line.note(mean_speed))
+    if line is None and described.get('track_file'):
+        warnings.append(f'the session was simulated on the survey {described["track_file"]}, '
+                        f'but the overlay assumes the {track} spectrum: add --track-file '
+                        f'{described["track_file"]} to compare with the line\'s own')
     if mean_speed > 0:
         spectrum = line.spectrum if line is not None else track_spectrum(track)
         positive = welch.f_hz > 0
