@@ -29,6 +29,7 @@ import signal
 import subprocess
 import tempfile
 import time
+from typing import Iterator
 
 from ride_vibration import strict_json, topics
 from ride_vibration.cli.common import add_command, positive_float
@@ -135,112 +136,165 @@ def _num(text: str, digits: int) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the live demo, then the analysis; 0 when all went through and stopped cleanly."""
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    from ride_vibration.params import config_dir
-    from ride_vibration.ros.conversions import STATUS_QOS, values_of
-
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bag = _fresh_bag_path(out)
-    params_file = config_dir() / 'ride_vibration.yaml'
-    if not params_file.is_file():
-        raise RideVibrationError(f'missing node parameter file {params_file}')
-    resources = contextlib.ExitStack()
-    temp = resources.enter_context(tempfile.TemporaryDirectory(prefix='ride_vibration_demo_'))
-    domain = resources.enter_context(ros_domain(requested_domain()))
-    env = ros_environment(domain, os.environ.get('ROS_LOG_DIR') or temp)
-    for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
-        os.environ[key] = env[key]
-    speed = SPEED_KMH / 3.6
-    print(f'ride-vibration demo: {SPEED_KMH:g} km/h on {TRACK}, {args.duration:g} s, '
-          f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, logs in {out}/', flush=True)
-    stop = _StopFlag()
-    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    procs: dict[str, subprocess.Popen] = {}
-    rows: list[dict[str, str]] = []
-    codes: dict[str, int] = {}
-    interrupted = False
-    context = rclpy.Context()
-    try:
-        procs[topics.NODE_NAME] = start_process(python_module(
-            'ride_vibration.ros.node', '--ros-args', '--params-file', str(params_file)),
-            env, out / 'ride_vibration_node.log')
-        procs['record'] = start_process(python_module(
-            'ride_vibration.ros.recorder', '--out', str(bag)), env, out / 'record.log')
-        rclpy.init(context=context)
-        listener = rclpy.create_node('ride_vibration_demo', context=context)
-        inbox: list = []
-        listener.create_subscription(DiagnosticArray, topics.ros_name(topics.RIDE_COMFORT),
-                                     inbox.append, STATUS_QOS)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(listener)
-
-        def spin() -> None:
-            executor.spin_once(timeout_sec=0.1)
-            for name, proc in procs.items():
-                if proc.poll() is not None:
-                    raise RideVibrationError(f'{name} exited early with code {proc.returncode}'
-                                             f' (see {out / (name + ".log")})')
-
-        # The recorder subscribes to the node's outputs once it runs: then it also finds
-        # telemetry_sim's topics as they appear, so the bag holds the whole session.
-        deadline = time.monotonic() + 60.0
-        while stop.signal is None and listener.count_subscribers(topics.ACCEL['center']) == 0:
-            spin()
-            if time.monotonic() > deadline:
-                raise RideVibrationError('record did not subscribe to the node within 60 s')
-        if stop.signal is None:
-            procs[topics.SIM_NODE_NAME] = start_process(python_module(
-                'ride_vibration.ros.telemetry_sim', '--ros-args', '-p', f'speed:={speed}',
-                '-p', f'track:={TRACK}', '-p', 'profile_form:=segments'),
-                env, out / 'telemetry_sim.log')
-        start = None
-        deadline = time.monotonic() + 60.0
-        while stop.signal is None:
-            spin()
-            while inbox:
-                statuses = {s.hardware_id: values_of(s) for s in inbox.pop(0).status}
-                if not all(point in statuses and statuses[point] for point in POINTS):
-                    continue  # the model has not produced output yet
-                start = start if start is not None else time.monotonic()
-                t = time.monotonic() - start
-                batch = [_row(t, point, statuses[point]) for point in POINTS]
-                rows.extend(batch)
-                print(_line(t, batch), flush=True)
-            now = time.monotonic()
-            if start is None and now > deadline:
-                raise RideVibrationError('no comfort estimate within 60 s of the start')
-            if start is not None and now - start >= args.duration:
-                break
-        interrupted = stop.signal is not None
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        if interrupted:
-            print('ride-vibration demo: interrupted, stopping', flush=True)
-        for name in CHILDREN:
-            if name in procs:
-                codes[name] = stop_process(procs[name], timeout=STOP_TIMEOUT_S[name])[0]
-        rclpy.try_shutdown(context=context)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        pids = {name: proc.pid for name, proc in procs.items()}
-        _write(out, rows, codes, pids, args.duration, bag, None)
-        resources.close()
-    clean = all(code == 0 for code in codes.values())
+    params_file = _node_params_file()
+    with _ros_environment() as env:
+        print(f'ride-vibration demo: {SPEED_KMH:g} km/h on {TRACK}, {args.duration:g} s, '
+              f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, logs in {out}/', flush=True)
+        live = _Live(out, env)
+        try:
+            interrupted = live.run(params_file, bag, args.duration)
+        finally:
+            live.stop_children()
+            _write(out, live.rows, live.codes, live.pids, args.duration, bag, None)
+    rows, codes = live.rows, live.codes
     print(f'ride-vibration demo: {len(rows) // 3} comfort updates; exit codes '
           + ', '.join(f'{name} {code}' for name, code in codes.items())
           + f'; wrote {out}/comfort.csv, {out}/summary.json and the bag {bag}', flush=True)
     if interrupted:
         print('ride-vibration demo: analysis skipped (interrupted)', flush=True)
         return 130
-    if not (clean and rows):
+    if not (rows and all(code == 0 for code in codes.values())):
         return 1
     files = _analyse(bag, out / ANALYSIS_NAME)
-    _write(out, rows, codes, pids, args.duration, bag, files)
+    _write(out, rows, codes, live.pids, args.duration, bag, files)
     return 0
+
+
+def _node_params_file() -> pathlib.Path:
+    """Return the packaged params file of the node (config/ride_vibration.yaml)."""
+    from ride_vibration.params import config_dir
+    params_file = config_dir() / 'ride_vibration.yaml'
+    if not params_file.is_file():
+        raise RideVibrationError(f'missing node parameter file {params_file}')
+    return params_file
+
+
+@contextlib.contextmanager
+def _ros_environment() -> Iterator[dict[str, str]]:
+    """Hold a free ROS domain and a log folder; set them here and for the children."""
+    with tempfile.TemporaryDirectory(prefix='ride_vibration_demo_') as temp, \
+            ros_domain(requested_domain()) as domain:
+        env = ros_environment(domain, os.environ.get('ROS_LOG_DIR') or temp)
+        for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
+            os.environ[key] = env[key]
+        yield env
+
+
+class _Live:
+    """The live part: the children, a ride_comfort listener, the comfort rows printed."""
+
+    def __init__(self, out: pathlib.Path, env: dict[str, str]) -> None:
+        self.out, self.env = out, env
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.rows: list[dict[str, str]] = []
+        self.codes: dict[str, int] = {}
+        self.stop = _StopFlag()
+
+    @property
+    def pids(self) -> dict[str, int]:
+        """Return the children's process ids."""
+        return {name: proc.pid for name, proc in self.procs.items()}
+
+    def run(self, params_file: pathlib.Path, bag: pathlib.Path, duration: float) -> bool:
+        """Start the children, print comfort for ``duration`` s; return if interrupted."""
+        import rclpy
+        previous = {sig: signal.signal(sig, self.stop) for sig in (signal.SIGINT,
+                                                                   signal.SIGTERM)}
+        context = rclpy.Context()
+        try:
+            self._start(topics.NODE_NAME, 'ride_vibration.ros.node', '--ros-args',
+                        '--params-file', str(params_file))
+            self._start('record', 'ride_vibration.ros.recorder', '--out', str(bag))
+            rclpy.init(context=context)
+            self._listen(context)
+            self._wait_for_recorder()
+            if self.stop.signal is None:
+                self._start(topics.SIM_NODE_NAME, 'ride_vibration.ros.telemetry_sim',
+                            '--ros-args', '-p', f'speed:={SPEED_KMH / 3.6}',
+                            '-p', f'track:={TRACK}', '-p', 'profile_form:=segments')
+            self._print_comfort(duration)
+            interrupted = self.stop.signal is not None
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            rclpy.try_shutdown(context=context)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        if interrupted:
+            print('ride-vibration demo: interrupted, stopping', flush=True)
+        return interrupted
+
+    def _start(self, name: str, module: str, *args: str) -> None:
+        self.procs[name] = start_process(python_module(module, *args), self.env,
+                                         self.out / f'{name}.log')
+
+    def _listen(self, context) -> None:
+        """Subscribe to ride_comfort on a node of this process."""
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from ride_vibration.ros.conversions import STATUS_QOS
+        self.listener = rclpy.create_node('ride_vibration_demo', context=context)
+        self.inbox: list = []
+        self.listener.create_subscription(
+            DiagnosticArray, topics.ros_name(topics.RIDE_COMFORT), self.inbox.append,
+            STATUS_QOS)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.listener)
+
+    def _spin(self) -> None:
+        """Take what came for 0.1 s; raise if a child has exited early."""
+        self.executor.spin_once(timeout_sec=0.1)
+        for name, proc in self.procs.items():
+            if proc.poll() is not None:
+                raise RideVibrationError(f'{name} exited early with code {proc.returncode} '
+                                         f'(see {self.out / (name + ".log")})')
+
+    def _wait_for_recorder(self) -> None:
+        """
+        Wait until the recorder subscribes to the node's outputs.
+
+        Then it also finds telemetry_sim's topics as they appear, so the bag holds the whole
+        session.
+        """
+        deadline = time.monotonic() + 60.0
+        while self.stop.signal is None and self.listener.count_subscribers(
+                topics.ACCEL['center']) == 0:
+            self._spin()
+            if time.monotonic() > deadline:
+                raise RideVibrationError('record did not subscribe to the node within 60 s')
+
+    def _print_comfort(self, duration: float) -> None:
+        """Print and keep each ride_comfort update, for ``duration`` s from the first one."""
+        from ride_vibration.ros.conversions import values_of
+        start = None
+        deadline = time.monotonic() + 60.0
+        while self.stop.signal is None:
+            self._spin()
+            while self.inbox:
+                statuses = {s.hardware_id: values_of(s) for s in self.inbox.pop(0).status}
+                if not all(point in statuses and statuses[point] for point in POINTS):
+                    continue  # the model has not produced output yet
+                start = start if start is not None else time.monotonic()
+                t = time.monotonic() - start
+                batch = [_row(t, point, statuses[point]) for point in POINTS]
+                self.rows.extend(batch)
+                print(_line(t, batch), flush=True)
+            now = time.monotonic()
+            if start is None and now > deadline:
+                raise RideVibrationError('no comfort estimate within 60 s of the start')
+            if start is not None and now - start >= duration:
+                return
+
+    def stop_children(self) -> None:
+        """Stop the children in CHILDREN's order (the recorder last: it closes the bag)."""
+        for name in CHILDREN:
+            if name in self.procs:
+                self.codes[name] = stop_process(self.procs[name],
+                                                timeout=STOP_TIMEOUT_S[name])[0]
 
 
 def _analyse(bag: pathlib.Path, where: pathlib.Path) -> dict[str, str]:
