@@ -46,7 +46,7 @@ def _entities(node) -> tuple[dict[str, str], dict[str, str]]:
 
 @pytest.fixture
 def built_nodes(ros_context):
-    """The node and the simulator (both profile forms), built but not spun."""
+    """Build the node and the simulator (both profile forms), not spun."""
     from ride_vibration.ros.node import RideVibrationNode
     from ride_vibration.ros.telemetry_sim import TelemetrySim
     from rclpy.parameter import Parameter
@@ -110,3 +110,14 @@ def test_cdr_shortcuts_match_rclpy_serialization(frame):
     assert accel.header.frame_id == frame
     assert (accel.header.stamp.sec, accel.header.stamp.nanosec) == (1234, 567_890_123)
     assert (accel.accel.linear.x, accel.accel.linear.z, accel.accel.angular.z) == (0, -0.25, 0)
+
+
+def test_the_ros_shell_does_not_import_the_command_line():
+    """Layers import down only (DESIGN.md): cli/ may drive ros/, never the reverse."""
+    import ast
+    ros = pathlib.Path(__file__).resolve().parents[1] / 'ride_vibration' / 'ros'
+    for path in ros.glob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([alias.name for alias in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
+            assert not any(name.startswith('ride_vibration.cli') for name in names), path.name

@@ -12,6 +12,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ride_vibration import strict_json
+# The basic number types live below cli/ and ros/ (both use them); re-exported here.
+from ride_vibration.argtypes import finite_float, non_negative_float, positive_float  # noqa: F401
 from ride_vibration.cli.limits import FREQUENCIES, Demand, Demands, require
 from ride_vibration.comfort.digital import MAX_FS_HZ, MIN_FS_HZ
 from ride_vibration.errors import RideVibrationError
@@ -21,33 +23,6 @@ from ride_vibration.errors import RideVibrationError
 #: spectra over- or underflow.
 MIN_FREQUENCY_HZ = 1e-3
 MAX_FREQUENCY_HZ = 1e5
-
-
-def positive_float(text: str) -> float:
-    """Parse a finite number > 0 (an argparse type)."""
-    value = finite_float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f'must be > 0, got {text!r}')
-    return value
-
-
-def non_negative_float(text: str) -> float:
-    """Parse a finite number >= 0 (an argparse type)."""
-    value = finite_float(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f'must be >= 0, got {text!r}')
-    return value
-
-
-def finite_float(text: str) -> float:
-    """Parse a finite number (an argparse type)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f'must be finite, got {text!r}')
-    return value
 
 
 def bounded_float(low: float, high: float, unit: str) -> Callable[[str], float]:

@@ -33,7 +33,7 @@ from rosgraph_msgs.msg import Clock
 from ride_vibration import topics as contract
 from ride_vibration.bag import open_bag
 from ride_vibration.bag.reader import BagReader
-from ride_vibration.cli.common import non_negative_float, positive_float
+from ride_vibration.argtypes import non_negative_float, positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.ros.bag_support import StopSignals, message_class, rclpy_qos
 

@@ -38,7 +38,7 @@ from rclpy.validate_topic_name import validate_topic_name
 
 from ride_vibration import topics as contract
 from ride_vibration.bag import BagWriteError, BagWriter, default_bag_name
-from ride_vibration.cli.common import positive_float
+from ride_vibration.argtypes import positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.ros.bag_support import StopSignals, bag_qos, message_class
 
