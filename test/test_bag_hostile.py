@@ -206,23 +206,19 @@ def test_a_write_error_closes_the_bag_with_what_is_on_disk(tmp_path, monkeypatch
     rows = encode_rows(ACCEL, stamps, {'accel.linear.z': np.ones(1000)}, 'c')
     bag = BagWriter(tmp_path / 'bag', chunk_size=16 * 1024).open()
     bag.add_topic('/a', ACCEL)
-    real = bag._file._file
+    real = os.writev
     calls = [0]
 
-    class Failing:  # the 6th write fails half way, as a filling disk does
-        def write(self, data):
-            calls[0] += 1
-            if calls[0] == 6:
-                real.write(bytes(data)[:len(data) // 2])
-                raise OSError(errno.EIO, 'Input/output error')
-            return real.write(data)
+    def failing(fd, parts):  # the 6th chunk write fails half way, as a filling disk does
+        calls[0] += 1
+        if calls[0] == 6:
+            os.write(fd, b''.join(parts)[:sum(map(len, parts)) // 2])
+            raise OSError(errno.EIO, 'Input/output error')
+        return real(fd, parts)
 
-        def __getattr__(self, name):
-            return getattr(real, name)
-
-    bag._file._file = Failing()
+    monkeypatch.setattr(mcapfile.os, 'writev', failing)
     written = fill(bag, rows, stamps)
-    bag._file._file = real
+    monkeypatch.setattr(mcapfile.os, 'writev', real)
     bag.close()
     assert 'Input/output error' in bag.failed
     check_on_disk(tmp_path / 'bag', written)

@@ -70,7 +70,8 @@ _HEAD = np.dtype({'names': ['opcode', 'length', 'channel', 'log_time'],
                   'formats': ['u1', '<u8', '<u2', '<u8'], 'offsets': [0, 1, 9, 15],
                   'itemsize': MESSAGE_HEADER})  # a message record's header
 _REC = struct.Struct('<BQ')
-_OP_MESSAGE = int(Opcode.MESSAGE)  # an int: the enum costs 10 % of the one-message path
+_CHUNK = struct.Struct('<BQQQQII')  # opcode, length, start, end, size, CRC, compression length
+_OP_MESSAGE = int(Opcode.MESSAGE)  # an int: numpy and struct take the enum slowly (-10..50 %)
 _PARSE_ERRORS = (McapError, struct.error, UnicodeDecodeError, ValueError, KeyError,
                  IndexError, TypeError)
 
@@ -134,14 +135,16 @@ class McapWriter:
         """Return the uncompressed bytes of the pending chunk."""
         return len(self._chunk)
 
-    def _write(self, data: bytes) -> None:
-        """Append ``data`` whole; on an OSError cut the file back to where it was and raise."""
+    def _write(self, *parts: bytes) -> None:
+        """Append ``parts`` whole; on an OSError cut the file back to where it was and raise."""
         if self.failed is not None:
             raise DiskWriteError(self.failed.errno, f'{self.path}: writing stopped earlier')
-        view = memoryview(data)
+        size = sum(map(len, parts))
         try:
-            while view:
-                view = view[self._file.write(view):]
+            done = os.writev(self._file.fileno(), parts)  # one call, no copy of the chunk
+            while done < size:  # a short write: the rest, byte-exact
+                rest = b''.join(parts)[done:]
+                done += self._file.write(rest)
         except OSError as err:
             self.failed = err
             try:
@@ -150,7 +153,7 @@ class McapWriter:
             except OSError:
                 pass
             raise DiskWriteError(err.errno, f'{self.path}: {err.strerror}') from None
-        self._offset += len(data)
+        self._offset += size
 
     def _new_chunk(self) -> None:
         self._chunk = bytearray()
@@ -211,7 +214,7 @@ class McapWriter:
         times = np.ascontiguousarray(log_times, dtype='<u8')
         step = MESSAGE_HEADER + size
         block = np.empty((count, step), np.uint8)
-        block[:, 0] = Opcode.MESSAGE
+        block[:, 0] = _OP_MESSAGE
         block[:, 1:9].view('<u8')[:, 0] = 22 + size
         block[:, 9:11].view('<u2')[:, 0] = channel_id
         block[:, 11:15] = 0
@@ -244,12 +247,15 @@ class McapWriter:
         if not self._index:
             return
         raw = bytes(self._chunk)
-        chunk = encode(Chunk(compression=self.compression,
-                             data=self._compress(raw) if self._compress else raw,
-                             message_end_time=self._chunk_end,
-                             message_start_time=self._chunk_start,
-                             uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw)))
-        start = self._offset + len(chunk)
+        data = self._compress(raw) if self._compress else raw
+        # The chunk record's fields by hand, its data not copied (mcap.records.Chunk.write
+        # copies it twice: 15 % of write_rows).
+        name = self.compression.encode()
+        head = (_CHUNK.pack(Opcode.CHUNK, 40 + len(name) + len(data), self._chunk_start,
+                            self._chunk_end, len(raw), zlib.crc32(raw), len(name))
+                + name + struct.pack('<Q', len(data)))
+        chunk_length = len(head) + len(data)
+        start = self._offset + chunk_length
         offsets, records = {}, []
         for channel_id, entries in sorted(self._index.items()):  # the library's is per message
             body = entries.tobytes()
@@ -258,14 +264,14 @@ class McapWriter:
                            + _U16.pack(channel_id) + _U32.pack(len(body)) + body)
         indexes = b''.join(records)
         try:
-            self._write(chunk + indexes)
+            self._write(head, data, indexes)
         except DiskWriteError:
             self.drop_pending()
             raise
         self.chunk_indexes.append(ChunkIndex(
-            chunk_length=len(chunk), chunk_start_offset=start - len(chunk),
-            compression=self.compression, compressed_size=len(chunk) - 9 - 40 - len(
-                self.compression), message_end_time=self._chunk_end,
+            chunk_length=chunk_length, chunk_start_offset=start - chunk_length,
+            compression=self.compression, compressed_size=len(data),
+            message_end_time=self._chunk_end,
             message_index_length=len(indexes), message_index_offsets=offsets,
             message_start_time=self._chunk_start, uncompressed_size=len(raw)))
         self.start_time = min(self.start_time, self._chunk_start)
@@ -746,10 +752,10 @@ def uniform_messages(raw: bytes) -> MessageRecords | None:
         return None
     opcode, length = _REC.unpack_from(raw)
     step = 9 + length
-    if opcode != Opcode.MESSAGE or length < 22 or len(raw) % step:
+    if opcode != _OP_MESSAGE or length < 22 or len(raw) % step:
         return None
     heads = np.ndarray(len(raw) // step, _HEAD, raw, 0, (step,))
-    if np.any(heads['opcode'] != Opcode.MESSAGE) or np.any(heads['length'] != length):
+    if np.any(heads['opcode'] != _OP_MESSAGE) or np.any(heads['length'] != length):
         return None
     return MessageRecords(heads['channel'], heads['log_time'].astype(np.int64),
                           range(MESSAGE_HEADER, len(raw), step), length - 22)
@@ -768,7 +774,7 @@ def indexed_messages(raw: bytes, positions: np.ndarray, channel_id: int) -> Mess
     heads = np.ndarray(max(len(raw) - MESSAGE_HEADER + 1, 0), f'V{MESSAGE_HEADER}', raw, 0,
                        (1,))[positions].view(_HEAD)  # gathering void items is the fast copy
     records = _heads(heads, positions)
-    if np.any(heads['opcode'] != Opcode.MESSAGE) or np.any(records.channel != channel_id) \
+    if np.any(heads['opcode'] != _OP_MESSAGE) or np.any(records.channel != channel_id) \
             or np.any(records.size < 0) or np.any(records.start + records.size > len(raw)):
         raise McapFormatError(f'the message index of channel {channel_id} does not point at '
                               'its messages')
