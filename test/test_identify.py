@@ -121,3 +121,23 @@ def test_ten_minute_sessions_attribute_a_halved_rear_damper(tmp_path, capsys, sp
     _check(result, (0.12, 0.06), (0.22, 0.22))
     with open_bag(bag) as reader:   # the estimator never read the truth; the bag holds it
         assert 'ride_vibration.measured' in reader.metadata.custom_data
+
+
+def test_a_dead_sensor_is_left_out_and_said(tmp_path):
+    from ride_vibration.analysis.identify import identify
+    from ride_vibration.analysis.measured import ImuOptions, measure
+    from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
+    from ride_vibration.analysis.session_bag import write_session
+    from ride_vibration.params import reference_params
+    nominal = reference_params()
+    session = generate_session(nominal, SessionOptions(duration_s=150,
+                                                       speed=SpeedProfile.constant(45.0)))
+    measured = measure(session, nominal.with_damping(zeta_c=0.2), ImuOptions())
+    measured.accel_z[:, 1] = 9.80665          # the front sensor stuck
+    write_session(session, tmp_path / 'dead', measured=measured)
+    with open_bag(tmp_path / 'dead') as reader:
+        result = identify(reader, nominal)
+    assert result.points == ('center', 'rear')
+    assert any('front left out' in note for note in result.notes)
+    estimate = result.estimates.get('zeta_c') or result.estimates['zeta_c_front']
+    assert estimate.value == pytest.approx(0.2, rel=0.1)

@@ -243,6 +243,19 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
         raise RideVibrationError(f'{reader.path}: fewer than two segments with the recorded '
                                  'profile under every axle')
     Y, U = Y[whole][:, band], U[whole][:, band]
+    alive = [j for j in range(len(points)) if np.all(np.abs(Y[:, :, j]) > 0)]
+    if len(alive) < len(points):
+        dead = [p for j, p in enumerate(points) if j not in alive]
+        if not alive:
+            raise RideVibrationError(f'{reader.path}: no measured acceleration has content in '
+                                     f'{options.fmin:g}-{options.fmax:g} Hz (dead sensors?)')
+        notes.append(f'{", ".join(dead)} left out: no content in {options.fmin:g}-'
+                     f'{options.fmax:g} Hz (a dead or clipped sensor?)')
+        Y, points = Y[:, :, alive], tuple(points[j] for j in alive)
+    if not np.all(np.abs(U).sum(axis=(0, 2)) > 0):
+        raise RideVibrationError(f'{reader.path}: the recorded profile under the axles has no '
+                                 f'content in {options.fmin:g}-{options.fmax:g} Hz: nothing '
+                                 'to identify against')
     return Spectra(f[band], scale * np.abs(Y) ** 2,
                    scale * U[:, :, :, None] * np.conj(U[:, :, None, :]), points,
                    nper / fa, float(whole.sum()) * nper / fa / 2 + nper / fa / 2, notes)
