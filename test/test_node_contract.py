@@ -121,3 +121,24 @@ def test_the_ros_shell_does_not_import_the_command_line():
             names = ([alias.name for alias in node.names] if isinstance(node, ast.Import)
                      else [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
             assert not any(name.startswith('ride_vibration.cli') for name in names), path.name
+
+
+def test_replay_offers_what_was_recorded_through_the_one_conversion():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+    from ride_vibration.bag.qos import QosProfile
+    from ride_vibration.ros.bag_support import bag_qos, rclpy_qos
+    best_effort = QosProfile(depth=5, reliability='best_effort', deadline=(1, 500))
+    latched = QosProfile(durability='transient_local')
+    offered = rclpy_qos([best_effort, best_effort], 1000)
+    assert (offered.history, offered.depth, offered.reliability) == (
+        HistoryPolicy.KEEP_LAST, 1000, ReliabilityPolicy.BEST_EFFORT)
+    assert offered.deadline.nanoseconds == 1_000_000_500
+    assert rclpy_qos([latched], 10).durability == DurabilityPolicy.TRANSIENT_LOCAL
+    mixed = rclpy_qos([best_effort, latched], 10)  # publishers disagree: the safe default
+    assert (mixed.reliability, mixed.durability) == (ReliabilityPolicy.RELIABLE,
+                                                     DurabilityPolicy.VOLATILE)
+    assert rclpy_qos([], 7).depth == 7
+    back = bag_qos(conv.rclpy_qos(best_effort))  # the two directions agree (an unspecified
+    assert (back.history, back.depth, back.reliability, back.durability, back.deadline) == (
+        'keep_last', 5, 'best_effort', 'volatile', (1, 500))  # lifespan reads back as 0)

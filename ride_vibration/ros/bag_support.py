@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import signal
 import sys
@@ -9,11 +10,11 @@ import time
 from typing import Any
 
 from rclpy.duration import Duration
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import QoSProfile
 
 from ride_vibration.bag.qos import QosProfile
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.ros import conversions
 
 _INFINITE_NS = 9223372036854775807
 
@@ -45,44 +46,30 @@ def bag_qos(profile: QoSProfile) -> QosProfile:
         avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
-def _duration(pair: tuple[int, int]) -> Duration:
-    sec, nsec = pair
-    if (sec, nsec) == divmod(_INFINITE_NS, 1_000_000_000) or (sec, nsec) == (0, 0):
-        return Duration()  # unspecified: what a default publisher offers
-    return Duration(seconds=sec, nanoseconds=nsec)
-
-
 def rclpy_qos(recorded: list[QosProfile], depth: int) -> QoSProfile:
     """
     Return the QoS to offer when replaying a topic recorded with these offers.
 
     Like ``ros2 bag play``: the recorded reliability and durability if all publishers agreed
     (else reliable, volatile), keep-last ``depth``; deadline, lifespan and liveliness as
-    recorded when the offers agree.
+    recorded when the offers agree. Converted by the one conversion, conversions.rclpy_qos.
     """
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.VOLATILE)
-    if not recorded:
-        return qos
-    first = recorded[0]
-    same = all((p.reliability, p.durability, p.deadline, p.liveliness,
-                p.liveliness_lease_duration) == (first.reliability, first.durability,
-                                                 first.deadline, first.liveliness,
-                                                 first.liveliness_lease_duration)
-               for p in recorded)
-    if not same:
-        return qos
-    if first.reliability == 'best_effort':
-        qos.reliability = ReliabilityPolicy.BEST_EFFORT
-    if first.durability == 'transient_local':
-        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
-    qos.deadline = _duration(first.deadline)
-    qos.lifespan = _duration(first.lifespan)
-    if first.liveliness == 'manual_by_topic':
-        qos.liveliness = LivelinessPolicy.MANUAL_BY_TOPIC
-    qos.liveliness_lease_duration = _duration(first.liveliness_lease_duration)
-    return qos
+    offer = QosProfile(depth=depth)
+    first = recorded[0] if recorded else None
+    if first is not None and all(
+            (p.reliability, p.durability, p.deadline, p.liveliness,
+             p.liveliness_lease_duration) == (first.reliability, first.durability,
+                                              first.deadline, first.liveliness,
+                                              first.liveliness_lease_duration)
+            for p in recorded):
+        offer = dataclasses.replace(
+            first, history='keep_last', depth=depth,
+            reliability='best_effort' if first.reliability == 'best_effort' else 'reliable',
+            durability=('transient_local' if first.durability == 'transient_local'
+                        else 'volatile'),
+            liveliness=('manual_by_topic' if first.liveliness == 'manual_by_topic'
+                        else 'automatic'), avoid_ros_namespace_conventions=False)
+    return conversions.rclpy_qos(offer)
 
 
 class StopSignals:
