@@ -141,3 +141,24 @@ def test_a_dead_sensor_is_left_out_and_said(tmp_path):
     assert any('front left out' in note for note in result.notes)
     estimate = result.estimates.get('zeta_c') or result.estimates['zeta_c_front']
     assert estimate.value == pytest.approx(0.2, rel=0.1)
+
+
+def test_a_chainage_off_by_25_m_changes_nothing_that_matters(tmp_path):
+    """Spectral, not sample by sample: the truth ran 25 m further along than recorded."""
+    import dataclasses
+
+    from ride_vibration.analysis.identify import identify
+    from ride_vibration.analysis.measured import ImuOptions, measure
+    from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
+    from ride_vibration.analysis.session_bag import write_session
+    from ride_vibration.params import reference_params
+    nominal = reference_params()
+    session = generate_session(nominal, SessionOptions(
+        duration_s=300, speed=SpeedProfile.constant(200 / 3.6), seed=8))
+    shifted = dataclasses.replace(session, profile_x=session.profile_x + 25.0)
+    measured = measure(shifted, nominal.with_bogie_damping(2, zeta_c=0.06), ImuOptions(seed=8))
+    write_session(session, tmp_path / 'shifted', measured=measured)
+    with open_bag(tmp_path / 'shifted') as reader:
+        result = identify(reader, nominal)
+    assert result.estimates['zeta_c_front'].value == pytest.approx(0.12, rel=0.1)
+    assert result.estimates['zeta_c_rear'].value == pytest.approx(0.06, rel=0.1)
