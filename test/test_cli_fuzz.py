@@ -36,7 +36,7 @@ CASE_LIMIT_S = 20
 PROCESS_LIMIT_S = 90
 
 #: Bad values per option kind. Numbers: not numbers, not finite, far out of any range.
-NUMBER = ('abc', '', 'nan', 'inf', '-inf', '1e400', '1e300', '-1e300')
+NUMBER = ('abc', '', 'nan', 'inf', '-inf', '1e400', '1e300', '-1e300', '1e-300')
 INTEGER = ('abc', '1.5', '-1', '1e400', '9' * 5000)
 CHOICE = ('no-such-choice',)
 #: Input paths: placeholders filled in by the ``files`` fixture.
@@ -52,15 +52,18 @@ BY_METAVAR = {'FILE.png': ('{under_a_file}.png', 'plot.jpg'),
               'LO,HI|D1': ('D9', '5,1', 'nan,1', 'abc')}
 #: (command, option, value) pairs that are valid, with the reason.
 ACCEPTED: dict[tuple[str, str, str], str] = {
-    **{('analyze', '--segment-s', v): 'a Welch segment longer than the record is the record'
-       for v in ('1e300',)},
+    ('analyze', '--segment-s', '1e300'): 'a Welch segment longer than the record is the record',
+    ('analyze', '--segment-s', '1e-300'): 'rounded up to the shortest segment (nperseg said)',
+    **{('simulate', option, '1e-300'): 'a sensor without noise or bias is a valid what-if'
+       for option in ('--imu-noise', '--imu-bias')},
     **{('track-psd', option, '1e300'): 'longer than the survey is the whole survey'
        for option in ('--section-m', '--segment-m', '--max-gap')},
     ('track-psd', '--band-m', ''): 'an empty band is no band given (detected)',
 }
 #: Commands whose every run-level case (one the parser accepts) costs seconds: run them with
 #: RIDE_VIBRATION_FUZZ_COSTLY=1 (the parser-level cases always run).
-COSTLY = {'fleet': 'starts a Dask cluster (~5-15 s) before it reads its inputs'}
+COSTLY = {'fleet': 'starts a Dask cluster (~5-15 s) before it reads its inputs',
+          'demo': 'starts the node, the recorder and telemetry_sim'}
 #: Good values of required arguments, by (command, dest) or dest.
 GOOD = {
     'speed_kmh': '120', 'duration': '2', 'filter': 'wb-en12299', 'input': '{record}',

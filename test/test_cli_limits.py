@@ -24,7 +24,7 @@ from ride_vibration.cli import TRACEBACK_ENV, build_parser, main
 from ride_vibration.cli import modes as modes_command
 from ride_vibration.cli.limits import (BAG_MESSAGES, DAMPING_MAP, FREQUENCIES, INPUT_BYTES,
                                        LIMITS, LIVE_SECONDS, MODEL_STEPS, PROFILE_SAMPLES,
-                                       SPEEDS, require)
+                                       SECTIONS, SPEEDS, require)
 from ride_vibration.cli.simulate import demands as simulate_demands
 from ride_vibration.errors import LimitError
 
@@ -72,6 +72,15 @@ def test_a_request_above_a_limit_is_refused_before_the_work(capsys, tmp_path, li
     assert limit.name in line and f'the limit is {limit.maximum:.3g}' in line, line
     assert peak < REFUSAL_BYTES, f'{peak / 1e6:.1f} MB allocated before refusing'
     assert not out.exists()  # nothing created
+
+
+def test_sections_of_a_survey_above_the_limit_are_refused(capsys, tmp_path):
+    survey = tmp_path / 'survey.csv'
+    x = np.arange(0.0, 3000.0, 0.25)
+    np.savetxt(survey, np.c_[x, 1e-3 * np.sin(x / 5.0)], delimiter=',',
+               header='chainage_m,eta_m', comments='', fmt='%.6g')
+    line, _ = _refused(capsys, ['track-psd', str(survey), '--section-m', '1e-3'])
+    assert SECTIONS.name in line and '3e+06' in line, line
 
 
 def test_an_input_file_above_the_limit_is_refused_unread(capsys, tmp_path):

@@ -35,8 +35,8 @@ def bounded_float(low: float, high: float, unit: str) -> Callable[[str], float]:
     def parse(text: str) -> float:
         value = finite_float(text)
         if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f'must be within {low:g}-{high:g} {unit}, '
-                                             f'got {text!r}')
+            span = f'at least {low:g}' if math.isinf(high) else f'within {low:g}-{high:g}'
+            raise argparse.ArgumentTypeError(f'must be {span} {unit}, got {text!r}')
         return value
 
     parse.__name__ = f'number in {low:g}-{high:g} {unit}'  # argparse names the type by it

@@ -32,7 +32,7 @@ import time
 from typing import Iterator
 
 from ride_vibration import strict_json, topics
-from ride_vibration.cli.common import add_command, positive_float
+from ride_vibration.cli.common import add_command, bounded_float
 from ride_vibration.cli.limits import LIVE_SECONDS, Demand
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
@@ -61,7 +61,7 @@ def add_parser(subparsers) -> None:
                          demands=lambda args: [Demand(LIVE_SECONDS, args.duration, '--duration')])
     parser.add_argument('--out', default='demo_output', help='output folder (default '
                         'demo_output)')
-    parser.add_argument('--duration', type=positive_float, default=30.0,
+    parser.add_argument('--duration', type=bounded_float(1.0, math.inf, 's'), default=30.0,
                         help='seconds of live run after the first comfort message (default 30)')
 
 

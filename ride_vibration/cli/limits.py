@@ -48,6 +48,7 @@ FREQUENCIES = Limit('frequencies', 1e6, 'about 1.3 kB each while computed: 1.3 G
 SPEEDS = Limit('speeds', 500, 'one damping map over the ratio grid each')
 DAMPING_MAP = Limit('damping-map evaluations', 3e7,
                     'about 160 bytes each: 5 GB of memory and minutes of computing')
+SECTIONS = Limit('sections', 1e4, 'one Welch fit and one report row each')
 INPUT_BYTES = Limit('bytes of input', 1e9,
                     'read whole into memory: about 5e7 samples, several GB while parsed')
 LIVE_SECONDS = Limit('seconds of live run', 86400.0,
@@ -55,7 +56,7 @@ LIVE_SECONDS = Limit('seconds of live run', 86400.0,
 
 #: Every limit, in the order README lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
-          INPUT_BYTES, LIVE_SECONDS)
+          SECTIONS, INPUT_BYTES, LIVE_SECONDS)
 
 #: The type of a subcommand's demand function.
 Demands = Callable[[argparse.Namespace], Iterable[Demand]]

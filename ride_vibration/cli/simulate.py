@@ -16,16 +16,22 @@ import time
 from ride_vibration.analysis.session import (PROFILE_FORMS, SessionOptions, SpeedProfile,
                                              generate_session, survey_start)
 from ride_vibration.analysis.session_bag import CHAINAGE_RATE_HZ, write_session
-from ride_vibration.cli.common import (add_command, finite_float, positive_float, print_json,
-                                       rate_hz)
+from ride_vibration.cli.common import (add_command, bounded_float, finite_float,
+                                       positive_float, print_json, rate_hz)
 from ride_vibration.cli.limits import BAG_MESSAGES, MODEL_STEPS, PROFILE_SAMPLES, Demand
 from ride_vibration.cli.measured_options import add_measured_arguments, measurement
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_kmh, vehicle
+from ride_vibration.comfort.digital import MAX_FS_HZ
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.pipeline import PipelineConfig
 from ride_vibration.track.spectra import TRACK_NAMES
 from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.survey import read_survey
+
+
+#: An argparse type: speed messages per second; below 1/speed_timeout the node would stop
+#: its model between two of them when the bag is replayed.
+speed_rate = bounded_float(1.0 / PipelineConfig.speed_timeout, MAX_FS_HZ, 'Hz')
 
 
 def demands(args: argparse.Namespace) -> list[Demand]:
@@ -81,7 +87,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--output-rate', type=rate_hz, default=200, metavar='HZ',
                         help='acceleration samples per second, must divide the model rate '
                              '(default 200)')
-    parser.add_argument('--speed-rate', type=positive_float, default=50.0, metavar='HZ',
+    parser.add_argument('--speed-rate', type=speed_rate, default=50.0, metavar='HZ',
                         help='speed messages per second (default 50)')
     parser.add_argument('--profile-form', choices=PROFILE_FORMS, default='segments',
                         help='segments: PointCloud2 on track/vertical_profile every 0.5 s '

@@ -14,6 +14,7 @@ import sys
 import numpy as np
 
 from ride_vibration.cli.common import add_command, plot_path, positive_float, print_json
+from ride_vibration.cli.limits import SECTIONS, require
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.plotting import figure
 from ride_vibration.track.spatial_psd import (FRA_NAMES, ORE_GOOD, ORE_POOR, SEGMENT_M,
@@ -56,6 +57,9 @@ def run(args: argparse.Namespace) -> int:
     if args.band_m:
         survey = dataclasses.replace(survey,
                                      declared_band_m=parse_band(args.band_m, '--band-m'))
+    if args.section_m:
+        require(SECTIONS, (survey.end_m - survey.start_m) / args.section_m,
+                f'--section-m {args.section_m:g} over {args.file}')
     whole = survey_fit(survey, args.max_gap, args.segment_m)
     sections = _sections(survey, whole, args) if args.section_m else []
     if args.json:
