@@ -23,8 +23,8 @@ from ride_vibration import strict_json
 from ride_vibration.cli import TRACEBACK_ENV, build_parser, main
 from ride_vibration.cli import modes as modes_command
 from ride_vibration.cli.limits import (BAG_MESSAGES, DAMPING_MAP, FREQUENCIES, INPUT_BYTES,
-                                       LIMITS, LIVE_SECONDS, MODEL_STEPS, PROFILE_SAMPLES,
-                                       SECTIONS, SPEEDS, require)
+                                       LIMITS, LIVE_SECONDS, LOCAL_WORKERS, MODEL_STEPS,
+                                       PROFILE_SAMPLES, SECTIONS, SPEEDS, require)
 from ride_vibration.cli.simulate import demands as simulate_demands
 from ride_vibration.errors import LimitError
 
@@ -65,6 +65,7 @@ def _refused(capsys, argv):
     (SPEEDS, ['optimize-damping', '--speeds-kmh', '80:999:0.000001']),
     (DAMPING_MAP, ['optimize-damping', '--speeds-kmh', '80:300:1', '--zeta-b-range', '0:1']),
     (LIVE_SECONDS, ['demo', '--duration', '1e9']),
+    (LOCAL_WORKERS, ['fleet', 'no_bag', '--out', '{out}', '--workers', '100000']),
 ])
 def test_a_request_above_a_limit_is_refused_before_the_work(capsys, tmp_path, limit, argv):
     out = tmp_path / 'bag'
@@ -130,9 +131,11 @@ def test_simulate_demands_count_what_the_session_holds(tmp_path, capsys):
 
 
 def test_readme_lists_every_limit():
-    text = README.read_text()
+    rows = {line.split('|')[1].strip(): line.split('|')[2].strip()
+            for line in README.read_text().splitlines() if line.count('|') >= 5}
     for limit in LIMITS:
-        assert f'| {limit.name} | {limit.maximum:.3g} |' in text, limit.name
+        expected = '2 × CPUs' if limit is LOCAL_WORKERS else f'{limit.maximum:.3g}'
+        assert rows.get(limit.name) == expected, limit.name
 
 
 def test_strict_json_writes_null_for_non_finite():

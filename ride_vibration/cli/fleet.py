@@ -12,6 +12,7 @@ Ctrl-C (the report of the bags done is written first).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from ride_vibration.analysis.coaches import DRIFT_RATIO
@@ -19,7 +20,8 @@ from ride_vibration.analysis.fleet_bag import COACH_KEY, FleetOptions, find_bags
 from ride_vibration.analysis.fleet_report import FILES, fleet_report, write_fleet_outputs
 from ride_vibration.analysis.report import AnalysisOptions
 from ride_vibration.analysis.report_files import json_safe
-from ride_vibration.cli.common import add_command, positive_float, print_json
+from ride_vibration.cli.common import add_command, bounded_float, positive_float, print_json
+from ride_vibration.cli.limits import LOCAL_WORKERS, Demand
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
@@ -52,7 +54,9 @@ def add_parser(subparsers) -> None:
                          'comfort over all runs, per coach the drift against the rest. '
                          'Without --scheduler a local cluster of worker processes; with it, '
                          'the workers of that scheduler, which must be able to read the bags '
-                         'at the paths given (the paths are sent, never the bags).')
+                         'at the paths given (the paths are sent, never the bags).',
+                         demands=lambda args: [] if args.scheduler or not args.workers else [
+                             Demand(LOCAL_WORKERS, args.workers, '--workers')])
     parser.add_argument('bags', nargs='+', metavar='BAG|DIR|GLOB',
                         help='bag directories or .mcap files, folders holding bags, or globs')
     parser.add_argument('--out', metavar='DIR', required=True, help='output folder')
@@ -62,7 +66,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--workers', type=_positive_int, metavar='N',
                         help='local worker processes (default: one per CPU); with --scheduler, '
                              'wait for N workers before starting')
-    parser.add_argument('--section-m', type=positive_float, default=100.0, metavar='M',
+    parser.add_argument('--section-m', type=bounded_float(1.0, math.inf, 'm'), default=100.0,
+                        metavar='M',
                         help='chainage section length of the line map (default 100 m)')
     parser.add_argument('--min-runs', type=_positive_int, default=3, metavar='N',
                         help='sections with fewer runs are marked (default 3)')

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 from typing import Callable, Iterable
 
 from ride_vibration.errors import LimitError
@@ -49,6 +50,8 @@ SPEEDS = Limit('speeds', 500, 'one damping map over the ratio grid each')
 DAMPING_MAP = Limit('damping-map evaluations', 3e7,
                     'about 160 bytes each: 5 GB of memory and minutes of computing')
 SECTIONS = Limit('sections', 1e4, 'one Welch fit and one report row each')
+LOCAL_WORKERS = Limit('local worker processes', 2 * (os.cpu_count() or 1),
+                      'twice the CPUs here: each a Python process of ~150 MB')
 INPUT_BYTES = Limit('bytes of input', 1e9,
                     'read whole into memory: about 5e7 samples, several GB while parsed')
 LIVE_SECONDS = Limit('seconds of live run', 86400.0,
@@ -56,7 +59,7 @@ LIVE_SECONDS = Limit('seconds of live run', 86400.0,
 
 #: Every limit, in the order README lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
-          SECTIONS, INPUT_BYTES, LIVE_SECONDS)
+          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, LIVE_SECONDS)
 
 #: The type of a subcommand's demand function.
 Demands = Callable[[argparse.Namespace], Iterable[Demand]]
