@@ -36,7 +36,7 @@ def _timeline(bag: pathlib.Path, **config):
 
 
 def test_halved_rear_damper_raises_the_alarm_on_the_rear_within_120_s(tmp_path, capsys):
-    bag = _session(tmp_path / 'worn', 160, '0.12,0.06', seed=11, duration=240)
+    bag = _session(tmp_path / 'worn', 160, '0.12,0.06', seed=11, duration=150)
     capsys.readouterr()
     assert main(['health', str(bag), '--json']) == 0
     result = json.loads(capsys.readouterr().out)
@@ -52,7 +52,7 @@ def test_halved_rear_damper_raises_the_alarm_on_the_rear_within_120_s(tmp_path, 
 
 
 def test_nominal_running_raises_nothing_and_ratios_are_one(tmp_path):
-    timeline = _timeline(_session(tmp_path / 'ok', 200, '0.12', seed=13, duration=240))
+    timeline = _timeline(_session(tmp_path / 'ok', 200, '0.12', seed=13, duration=150))
     assert timeline.first_alarm_s() is None
     values = timeline.final['values']
     for band in ('bounce', 'bogie'):

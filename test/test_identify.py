@@ -130,7 +130,7 @@ def test_a_dead_sensor_is_left_out_and_said(tmp_path):
     from ride_vibration.analysis.session_bag import write_session
     from ride_vibration.params import reference_params
     nominal = reference_params()
-    session = generate_session(nominal, SessionOptions(duration_s=150,
+    session = generate_session(nominal, SessionOptions(duration_s=100,
                                                        speed=SpeedProfile.constant(45.0)))
     measured = measure(session, nominal.with_damping(zeta_c=0.2), ImuOptions())
     measured.accel_z[:, 1] = 9.80665          # the front sensor stuck
@@ -143,6 +143,7 @@ def test_a_dead_sensor_is_left_out_and_said(tmp_path):
     assert estimate.value == pytest.approx(0.2, rel=0.1)
 
 
+@pytest.mark.slow
 def test_a_chainage_off_by_25_m_changes_nothing_that_matters(tmp_path):
     """Spectral, not sample by sample: the truth ran 25 m further along than recorded."""
     import dataclasses

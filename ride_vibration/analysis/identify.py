@@ -58,6 +58,8 @@ PER_BOGIE_TOLERANCE = 0.25
 DETERMINED_TOLERANCE = 0.5
 LEVELS = ('zeta_c', 'zeta_b')
 ZETA_LOG_RANGE = (math.log(1e-4), math.log(5.0))
+#: A point whose median band power is below this share of the loudest point's is not read.
+DEAD_SENSOR = 1e-12
 SIDES = ('front', 'rear')
 METHOD = ('log-PSD fit of the measured accelerations to the coupled model driven by the '
           'recorded axle inputs (jointly estimated track level and sensor noise), '
@@ -243,7 +245,11 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
         raise RideVibrationError(f'{reader.path}: fewer than two segments with the recorded '
                                  'profile under every axle')
     Y, U = Y[whole][:, band], U[whole][:, band]
-    alive = [j for j in range(len(points)) if np.all(np.abs(Y[:, :, j]) > 0)]
+    # A stuck sensor leaves only rounding: far below the others (and zero bins would break
+    # the log fit).
+    level = np.median(np.abs(Y) ** 2, axis=(0, 1))
+    alive = [j for j in range(len(points))
+             if level[j] > DEAD_SENSOR * level.max() and np.all(np.abs(Y[:, :, j]) > 0)]
     if len(alive) < len(points):
         dead = [p for j, p in enumerate(points) if j not in alive]
         if not alive:
