@@ -17,7 +17,9 @@ returns a small result (summary row and section table).
   ``distributed.scheduler.allowed-failures`` deaths per task, then the task fails with
   KilledWorker, one failed row). The report counts the tasks that were re-run from the
   scheduler's own record (``TaskState.suspicious``: how many worker deaths a task was part
-  of), read through ``Client.run_on_scheduler`` while this run still holds the futures.
+  of), read through ``Client.run_on_scheduler`` while this run still holds the futures
+  (every few seconds; finished ones are then let go, so the workers do not keep a whole
+  fleet's results).
 - The dashboard address is printed when the scheduler has one (it needs ``bokeh``: without
   it the run says there is no dashboard).
 """
@@ -42,8 +44,10 @@ from ride_vibration.errors import RideVibrationError
 #: Seconds to reach a scheduler, and to wait for its workers.
 CONNECT_TIMEOUT_S = 10.0
 WORKERS_TIMEOUT_S = 60.0
-#: Least seconds between two reads of the retry counts while the run goes on.
+#: Least seconds between two reads of the retry counts while the run goes on, and the most
+#: finished tasks held (their results on the workers) before one.
 _RETRY_POLL_S = 2.0
+_RELEASE_BATCH = 256
 
 
 class RetryCountError(RideVibrationError):
@@ -96,36 +100,45 @@ def run_fleet(paths: list[str], options: FleetOptions, scheduler: str | None = N
             started(cluster)
         run_id = uuid.uuid4().hex[:12]
         keys = [f'ride-vibration-fleet-{run_id}-{i}' for i in range(len(paths))]
-        futures = [client.submit(analyze_fleet_bag, i, path, options, key=key, pure=False)
-                   for i, (key, path) in enumerate(zip(keys, paths))]
+        futures = {key: client.submit(analyze_fleet_bag, i, path, options, key=key, pure=False)
+                   for i, (key, path) in enumerate(zip(keys, paths))}
         index = {key: i for i, key in enumerate(keys)}
         done: dict[int, BagResult] = {}
         retries: dict[int, int] = {}
+        finished: list[str] = []
         interrupted, polled, tasks_start = False, 0.0, time.perf_counter()
         retry_note: str | None = None
+
+        def poll() -> None:
+            """Read the retry counts of the tasks still held, then let the finished go."""
+            nonlocal retry_note
+            if retry_note is None:
+                try:
+                    retries.update(_retries(client, list(futures), index))
+                except RetryCountError as err:
+                    retry_note = f'retries not counted: {err}'
+            for key in finished:        # their results are in; the workers may drop them
+                futures.pop(key, None)
+            finished.clear()
+
         try:
-            for future in as_completed(futures):
+            for future in as_completed(list(futures.values())):
                 i = index[future.key]
                 done[i] = _result(future, i, paths[i])
+                finished.append(future.key)
                 now = time.perf_counter()
+                if now - polled >= _RETRY_POLL_S or len(finished) >= _RELEASE_BATCH:
+                    poll()
+                    polled = now
                 if progress:
-                    if retry_note is None and (now - polled >= _RETRY_POLL_S
-                                               or len(done) == len(paths)):
-                        try:
-                            retries, polled = _retries(client, keys), now
-                        except RetryCountError as err:
-                            retry_note = f'retries not counted: {err}'
                     progress(FleetProgress(len(done), len(paths),
                                            sum(1 for r in done.values() if not r.ok),
                                            len(retries), now - tasks_start))
         except KeyboardInterrupt:
             interrupted = True
-            client.cancel([f for f in futures if not f.done()])
-        try:
-            retries = _retries(client, keys)
-        except RetryCountError as err:
-            retry_note = f'retries not counted: {err}'
-        del futures
+            client.cancel([f for f in futures.values() if not f.done()])
+        poll()
+        futures.clear()
     return FleetRun([done[i] for i in sorted(done)], len(paths), interrupted, retries,
                     {**cluster, 'retry_note': retry_note}, startup, time.perf_counter() - begin)
 
@@ -139,7 +152,7 @@ def _result(future, i: int, path: str) -> BagResult:
         return BagResult(i, path, ok=False, error=text)
 
 
-def _retries(client: Client, keys: list[str]) -> dict[int, int]:
+def _retries(client: Client, keys: list[str], index: dict[str, int]) -> dict[int, int]:
     """Return {bag index: worker deaths its task was part of} for the re-run tasks."""
     def suspicious(dask_scheduler, keys):  # defined here: pickled by value, for any scheduler
         tasks = dask_scheduler.tasks
@@ -149,8 +162,7 @@ def _retries(client: Client, keys: list[str]) -> dict[int, int]:
         counts = client.run_on_scheduler(suspicious, keys=keys)
     except Exception as err:  # noqa: BLE001 (e.g. a scheduler that refuses pickled functions)
         raise RetryCountError(' '.join(f'{type(err).__name__}: {err}'.split())) from None
-    position = {key: i for i, key in enumerate(keys)}
-    return {position[key]: int(n) for key, n in counts.items()}
+    return {index[key]: int(n) for key, n in counts.items()}
 
 
 @contextlib.contextmanager
