@@ -36,6 +36,7 @@ import time
 import uuid
 from typing import Callable, Iterator
 
+import dask
 from distributed import Client, LocalCluster, as_completed
 
 from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions, analyze_fleet_bag
@@ -48,6 +49,12 @@ WORKERS_TIMEOUT_S = 60.0
 #: finished tasks held (their results on the workers) before one.
 _RETRY_POLL_S = 2.0
 _RELEASE_BATCH = 256
+#: The environment Dask gives its worker processes, less MALLOC_TRIM_THRESHOLD_: fixing
+#: glibc's trim threshold also fixes its mmap threshold, so every large numpy temporary is
+#: mapped and faulted in afresh (+15 % CPU per bag measured here); a worker's memory is
+#: bounded by one bag anyway. One BLAS/OpenMP thread per process, as Dask sets.
+_LOCAL_WORKER_ENVIRON = {'distributed.nanny.pre-spawn-environ': {
+    'OMP_NUM_THREADS': 1, 'MKL_NUM_THREADS': 1, 'OPENBLAS_NUM_THREADS': 1}}
 
 
 class RetryCountError(RideVibrationError):
@@ -170,7 +177,7 @@ def _connect(scheduler: str | None, workers: int | None) -> Iterator[tuple[Clien
     """Yield a client with its workers up and a description of the cluster; close on exit."""
     if scheduler is None:
         n = workers or os.cpu_count() or 1
-        with _sigint_ignored_by_children():
+        with _sigint_ignored_by_children(), dask.config.set(_LOCAL_WORKER_ENVIRON):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=':0',   # a free port, never 8787's
                                    silence_logs=logging.ERROR)
