@@ -57,6 +57,8 @@ MAX_PENDING_PROFILE = 20000
 #: one buffer update per few ticks instead of one per tick (each copies the stored span).
 PROFILE_FLUSH_NS = NS // 10
 PROFILE_FLUSH_REACH_S = 0.5
+#: Output samples queued for the comfort monitors before they are updated (0.1 s at 200 Hz).
+COMFORT_BATCH = 20
 #: Bytes per stored profile sample (chainage and η, float64).
 PROFILE_SAMPLE_BYTES = 16
 _PROFILE_EVENTS = {'non_finite': Event.PROFILE_NON_FINITE, 'absurd': Event.PROFILE_ABSURD,
@@ -201,8 +203,34 @@ class Pipeline:
         self._last_output_ns: int | None = None
         self.lag_ns: int | None = None
         self._lags: list[int] = []
-        self.comfort = ({point: self._comfort_factory() for point in POINTS}
-                        if self._comfort_factory else {})
+        self._monitors = ({point: self._comfort_factory() for point in POINTS}
+                          if self._comfort_factory else {})
+        self._comfort_queue: list[Block] = []
+        self._comfort_queued = 0
+
+    @property
+    def comfort(self) -> dict[str, object]:
+        """Return the comfort monitor of each point, fed with every output sample so far."""
+        self._feed_comfort()
+        return self._monitors
+
+    def _feed_comfort(self) -> None:
+        """
+        Give the queued output samples to the comfort monitors, in one update a point.
+
+        A monitor update costs tens of µs whatever its length; the node makes one per
+        COMFORT_BATCH samples instead of one per tick (the result is the same: the monitors
+        take blocks of any size, comfort/monitor.py).
+        """
+        if not self._comfort_queue:
+            return
+        queue, self._comfort_queue, self._comfort_queued = self._comfort_queue, [], 0
+        accel = np.concatenate([block.accel for block in queue])
+        covered = np.concatenate([block.covered for block in queue])
+        for i, point in enumerate(POINTS):
+            monitor = self._monitors.get(point)
+            if monitor is not None:
+                monitor.update(accel[:, i], covered)
 
     @property
     def stepper(self) -> StreamingStepper:
@@ -436,10 +464,11 @@ class Pipeline:
         stamps = np.asarray(self._step_time(k[pick]), dtype=np.int64)
         block = Block(stamps=stamps, accel=y[pick], covered=all_covered[pick],
                       chainage=s[pick])
-        for i, point in enumerate(POINTS):
-            monitor = self.comfort.get(point)
-            if monitor is not None:
-                monitor.update(block.accel[:, i], block.covered)
+        if self._monitors:
+            self._comfort_queue.append(block)
+            self._comfort_queued += stamps.size
+            if self._comfort_queued >= COMFORT_BATCH:
+                self._feed_comfort()
         self.counts['outputs'] += int(stamps.size)
         self._last_output_ns = int(stamps[-1])
         self._buffer.discard_before(float(s[-1]) + self._rear - KEEP_BEHIND_M)

@@ -40,7 +40,8 @@ from ride_vibration.processes import (python_module, requested_domain, ros_domai
 
 SPEED = 200.0 / 3.6
 PROFILE_RATE_HZ = 500.0
-TARGETS = {'node_cpu_percent': 25.0, 'lag_p99_ms': 20.0, 'inputs_dropped': 0}
+#: Issue 11's targets (this 2-core shared machine: compare with a peer run beside it).
+TARGETS = {'node_cpu_percent': 15.0, 'lag_p99_ms': 10.0, 'inputs_dropped': 0}
 
 
 def cpu_seconds(pid: int) -> float:
