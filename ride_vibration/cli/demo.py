@@ -49,8 +49,8 @@ CHILDREN = (topics.NODE_NAME, topics.SIM_NODE_NAME, 'record')
 STOP_TIMEOUT_S = {topics.NODE_NAME: 10.0, topics.SIM_NODE_NAME: 10.0, 'record': 20.0}
 BAG_NAME = 'session_bag'
 ANALYSIS_NAME = 'analysis'
-COLUMNS = ('time_s', 'point', 'Cc_z', 'N_MV_z', 'N_MV_z_partial', 'Sperling_Wz',
-           'rms_weighted', 'en12299_class', 'warming_up', 'covered_fraction')
+#: comfort.csv: time, point, then every ride_comfort key of the contract.
+COLUMNS = ('time_s', 'point', *(key for _, key in topics.COMFORT_FIELDS))
 
 
 def add_parser(subparsers) -> None:
