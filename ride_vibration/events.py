@@ -64,10 +64,19 @@ class Event(enum.StrEnum):
                   'fix_reanchor_max from the estimate)')
     FIX_REANCHORED = ('fix_reanchored', 'position fix far from the estimate: chainage '
                       're-anchored, model restarted from rest')
+    IMU_NON_FINITE = 'imu_rejected_non_finite', 'IMU samples rejected (non-finite)'
+    IMU_SATURATED = ('imu_rejected_saturated', 'IMU samples rejected (saturated: at or beyond '
+                     'imu_saturation)')
+    IMU_DUPLICATE_STAMP = 'imu_rejected_duplicate_stamp', 'IMU samples rejected (duplicate_stamp)'
+    IMU_OUT_OF_ORDER = 'imu_rejected_out_of_order', 'IMU samples rejected (stamped back)'
+    IMU_RATE = ('imu_rejected_rate', 'IMU samples rejected (rate outside 100-2000 Hz)')
+    IMU_MALFORMED = 'imu_rejected_malformed', 'IMU message rejected (truncated)'
+    IMU_SHED = ('imu_rejected_shed', 'IMU samples shed: more than the node takes per tick')
+    IMU_GAP = 'imu_gap', 'IMU gap: resampling restarted after it'
 
     @property
     def source(self) -> str:
-        """Return the input or part it concerns: speed, profile, steps, clock or fix."""
+        """Return the input or part it concerns: speed, profile, steps, clock, fix or imu."""
         return self.value.split('_', 1)[0]
 
     @property
@@ -81,6 +90,7 @@ class Event(enum.StrEnum):
 SPEED_REJECTIONS = tuple(e for e in Event if e.source == 'speed' and e.reason)
 PROFILE_REJECTIONS = tuple(e for e in Event if e.source == 'profile' and e.reason)
 FIX_REJECTIONS = tuple(e for e in Event if e.source == 'fix' and e.reason)
+IMU_REJECTIONS = tuple(e for e in Event if e.source == 'imu' and e.reason)
 
 
 @dataclasses.dataclass(frozen=True)

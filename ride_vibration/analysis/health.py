@@ -274,6 +274,11 @@ class SuspensionHealth:
         return {'zeta_c_front_eff': float(zc[0]), 'zeta_c_rear_eff': float(zc[1]),
                 'zeta_b_eff': zb}
 
+    def adopt_estimate(self, estimate: dict[str, float]) -> None:
+        """Take an :meth:`effective_damping` computed elsewhere (the node's worker thread)."""
+        self._estimate = dict(estimate)
+        self._estimated_at = self.observed_s
+
     def status(self) -> tuple[int, str, dict]:
         """Return (level, message, values) of the ``suspension_health`` status."""
         cfg = self.config

@@ -1,0 +1,407 @@
+"""
+Measured carbody accelerations in the node, ROS-free: checks, resampling, comfort, health.
+
+Each ``carbody/imu/<point>`` (sensor_msgs/Imu, vertical = ``linear_acceleration.z``, z up)
+reaches :class:`MeasuredInputs` as (stamp ns, value) arrays. A sample is rejected, and counted
+as an :class:`~ride_vibration.events.Event`, when it is not finite, at or beyond the sensor's
+range (``saturation``: a clipped reading is no acceleration), or stamped at or before the
+last accepted one. Gravity (REP 145: an accelerometer reports +9.80665 m/s² up at rest) is
+removed unless the sensor already removes it. The rate is found from the first
+``RATE_SAMPLES`` intervals and must be 100-2000 Hz (issue 10).
+
+Resampling onto the model's output grid t_j = t0 + j/output_rate (the stamps of
+``carbody/accel/*``): an IMU faster than the grid is low-passed first by a causal Butterworth
+(``ANTI_ALIAS_ORDER``, corner ``ANTI_ALIAS_FRACTION`` of the output rate; over 40 dB down
+where it would fold below 80 Hz), its state kept across messages, then linearly interpolated
+at the grid stamps (jitter costs nothing at the comfort and suspension frequencies; the
+interpolation loses at most 1 - cos(π f / rate): < 0.2 % below 10.5 Hz, 2 % at 40 Hz
+from 500 Hz). The
+filter delays by a few ms, which neither the comfort indices nor the band energies of the
+health monitor see. A gap longer than ``GAP_INTERVALS`` intervals restarts the filter and
+leaves the grid stamps inside it without a value (counted, Event.IMU_GAP).
+
+Per measured point the same comfort monitor as the predicted one gives Cc_z, N_MV,z and Wz
+(``ride_comfort``, status ``ride comfort measured: <frame>``); predicted and measured samples
+of the same stamps feed :class:`~ride_vibration.analysis.health.SuspensionHealth`. A sensor
+that stays silent for ``SILENT_S`` is left out of the health monitor (which then restarts on
+the sensors that remain); one that never sent anything is absent from every output.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import math
+from typing import Callable
+
+import numpy as np
+import scipy.signal
+
+from ride_vibration import topics as tp
+from ride_vibration.analysis.health import (NOISE_BAND, STATUS_NAME, HealthConfig,
+                                            SuspensionHealth)
+from ride_vibration.analysis.measured import IMU_RATE_RANGE
+from ride_vibration.events import IMU_REJECTIONS, Event
+from ride_vibration.model.points import POINTS
+from ride_vibration.params import VehicleParams
+from ride_vibration.pipeline import NS, Block, Health, PipelineConfig
+
+#: Default range of the sensor: ±16 g, the largest range of common MEMS accelerometers, m/s².
+SATURATION = 16.0 * tp.GRAVITY
+#: Intervals that set a sensor's rate (their median).
+RATE_SAMPLES = 32
+#: Anti-alias low-pass: order and corner as a fraction of the output rate.
+ANTI_ALIAS_ORDER = 12
+ANTI_ALIAS_FRACTION = 0.4
+#: An IMU up to this much faster than the grid is interpolated without the low-pass.
+NO_FILTER_MARGIN = 1.01
+#: A silence longer than this many sample intervals is a gap (filter restarted).
+GAP_INTERVALS = 10
+#: A sensor silent for this long leaves the health monitor, s.
+SILENT_S = 2.0
+#: Predicted samples wait this long for the measured ones of their stamps, s.
+PAIR_WAIT_S = 1.0
+
+
+class StreamingResampler:
+    """
+    One sensor onto the output grid, message by message (anti-aliased, see the module).
+
+    ``push`` returns the grid indices j and values of the grid stamps the samples reached.
+    """
+
+    def __init__(self, rate_hz: float, output_rate: int, t0_ns: int) -> None:
+        """Design the low-pass for ``rate_hz`` (none if the IMU is not faster than the grid)."""
+        self.rate_hz, self.output_rate, self.t0_ns = float(rate_hz), int(output_rate), t0_ns
+        self._sos = (scipy.signal.butter(ANTI_ALIAS_ORDER, ANTI_ALIAS_FRACTION * output_rate,
+                                         fs=rate_hz, output='sos')
+                     if rate_hz > NO_FILTER_MARGIN * output_rate else None)
+        self._gap_ns = int(GAP_INTERVALS * NS / rate_hz)
+        self._zi: np.ndarray | None = None
+        self._last: tuple[int, float] | None = None
+        self._next_j = 0
+
+    def _filter(self, z: np.ndarray) -> np.ndarray:
+        if self._sos is None:
+            return z
+        if self._zi is None:  # start in the steady state of the first value (no transient)
+            self._zi = scipy.signal.sosfilt_zi(self._sos) * z[0]
+        y, self._zi = scipy.signal.sosfilt(self._sos, z, zi=self._zi)
+        return y
+
+    def push(self, stamps_ns: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Take samples (stamps increasing); return (grid j, values, whether a gap preceded)."""
+        gap = self._last is not None and int(stamps_ns[0]) - self._last[0] > self._gap_ns
+        if gap:
+            self._zi, self._last = None, None
+        y = self._filter(np.asarray(z, dtype=float))
+        t = np.asarray(stamps_ns, dtype=np.int64)
+        if self._last is not None:
+            t = np.concatenate(([self._last[0]], t))
+            y = np.concatenate(([self._last[1]], y))
+        self._last = (int(t[-1]), float(y[-1]))
+        out = self.output_rate
+        first = max(self._next_j, -((-(int(t[0]) - self.t0_ns) * out) // NS))
+        last = ((int(t[-1]) - self.t0_ns) * out) // NS
+        if last < first:
+            return np.zeros(0, np.int64), np.zeros(0), gap
+        j = np.arange(first, last + 1, dtype=np.int64)
+        grid = self.t0_ns + (j * NS) // out
+        inside = (grid >= t[0]) & (grid <= t[-1])
+        j, grid = j[inside], grid[inside]
+        if j.size:
+            self._next_j = int(j[-1]) + 1
+        values = np.interp((grid - t[0]).astype(float), (t - t[0]).astype(float), y)
+        return j, values, gap
+
+
+@dataclasses.dataclass(frozen=True)
+class MeasuredConfig:
+    """The measured inputs' settings: gravity, range (m/s²) and the health monitor's times."""
+
+    gravity_removed: bool = False
+    saturation: float = SATURATION
+    health: HealthConfig | None = None
+
+
+class _Sensor:
+    """One IMU: its checks, its rate, its resampler and its comfort monitor."""
+
+    def __init__(self, point: str, make_comfort: Callable[[], object]) -> None:
+        self.point = point
+        self.make_comfort = make_comfort
+        self.counts: dict[str, int] = {'received': 0, 'accepted': 0, 'gaps': 0}
+        self.counts.update({e.reason: 0 for e in IMU_REJECTIONS})
+        self.last_stamp: int | None = None
+        self.last_arrival: int | None = None
+        self.restart()
+
+    def restart(self) -> None:
+        self.rate_hz: float | None = None
+        self.resampler: StreamingResampler | None = None
+        self.held: list[tuple[np.ndarray, np.ndarray]] = []
+        self.comfort = self.make_comfort()
+        self.samples_out = 0
+
+
+class MeasuredInputs:
+    """
+    The IMUs beside the model: measured comfort per point, and the suspension health.
+
+    ``note(event, count, detail)`` is the pipeline's counter (Pipeline.note). Call
+    :meth:`offer` with each point's samples, :meth:`take_block` with each predicted block.
+    """
+
+    def __init__(self, params: VehicleParams, config: PipelineConfig,
+                 measured: MeasuredConfig, note: Callable[..., None],
+                 make_comfort: Callable[[], object] | None = None) -> None:
+        """Know the vehicle (for the health monitor) and the output grid's rate."""
+        self.params, self.config, self.measured, self._note = params, config, measured, note
+        self._make_comfort = make_comfort or config.comfort_monitor
+        rate = float(config.output_rate)
+        #: None when the output grid is too slow for the health monitor's noise band.
+        self.health_config: HealthConfig | None = None
+        if rate > 2 * NOISE_BAND[1]:
+            self.health_config = dataclasses.replace(measured.health or HealthConfig(),
+                                                     rate_hz=rate)
+            # The monitor never estimates inline: _maybe_estimate runs it beside the loop.
+            self._monitor_config = dataclasses.replace(self.health_config,
+                                                       estimate_period_s=math.inf)
+        self.sensors: dict[str, _Sensor] = {}
+        self._t0: int | None = None
+        self._executor: concurrent.futures.ThreadPoolExecutor | None = None
+        self._estimating: tuple[SuspensionHealth, concurrent.futures.Future] | None = None
+        self._restart_grid(None)
+
+    # -- grid -------------------------------------------------------------------------------
+    def _restart_grid(self, t0: int | None) -> None:
+        """Follow a new model start: resamplers, pairs, comfort and health start afresh."""
+        self._t0 = t0
+        for sensor in self.sensors.values():
+            sensor.restart()
+        cap = int(4 * PAIR_WAIT_S * self.config.output_rate) + 1
+        self._cap = cap
+        self._pred = np.full((cap, 5), np.nan)   # accel x3, speed, covered
+        self._meas = {point: np.full(cap, np.nan) for point in POINTS}
+        self._j_pred = -1                        # newest predicted grid index
+        self._j_pair = 0                         # next grid index to pair
+        self.health: SuspensionHealth | None = None
+        self._health_points: tuple[str, ...] = ()
+        self._estimate_at = 0.0
+        self._estimating = None
+
+    def follow(self, model_start_ns: int | None) -> None:
+        """Restart with the pipeline's model (a new t0: bag loop, clock jump, re-anchor)."""
+        if model_start_ns != self._t0:
+            self._restart_grid(model_start_ns)
+
+    # -- input ------------------------------------------------------------------------------
+    def offer(self, point: str, stamps_ns: np.ndarray, z: np.ndarray, now_ns: int) -> int:
+        """Check a point's samples (m/s², gravity included unless removed); return accepted."""
+        sensor = self.sensors.get(point)
+        if sensor is None:
+            sensor = self.sensors[point] = _Sensor(point, self._make_comfort)
+        stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
+        z = np.asarray(z, dtype=float)
+        n = stamps_ns.size
+        sensor.counts['received'] += n
+        if n == 0:
+            return 0
+        sensor.last_arrival = now_ns
+        bad = {Event.IMU_NON_FINITE: ~np.isfinite(z)}
+        with np.errstate(invalid='ignore'):
+            bad[Event.IMU_SATURATED] = ~bad[Event.IMU_NON_FINITE] & (
+                np.abs(z) >= self.measured.saturation)
+        ok = ~(bad[Event.IMU_NON_FINITE] | bad[Event.IMU_SATURATED])
+        # Stamps must increase: each must be later than every accepted one before it.
+        keep = np.zeros(n, bool)
+        order = np.zeros(n, np.int8)   # 1 duplicate, 2 back
+        last = sensor.last_stamp
+        for i in np.flatnonzero(ok):   # short loop: one message is a few samples
+            s = int(stamps_ns[i])
+            if last is not None and s <= last:
+                order[i] = 1 if s == last else 2
+            else:
+                keep[i], last = True, s
+        sensor.last_stamp = last
+        bad[Event.IMU_DUPLICATE_STAMP] = order == 1
+        bad[Event.IMU_OUT_OF_ORDER] = order == 2
+        for event, mask in bad.items():
+            count = int(np.count_nonzero(mask))
+            if count:
+                sensor.counts[event.reason] += count
+                first = int(np.flatnonzero(mask)[0])
+                self._note(event, count, f'{point}: {z[first]!r} m/s2 stamped '
+                                         f'{stamps_ns[first] / NS:.6f} s')
+        accepted = int(np.count_nonzero(keep))
+        sensor.counts['accepted'] += accepted
+        if accepted:
+            value = z[keep] - (0.0 if self.measured.gravity_removed else tp.GRAVITY)
+            self._take(sensor, stamps_ns[keep], value)
+        return accepted
+
+    def _take(self, sensor: _Sensor, stamps: np.ndarray, value: np.ndarray) -> None:
+        """Find the rate from the first samples, then resample onto the grid."""
+        if self._t0 is None:
+            return  # no grid before the model starts
+        if sensor.resampler is None:
+            sensor.held.append((stamps, value))
+            t = np.concatenate([s for s, _ in sensor.held])
+            if t.size <= RATE_SAMPLES:
+                return
+            rate = NS / float(np.median(np.diff(t)))
+            lo, hi = IMU_RATE_RANGE
+            if not lo * 0.99 <= rate <= hi * 1.01:
+                sensor.counts['rate'] += t.size
+                self._note(Event.IMU_RATE, t.size, f'{sensor.point} at {rate:.1f} Hz; '
+                           f'measured accelerations must be {lo:g}..{hi:g} Hz')
+                sensor.held = []
+                return
+            sensor.rate_hz = rate
+            sensor.resampler = StreamingResampler(rate, self.config.output_rate, self._t0)
+            stamps = t
+            value = np.concatenate([v for _, v in sensor.held])
+            sensor.held = []
+        j, values, gap = sensor.resampler.push(stamps, value)
+        if gap:
+            sensor.counts['gaps'] += 1
+            self._note(Event.IMU_GAP, 1, f'{sensor.point}: no sample for more than '
+                       f'{GAP_INTERVALS} intervals')
+        if j.size:
+            sensor.comfort.update(values, np.ones(j.size, bool))
+            sensor.samples_out += int(j.size)
+            self._store(self._meas[sensor.point], j, values)
+
+    def _store(self, ring: np.ndarray, j: np.ndarray, values: np.ndarray) -> None:
+        """Keep the values of grid indices not paired yet and within the ring's reach."""
+        keep = (j >= self._j_pair) & (j < self._j_pair + self._cap)
+        ring[j[keep] % self._cap] = values[keep]
+
+    # -- pairing and health ----------------------------------------------------------------
+    def take_block(self, block: Block | None, speed_mps: float | None, now_ns: int) -> None:
+        """Pair a predicted block with the measured samples of its stamps; feed the health."""
+        if self._t0 is None:
+            return
+        if block is not None and block.stamps.size:
+            j = ((block.stamps - self._t0) * self.config.output_rate + NS // 2) // NS
+            rows = np.column_stack([block.accel, np.full(j.size, speed_mps or 0.0),
+                                    block.covered.astype(float)])
+            self._store(self._pred, j, rows)
+            self._j_pred = max(self._j_pred, int(j[-1]))
+        self._pair(now_ns)
+
+    def _active_points(self, now_ns: int) -> tuple[str, ...]:
+        return tuple(p for p in POINTS if p in self.sensors
+                     and self.sensors[p].resampler is not None
+                     and self.sensors[p].last_arrival is not None
+                     and now_ns - self.sensors[p].last_arrival < SILENT_S * NS)
+
+    def _pair(self, now_ns: int) -> None:
+        points = self._active_points(now_ns)
+        if self.health_config is None:
+            points = ()
+        if points != self._health_points:
+            self._health_points = points
+            self.health = (SuspensionHealth(self.params, points, self._monitor_config)
+                           if points else None)
+        if self._j_pred < self._j_pair:
+            return
+        if not points or self._j_pred - self._j_pair >= self._cap - 1:
+            # Nothing to pair with, or the pairing fell a ring behind: start after the newest.
+            self._pred[:] = np.nan
+            for ring in self._meas.values():
+                ring[:] = np.nan
+            self._j_pair = self._j_pred + 1
+            return
+        span = np.arange(self._j_pair, self._j_pred + 1, dtype=np.int64)
+        idx = span % self._cap
+        pred = self._pred[idx]
+        meas = np.column_stack([self._meas[p][idx] for p in points])
+        complete = np.isfinite(meas).all(axis=1)
+        wait = int(PAIR_WAIT_S * self.config.output_rate)
+        # Pair up to the first incomplete row that may still complete; older ones are lost.
+        stale = span < self._j_pred - wait
+        stop = np.flatnonzero(~complete & ~stale)
+        end = int(stop[0]) if stop.size else span.size
+        take = complete[:end]
+        if take.any():
+            self.health.update(pred[:end][take, :3], meas[:end][take], pred[:end][take, 3],
+                               pred[:end][take, 4] > 0.5)
+        self._pred[idx[:end]] = np.nan
+        for p in POINTS:
+            self._meas[p][idx[:end]] = np.nan
+        self._j_pair += end
+        self._maybe_estimate()
+
+    def _maybe_estimate(self) -> None:
+        """Estimate the effective damping beside the node's loop (it takes ~1 s)."""
+        health, cfg = self.health, self.health_config
+        if health is None or health.observed_s < cfg.min_observation_s:
+            return
+        if self._estimating is not None and self._estimating[1].done():
+            monitor, future = self._estimating
+            self._estimating = None
+            if future.exception() is None and monitor is health:
+                health.adopt_estimate(future.result())
+        if self._estimating is None and health.observed_s - self._estimate_at >= \
+                cfg.estimate_period_s:
+            if self._executor is None:
+                self._executor = concurrent.futures.ThreadPoolExecutor(
+                    1, thread_name_prefix='suspension_health')
+            self._estimate_at = health.observed_s
+            self._estimating = (health, self._executor.submit(health.effective_damping))
+
+    def close(self) -> None:
+        """Stop the estimation thread (without waiting for a running estimate)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+
+    # -- status -----------------------------------------------------------------------------
+    def comfort_points(self) -> list[tuple[str, object]]:
+        """Return (point, comfort monitor) of each sensor with resampled samples."""
+        return [(p, self.sensors[p].comfort) for p in POINTS
+                if p in self.sensors and self.sensors[p].samples_out]
+
+    def statuses(self, now_ns: int) -> list[Health]:
+        """Return the ``measured inputs`` and ``suspension_health`` statuses (none: no IMU)."""
+        if not self.sensors:
+            return []
+        values: dict[str, object] = {}
+        parts, level = [], tp.OK
+        for point in POINTS:
+            sensor = self.sensors.get(point)
+            if sensor is None:
+                continue
+            for key, count in sensor.counts.items():
+                name = key if key in ('received', 'accepted', 'gaps') else f'rejected_{key}'
+                values[f'{point}_{name}'] = count
+            values[f'{point}_rate_hz'] = sensor.rate_hz if sensor.rate_hz else float('nan')
+            rejected = sum(sensor.counts[e.reason] for e in IMU_REJECTIONS)
+            silent = sensor.last_arrival is None or now_ns - sensor.last_arrival >= \
+                SILENT_S * NS
+            text = (f'{point} silent' if silent else
+                    f'{point} {sensor.rate_hz:.0f} Hz' if sensor.rate_hz else
+                    f'{point} finding its rate')
+            if rejected:
+                text += f' ({rejected} rejected)'
+                level = max(level, tp.WARN)
+            if silent:
+                level = max(level, tp.WARN)
+            parts.append(text)
+        values['gravity_removed_by_sensor'] = self.measured.gravity_removed
+        values['saturation_mps2'] = self.measured.saturation
+        statuses = [Health('measured inputs', level, '; '.join(parts), values)]
+        statuses.append(self._health_status())
+        return statuses
+
+    def _health_status(self) -> Health:
+        if self.health_config is None:
+            return Health(STATUS_NAME, tp.OK, f'off: output_rate {self.config.output_rate} Hz '
+                          f'is at or below {2 * NOISE_BAND[1]:g} Hz (the noise band)',
+                          {'warming_up': True})
+        if self.health is None:
+            return Health(STATUS_NAME, tp.OK, 'no measured acceleration on the output grid '
+                          'yet (model not started or IMU silent)', {'warming_up': True})
+        level, message, values = self.health.status()
+        values = {'points': ','.join(self._health_points), **values}
+        return Health(STATUS_NAME, level, message, values)
