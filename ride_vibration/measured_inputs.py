@@ -363,7 +363,7 @@ class MeasuredInputs:
                 if p in self.sensors and self.sensors[p].samples_out]
 
     def statuses(self, now_ns: int) -> list[Health]:
-        """Return the ``measured inputs`` and ``suspension_health`` statuses (none: no IMU)."""
+        """Return the ``measured inputs`` and ``suspension_health`` status; none without IMUs."""
         if not self.sensors:
             return []
         values: dict[str, object] = {}

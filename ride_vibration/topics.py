@@ -53,19 +53,23 @@ CHAINAGE = '/chainage'
 POSITION_FIX = '/position_fix'
 RIDE_COMFORT = '/ride_comfort'
 DIAGNOSTICS = '/diagnostics'
+#: The node's suspension_health status alone (also on /diagnostics), issue 10.
+SUSPENSION_HEALTH = '/suspension_health'
 CLOCK = '/clock'
 #: Topics that stay absolute under a namespace (ROS conventions).
 GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)
 #: The node's inputs and outputs (what ``record`` records by default, with /clock).
-NODE_INPUTS = (SPEED, PROFILE_SAMPLES, PROFILE_SEGMENTS, POSITION_FIX)
-NODE_OUTPUTS = (*ACCEL.values(), UNCOVERED, CHAINAGE, RIDE_COMFORT, DIAGNOSTICS)
+NODE_INPUTS = (SPEED, PROFILE_SAMPLES, PROFILE_SEGMENTS, POSITION_FIX, *IMU.values())
+NODE_OUTPUTS = (*ACCEL.values(), UNCOVERED, CHAINAGE, RIDE_COMFORT, DIAGNOSTICS,
+                SUSPENSION_HEALTH)
 
 #: topic -> message type, every topic of a session.
 TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD_TYPE,
          **{topic: ACCEL_TYPE for topic in ACCEL.values()},
          **{topic: IMU_TYPE for topic in IMU.values()},
          UNCOVERED: POINT_TYPE, CHAINAGE: POINT_TYPE, POSITION_FIX: POINT_TYPE,
-         RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE}
+         RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE,
+         SUSPENSION_HEALTH: DIAGNOSTIC_TYPE}
 
 #: Frame ids (ros/conversions.py): speed, profile, and the AccelStamped of each point.
 SPEED_FRAME = 'base_link'
@@ -81,11 +85,13 @@ STATUS_QOS = QosProfile(depth=10)
 SUBSCRIPTION_QOS = {SPEED: QosProfile(depth=100, reliability='best_effort'),
                     PROFILE_SAMPLES: QosProfile(depth=5000, reliability='best_effort'),
                     PROFILE_SEGMENTS: QosProfile(depth=50, reliability='best_effort'),
-                    POSITION_FIX: QosProfile(depth=10, reliability='best_effort')}
+                    POSITION_FIX: QosProfile(depth=10, reliability='best_effort'),
+                    **{topic: QosProfile(depth=1000, reliability='best_effort')
+                       for topic in IMU.values()}}
 #: QoS the node's publishers offer.
 PUBLISHER_QOS = {**{topic: ACCEL_QOS for topic in ACCEL.values()}, UNCOVERED: ACCEL_QOS,
                  CHAINAGE: QosProfile(depth=50), RIDE_COMFORT: STATUS_QOS,
-                 DIAGNOSTICS: STATUS_QOS}
+                 DIAGNOSTICS: STATUS_QOS, SUSPENSION_HEALTH: STATUS_QOS}
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -155,6 +161,15 @@ def status(name: str, level: int, message: str, values: dict, hardware_id: str) 
 def comfort_status_name(frame: str) -> str:
     """Return the name of the ride_comfort status of the point with this frame_id."""
     return f'ride comfort: {frame}'
+
+
+def measured_comfort_status_name(frame: str) -> str:
+    """
+    Return the name of the ride_comfort status measured at the point with this frame_id.
+
+    Beside the predicted ``ride comfort: <frame>`` (unchanged), from that point's IMU.
+    """
+    return f'ride comfort measured: {frame}'
 
 
 def comfort_content(snapshot: object) -> tuple[int, str, dict]:

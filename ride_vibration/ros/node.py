@@ -6,7 +6,10 @@ Subscribes ``speed`` (geometry_msgs/TwistStamped), ``track/vertical_irregularity
 ``position_fix`` (geometry_msgs/PointStamped); publishes ``carbody/accel/{center,front,rear}``
 (geometry_msgs/AccelStamped, frames ``carbody_center``, ``carbody_front``, ``carbody_rear``),
 ``chainage`` (geometry_msgs/PointStamped), ``ride_comfort`` and ``/diagnostics``
-(diagnostic_msgs/DiagnosticArray). A steady timer ticks at ``tick_rate`` and advances the
+(diagnostic_msgs/DiagnosticArray). Optional measured inputs
+``carbody/imu/{center,front,rear}`` (sensor_msgs/Imu) add measured comfort on ``ride_comfort``
+and the ``suspension_health`` status (also alone on ``suspension_health``):
+:mod:`ride_vibration.measured_inputs`. A steady timer ticks at ``tick_rate`` and advances the
 model by exactly as many steps as the node's clock (``use_sim_time`` works) has moved; all the
 numbers are computed by :mod:`ride_vibration.pipeline` and the core.
 """
@@ -29,11 +32,13 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import PointCloud2
+from sensor_msgs.msg import Imu, PointCloud2
 
 from ride_vibration import topics
+from ride_vibration.analysis.health import HealthConfig
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, RateLimitedLog
+from ride_vibration.measured_inputs import SATURATION, MeasuredConfig, MeasuredInputs
 from ride_vibration.model.statespace import POINTS
 from ride_vibration.params import load_params
 from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
@@ -47,7 +52,7 @@ WARN_PERIOD_S = 5.0
 #: Most messages taken from each input's queue per tick (the middleware's history keeps the
 #: newest beyond it; what it overwrote is counted from the publisher's sequence numbers).
 MAX_TAKE = {topics.SPEED: 200, topics.PROFILE_SAMPLES: 1000, topics.PROFILE_SEGMENTS: 20,
-            topics.POSITION_FIX: 20}
+            topics.POSITION_FIX: 20, **{topic: 200 for topic in topics.IMU.values()}}
 #: Most profile samples (of clouds) taken per tick: one buffer update of this many per tick.
 MAX_CLOUD_SAMPLES = 50000
 #: Rate at which the node serves its parameter services between ticks, Hz.
@@ -126,6 +131,20 @@ PARAMETERS = {
                                  'stale', 0.01, 3600.0, unit='s')),
     'hardware_id': ('', _text('hardware id of the /diagnostics statuses; empty: carbody, '
                               'prefixed by the namespace (coach7/carbody under /coach7)')),
+    'imu_gravity_removed': (False, _text('true: carbody/imu/* already remove gravity; false '
+                                         '(REP 145): 9.80665 m/s^2 is removed from them')),
+    'imu_saturation': (SATURATION, _float('IMU readings at or beyond this magnitude are '
+                                          'clipped and rejected (default +-16 g)', 1.0, 1e4,
+                                          unit='m/s^2')),
+    'health_min_observation': (HealthConfig.min_observation_s, _float(
+        'suspension_health raises nothing before this much accepted running', 10.0, 3600.0,
+        unit='s')),
+    'health_window': (HealthConfig.window_s, _float(
+        'suspension_health compares band energies over this much running', 10.0, 3600.0,
+        unit='s')),
+    'health_hold': (HealthConfig.hold_s, _float(
+        'suspension_health evidence must hold this long to raise or clear a level',
+        0.0, 600.0, unit='s')),
 }
 DAMPING_RANGE = (0.0, 2.0)
 
@@ -234,6 +253,8 @@ class RideVibrationNode(Node):
         params = self._declare_parameters()
         self.config = self._config()
         self.pipeline = Pipeline(params, self.config, comfort_factory(self.config))
+        self.measured = MeasuredInputs(params, self.config, self._measured_config(),
+                                       self.pipeline.note)
         self._log = RateLimitedLog(self.get_logger().warning, WARN_PERIOD_S)
         self._hardware_id = self._param('hardware_id') or topics.hardware_id(
             self.get_namespace())
@@ -269,6 +290,14 @@ class RideVibrationNode(Node):
         names = [name for name in PipelineConfig.__dataclass_fields__ if self.has_parameter(name)]
         return PipelineConfig(**{name: self._param(name) for name in names})
 
+    def _measured_config(self) -> MeasuredConfig:
+        """Return the IMUs' settings and the health monitor's times from the parameters."""
+        health = HealthConfig(window_s=self._param('health_window'),
+                              min_observation_s=self._param('health_min_observation'),
+                              hold_s=self._param('health_hold'))
+        return MeasuredConfig(gravity_removed=bool(self._param('imu_gravity_removed')),
+                              saturation=self._param('imu_saturation'), health=health)
+
     def _create_outputs(self) -> None:
         """Create the publishers of the contract (topics.PUBLISHER_QOS)."""
         events = PublisherEventCallbacks(use_default_callbacks=False)
@@ -285,6 +314,7 @@ class RideVibrationNode(Node):
         self._chainage_pub = publisher(PointStamped, topics.CHAINAGE)
         self._comfort_pub = publisher(DiagnosticArray, topics.RIDE_COMFORT)
         self._diag_pub = publisher(DiagnosticArray, topics.DIAGNOSTICS)
+        self._health_pub = publisher(DiagnosticArray, topics.SUSPENSION_HEALTH)
 
     def _create_inputs(self) -> None:
         """Create the polled subscriptions of the contract (topics.SUBSCRIPTION_QOS)."""
@@ -295,6 +325,7 @@ class RideVibrationNode(Node):
         self._point_in = polled(PointStamped, topics.PROFILE_SAMPLES, raw=True)
         self._cloud_in = polled(PointCloud2, topics.PROFILE_SEGMENTS)
         self._fix_in = polled(PointStamped, topics.POSITION_FIX)
+        self._imu_in = {point: polled(Imu, topics.IMU[point]) for point in POINTS}
 
     def _create_timer(self) -> None:
         """
@@ -336,6 +367,7 @@ class RideVibrationNode(Node):
         except ExternalShutdownException:
             pass
         finally:
+            self.measured.close()
             executor.remove_node(self)
             executor.shutdown(timeout_sec=0.0)
 
@@ -400,6 +432,17 @@ class RideVibrationNode(Node):
                 continue
             budget -= chainage.size
             pipeline.offer_profile(chainage, eta, now)
+        self._take_imus(now)
+
+    def _take_imus(self, now: int) -> None:
+        """Take the measured accelerations (linear_acceleration.z) of each IMU."""
+        for point, polled in self._imu_in.items():
+            msgs, lost = polled.take()
+            self.pipeline.shed(Event.IMU_SHED, lost)
+            if msgs:
+                stamps = [conv.stamp_to_ns(msg.header.stamp) for msg in msgs]
+                values = [msg.linear_acceleration.z for msg in msgs]
+                self.measured.offer(point, np.array(stamps, np.int64), np.array(values), now)
 
     # -- model ------------------------------------------------------------------------------
     def _tick(self) -> None:
@@ -410,6 +453,8 @@ class RideVibrationNode(Node):
         if block is not None:
             self._publish_block(block)
             self.pipeline.note_lag(self._now())
+        self.measured.follow(self.pipeline.model_start_ns)
+        self.measured.take_block(block, self.pipeline.speed, now)
         for notice in self.pipeline.take_notices():
             self._log.report(notice)
         if steady >= self._comfort_due:
@@ -472,6 +517,10 @@ class RideVibrationNode(Node):
         for point, frame in zip(POINTS, self._frames):
             monitor = self.pipeline.comfort.get(point)
             msg.status.append(comfort_status(frame, monitor, self.pipeline.started))
+        for point, monitor in self.measured.comfort_points():
+            msg.status.append(conv.diagnostic_status(
+                topics.measured_comfort_status_name(topics.FRAMES[point]),
+                *topics.comfort_content(monitor.snapshot()), topics.IMU_FRAMES[point]))
         self._comfort_pub.publish(msg)
 
     def _publish_diagnostics(self) -> None:
@@ -479,11 +528,15 @@ class RideVibrationNode(Node):
         msg = DiagnosticArray()
         msg.header.stamp = conv.ns_to_stamp(now)
         name = self.get_fully_qualified_name()
-        for health in self.pipeline.health(now):
+        for health in [*self.pipeline.health(now), *self.measured.statuses(now)]:
             msg.status.append(conv.diagnostic_status(
                 topics.node_status_name(name, health.name), health.level, health.message,
                 health.values, hardware_id=self._hardware_id))
         self._diag_pub.publish(msg)
+        own = [s for s in msg.status if s.name.endswith(': suspension_health')]
+        if own:
+            alone = DiagnosticArray(header=msg.header, status=own)
+            self._health_pub.publish(alone)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -8,7 +8,9 @@ geometry_msgs/PointStamped) or segments (``track/vertical_profile``, sensor_msgs
 with FLOAT64 x and z). Chainage uses the node's origin: at the start the carbody centre is at
 ``chainage_origin`` and the first segment already covers from behind the rear axle. With
 ``track_file`` the profile is a surveyed line instead (``track_server`` serves one for a real
-train, following the node's chainage).
+train, following the node's chainage). With ``imu_rate`` > 0 it also publishes the carbody
+IMUs ``carbody/imu/*`` (sensor_msgs/Imu) of a true vehicle (``true_zeta_*``: a worn damper),
+with noise, bias and gravity: :mod:`ride_vibration.live_imu`.
 """
 
 from __future__ import annotations
@@ -18,12 +20,15 @@ from typing import Sequence
 
 import numpy as np
 from geometry_msgs.msg import PointStamped, TwistStamped
+from sensor_msgs.msg import Imu
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from ride_vibration import topics
+from ride_vibration.analysis.measured import IMU_BIAS, IMU_NOISE, ImuOptions
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.live_imu import LiveImu, true_vehicle
 from ride_vibration.params import load_params
 from ride_vibration.ros import conversions as conv
 from ride_vibration.ros import print_json_line, run_node
@@ -96,6 +101,21 @@ PARAMETERS = {
     'wait_for_subscriber': (True, ParameterDescriptor(
         description='start the run only once speed and the profile topic have a subscriber',
         read_only=True)),
+    'imu_rate': (0, ParameterDescriptor(
+        description='carbody/imu/* rate [Hz], dividing 1000 (100..1000); 0: no IMUs',
+        read_only=True, integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)])),
+    'imu_points': ('center,front,rear', ParameterDescriptor(
+        description='comma-separated points with an IMU', read_only=True)),
+    'imu_noise': (IMU_NOISE, _float('IMU white noise r.m.s. [m/s^2]', 0.0, 10.0)),
+    'imu_bias': (IMU_BIAS, _float('r.m.s. of each IMU\'s constant bias [m/s^2]', 0.0, 10.0)),
+    'imu_seed': (1, ParameterDescriptor(description='seed of the IMU noise and bias',
+                                        read_only=True)),
+    'imu_gravity': (True, ParameterDescriptor(
+        description='true: the IMUs report gravity (REP 145); false: removed', read_only=True)),
+    **{f'true_zeta_{kind}_{side}': (-1.0, _float(
+        f'true vehicle\'s {side} {"secondary" if kind == "c" else "primary"} damping ratio '
+        '(eq 46) behind the IMUs; negative: the nominal one', -1.0, 2.0))
+       for kind in ('c', 'b') for side in ('front', 'rear')},
 }
 
 
@@ -216,6 +236,7 @@ class TelemetrySim(Node):
                 PointCloud2, topics.ros_name(topics.PROFILE_SEGMENTS), conv.INPUT_QOS)
             self.create_timer(get('segment_period'), self._publish_profile)
         self.wait = bool(get('wait_for_subscriber'))
+        self.imu = self._live_imu(params)
         self.create_timer(1.0 / get('speed_rate'), self._tick)
         extent = (f'to {source.end_m:.2f} m' if self.profile.bounded else
                   f'every {spacing:g} m, extended as the run needs')
@@ -228,6 +249,43 @@ class TelemetrySim(Node):
 
     def _param(self, name: str):
         return self.get_parameter(name).value
+
+    def _live_imu(self, params) -> LiveImu | None:
+        """Return the true vehicle's IMUs and create their publishers (None: imu_rate 0)."""
+        get = self._param
+        if get('imu_rate') == 0:
+            return None
+        points = tuple(p.strip() for p in get('imu_points').split(',') if p.strip())
+        options = ImuOptions(rate_hz=get('imu_rate'), noise_rms=get('imu_noise'),
+                             bias_rms=get('imu_bias'), seed=get('imu_seed'), points=points)
+        true = true_vehicle(params, (get('true_zeta_c_front'), get('true_zeta_c_rear')),
+                            (get('true_zeta_b_front'), get('true_zeta_b_rear')))
+        imu = LiveImu(true, options, self.origin, gravity=bool(get('imu_gravity')))
+        self.imu_pubs = {point: self.create_publisher(Imu, topics.ros_name(topics.IMU[point]),
+                                                      conv.INPUT_QOS) for point in points}
+        self.sent['imu_samples'] = 0
+        (front_b, front_c), (rear_b, rear_c) = true.bogie_zeta(1), true.bogie_zeta(2)
+        self.get_logger().info(
+            f'IMUs at {options.rate_hz} Hz on {", ".join(points)}: true zeta_c front '
+            f'{front_c:.3g} rear {rear_c:.3g}, zeta_b front {front_b:.3g} rear {rear_b:.3g}, '
+            f'noise {options.noise_rms:g} m/s^2')
+        return imu
+
+    def _publish_imu(self, now: int) -> None:
+        """Step the true vehicle to now; publish each IMU sample (only z measured)."""
+        stamps, accel = self.imu.advance(now - self.t_start, self.motion.distance)
+        variance = self.imu.options.noise_rms ** 2
+        for i, (point, pub) in enumerate(self.imu_pubs.items()):
+            for stamp, value in zip(stamps.tolist(), accel[:, i].tolist()):
+                msg = Imu()
+                msg.header.stamp = conv.ns_to_stamp(self.t_start + stamp)
+                msg.header.frame_id = topics.IMU_FRAMES[point]
+                msg.orientation_covariance[0] = -1.0
+                msg.angular_velocity_covariance[0] = -1.0
+                msg.linear_acceleration_covariance[8] = variance
+                msg.linear_acceleration.z = value
+                pub.publish(msg)
+        self.sent['imu_samples'] += int(stamps.size)
 
     def _elapsed(self, now: int) -> float | None:
         """Seconds since the train started; None while waiting or preloading the profile."""
@@ -263,6 +321,8 @@ class TelemetrySim(Node):
         self.sent['speed'] += 1
         if self.form == 'samples':
             self._publish_profile()
+        if self.imu is not None:
+            self._publish_imu(now)
 
     def _publish_profile(self) -> None:
         """Publish the profile up to the look-ahead (segments re-cover from the rear axle)."""
@@ -291,6 +351,8 @@ class TelemetrySim(Node):
             x, z = self.profile.samples(start, end)
             self.profile_pub.publish(conv.cloud_from_profile(now, x, z))
             self.sent['profile_messages'] += 1
+        if self.imu is not None:
+            self.imu.add_profile(x, z)
         self.sent['profile_samples'] += int(x.size)
         self.next_index = max(self.next_index, end)
         self.profile.discard_before(self.origin + run + self.rear - BEHIND_M)
