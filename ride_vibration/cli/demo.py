@@ -12,8 +12,10 @@ seconds it stops the three (SIGINT to each process group, the recorder last so t
 closes its bag on the last outputs; SIGKILL if one hangs), analyses the bag as ``analyze``
 does into ``--out``/analysis (Welch PSD against eq 45, comfort, plots) and prints each
 point's comfort summary and the plots. ``comfort.csv`` and ``summary.json`` in ``--out`` hold
-the live comfort and the run's record. Ctrl-C / SIGTERM stops the processes (the bag is
-still closed) and skips the analysis.
+the live comfort and the run's record. ``--scenario worn-damper`` adds the carbody IMUs of a
+true vehicle whose rear secondary damper is worn (ζ_c halved, 0.06 instead of 0.12) and
+prints the node's ``suspension_health`` on each line and at the end. Ctrl-C / SIGTERM
+stops the processes (the bag is still closed) and skips the analysis.
 """
 
 from __future__ import annotations
@@ -47,10 +49,23 @@ POINTS = tuple(topics.FRAMES.values())
 CHILDREN = (topics.NODE_NAME, topics.SIM_NODE_NAME, 'record')
 #: Seconds a child may take to exit after SIGINT (the recorder drains for up to 10 s).
 STOP_TIMEOUT_S = {topics.NODE_NAME: 10.0, topics.SIM_NODE_NAME: 10.0, 'record': 20.0}
+#: Seconds of profile segments (every 0.5 s, each from behind the rear axle) before the
+#: train moves: on a busy machine the node's best-effort reader can match telemetry_sim's
+#: writer a second or two after the recorder's, and would miss the first segments.
+PROFILE_PRELOAD_S = 3.0
 BAG_NAME = 'session_bag'
 ANALYSIS_NAME = 'analysis'
 #: comfort.csv: time, point, then every ride_comfort key of the contract.
 COLUMNS = ('time_s', 'point', *(key for _, key in topics.COMFORT_FIELDS))
+
+
+#: scenario -> (telemetry_sim parameters, node parameters). worn-damper: the true vehicle's
+#: rear secondary damping halved, IMUs at 200 Hz; the health monitor observes 20 s (not 60)
+#: and holds 5 s so that the alarm comes within a short demo.
+SCENARIOS = {'nominal': ((), ()),
+             'worn-damper': (('imu_rate:=200', 'true_zeta_c_rear:=0.06'),
+                             ('health_min_observation:=20.0', 'health_window:=20.0',
+                              'health_hold:=5.0'))}
 
 
 def add_parser(subparsers) -> None:
@@ -63,6 +78,10 @@ def add_parser(subparsers) -> None:
                         'demo_output)')
     parser.add_argument('--duration', type=bounded_float(1.0, math.inf, 's'), default=30.0,
                         help='seconds of live run after the first comfort message (default 30)')
+    parser.add_argument('--scenario', choices=tuple(SCENARIOS), default='nominal',
+                        help='nominal: no IMUs; worn-damper: IMUs of a vehicle with the rear '
+                        'secondary damping halved, and the suspension_health alarm (give '
+                        '--duration 60)')
 
 
 class _StopFlag:
@@ -142,14 +161,18 @@ def run(args: argparse.Namespace) -> int:
     params_file = _node_params_file()
     with _ros_environment() as env:
         print(f'ride-vibration demo: {SPEED_KMH:g} km/h on {TRACK}, {args.duration:g} s, '
-              f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, logs in {out}/', flush=True)
-        live = _Live(out, env)
+              f'scenario {args.scenario}, ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}, logs in '
+              f'{out}/', flush=True)
+        live = _Live(out, env, args.scenario)
         try:
             interrupted = live.run(params_file, bag, args.duration)
         finally:
             live.stop_children()
-            _write(out, live.rows, live.codes, live.pids, args.duration, bag, None)
+            _write(out, live.rows, live.codes, live.pids, args.duration, bag, None,
+                   live.health_summary())
     rows, codes = live.rows, live.codes
+    if live.health is not None:
+        print(f'ride-vibration demo: suspension_health {live.health_text()}', flush=True)
     print(f'ride-vibration demo: {len(rows) // 3} comfort updates; exit codes '
           + ', '.join(f'{name} {code}' for name, code in codes.items())
           + f'; wrote {out}/comfort.csv, {out}/summary.json and the bag {bag}', flush=True)
@@ -159,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
     if not (rows and all(code == 0 for code in codes.values())):
         return 1
     files = _analyse(bag, out / ANALYSIS_NAME)
-    _write(out, rows, codes, live.pids, args.duration, bag, files)
+    _write(out, rows, codes, live.pids, args.duration, bag, files, live.health_summary())
     return 0
 
 
@@ -186,8 +209,12 @@ def _ros_environment() -> Iterator[dict[str, str]]:
 class _Live:
     """The live part: the children, a ride_comfort listener, the comfort rows printed."""
 
-    def __init__(self, out: pathlib.Path, env: dict[str, str]) -> None:
+    def __init__(self, out: pathlib.Path, env: dict[str, str],
+                 scenario: str = 'nominal') -> None:
         self.out, self.env = out, env
+        sim, node = SCENARIOS[scenario]
+        self.scenario_params = {topics.SIM_NODE_NAME: sim, topics.NODE_NAME: node}
+        self.health = None  # the latest suspension_health DiagnosticStatus
         self.procs: dict[str, subprocess.Popen] = {}
         self.rows: list[dict[str, str]] = []
         self.codes: dict[str, int] = {}
@@ -214,7 +241,8 @@ class _Live:
             if self.stop.signal is None:
                 self._start(topics.SIM_NODE_NAME, 'ride_vibration.ros.telemetry_sim',
                             '--ros-args', '-p', f'speed:={SPEED_KMH / 3.6}',
-                            '-p', f'track:={TRACK}', '-p', 'profile_form:=segments')
+                            '-p', f'track:={TRACK}', '-p', 'profile_form:=segments',
+                            '-p', f'profile_preload:={PROFILE_PRELOAD_S}')
             self._print_comfort(duration)
             interrupted = self.stop.signal is not None
         except KeyboardInterrupt:
@@ -228,6 +256,8 @@ class _Live:
         return interrupted
 
     def _start(self, name: str, module: str, *args: str) -> None:
+        extra = self.scenario_params.get(name, ())
+        args = (*args, *(arg for value in extra for arg in ('-p', value)))
         self.procs[name] = start_process(python_module(module, *args), self.env,
                                          self.out / f'{name}.log')
 
@@ -242,8 +272,29 @@ class _Live:
         self.listener.create_subscription(
             DiagnosticArray, topics.ros_name(topics.RIDE_COMFORT), self.inbox.append,
             STATUS_QOS)
+        self.listener.create_subscription(
+            DiagnosticArray, topics.ros_name(topics.SUSPENSION_HEALTH), self._on_health,
+            STATUS_QOS)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
         self.executor.add_node(self.listener)
+
+    def _on_health(self, msg) -> None:
+        self.health = msg.status[0] if msg.status else self.health
+
+    def health_text(self) -> str:
+        """Return the latest suspension_health as 'LEVEL: message' (levels of DiagnosticStatus)."""
+        from ride_vibration.ros.conversions import level_of
+        names = {topics.OK: 'OK', topics.WARN: 'WARN', topics.ERROR: 'ERROR',
+                 topics.STALE: 'STALE'}
+        return f'{names.get(level_of(self.health), "?")}: {self.health.message}'
+
+    def health_summary(self) -> dict | None:
+        """Return the latest suspension_health for summary.json (None without IMUs)."""
+        if self.health is None:
+            return None
+        from ride_vibration.ros.conversions import level_of, values_of
+        return {'level': level_of(self.health), 'message': self.health.message,
+                'values': values_of(self.health)}
 
     def _spin(self) -> None:
         """Take what came for 0.1 s; raise if a child has exited early."""
@@ -255,17 +306,22 @@ class _Live:
 
     def _wait_for_recorder(self) -> None:
         """
-        Wait until the recorder subscribes to the node's outputs.
+        Wait until the recorder subscribes to the node's outputs and the node to its inputs.
 
-        Then it also finds telemetry_sim's topics as they appear, so the bag holds the whole
-        session.
+        Then the recorder also finds telemetry_sim's topics as they appear, so the bag holds
+        the whole session, and the node's subscriptions are in the graph before
+        telemetry_sim looks for its subscribers (else the first, best-effort profile segment
+        may reach only the recorder, and the node start without profile).
         """
         deadline = time.monotonic() + 60.0
-        while self.stop.signal is None and self.listener.count_subscribers(
-                topics.ACCEL['center']) == 0:
+        listener = self.listener
+        while self.stop.signal is None and not (
+                listener.count_subscribers(topics.ACCEL['center'])
+                and listener.count_subscribers(topics.SPEED)
+                and listener.count_subscribers(topics.PROFILE_SEGMENTS)):
             self._spin()
             if time.monotonic() > deadline:
-                raise RideVibrationError('record did not subscribe to the node within 60 s')
+                raise RideVibrationError('record and the node did not subscribe within 60 s')
 
     def _print_comfort(self, duration: float) -> None:
         """Print and keep each ride_comfort update, for ``duration`` s from the first one."""
@@ -282,7 +338,8 @@ class _Live:
                 t = time.monotonic() - start
                 batch = [_row(t, point, statuses[point]) for point in POINTS]
                 self.rows.extend(batch)
-                print(_line(t, batch), flush=True)
+                health = '' if self.health is None else f' | health {self.health_text()}'
+                print(_line(t, batch) + health, flush=True)
             now = time.monotonic()
             if start is None and now > deadline:
                 raise RideVibrationError('no comfort estimate within 60 s of the start')
@@ -341,7 +398,7 @@ def _signed_db(value: float | None) -> str:
 
 def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
            pids: dict[str, int], duration: float, bag: pathlib.Path,
-           analysis: dict[str, str] | None) -> None:
+           analysis: dict[str, str] | None, health: dict | None = None) -> None:
     with open(out / 'comfort.csv', 'w', newline='') as handle:
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
         writer.writeheader()
@@ -351,5 +408,6 @@ def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
         final[row['point']] = {key: row[key] for key in COLUMNS if key != 'point'}
     summary = {'speed_kmh': SPEED_KMH, 'track': TRACK, 'duration_s': duration,
                'comfort_updates': len(rows) // 3, 'final': final, 'exit_codes': codes,
-               'pids': pids, 'session_bag': str(bag), 'analysis': analysis}
+               'pids': pids, 'session_bag': str(bag), 'analysis': analysis,
+               'suspension_health': health}
     (out / 'summary.json').write_text(strict_json.dumps(summary) + '\n')
