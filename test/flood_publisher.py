@@ -25,6 +25,7 @@ from ride_vibration.ros.conversions import (INPUT_QOS, cloud_from_profile, point
                                             twist_from_speed)
 
 SPEED = 30.0
+TRAILING = 10
 TOPICS = {'speed': (TwistStamped, 'speed'), 'points': (PointStamped,
                                                        'track/vertical_irregularity'),
           'clouds': (PointCloud2, 'track/vertical_profile')}
@@ -74,6 +75,13 @@ def main() -> int:
             pub.publish(serialize_message(point_from_sample(0, xi, zi)))
         sent = args.count
         flood_s = time.monotonic() - start
+        # A source goes on after a burst: a loss at the burst's end then shows as a gap in
+        # the sequence numbers, like any other (the node cannot see a loss nothing follows).
+        time.sleep(0.5)
+        for xi in np.linspace(args.lo, args.hi, TRAILING).tolist():
+            pub.publish(serialize_message(point_from_sample(0, xi, 0.0)))
+            sent += 1
+            time.sleep(0.02)
     else:
         for _ in range(args.count):
             x = rng.uniform(args.lo, args.hi, 20000)

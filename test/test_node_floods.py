@@ -40,8 +40,10 @@ FLOOD = 100_000
 #: Resident memory the node may add beyond the profile bound: interpreter and middleware
 #: allocations, the fixed-depth input queues (5000 samples, 50 clouds).
 SLACK_MB = 40.0
-#: Longest wait between two received output samples while flooded (shared 2-core machine).
+#: Longest wait between two output samples received by this (busy) test process, and the
+#: longest the node may fall behind the clock by its own measure (25 ticks), while flooded.
 MAX_GAP_S = 0.5
+MAX_LAG_S = 0.25
 
 
 def _rss_mb(pid: int) -> float:
@@ -126,6 +128,12 @@ class Session:
         gap = float(np.diff(self.arrivals[self.flood_start:]).max())
         assert gap < MAX_GAP_S, f'an output gap of {gap:.3f} s'
         grown = max(self.rss) - self.rss_before
+        lag = max(float(entry['model and clock'][2]['lag_max_ms'])
+                  for entry in self.probe.diagnostics if 'model and clock' in entry)
+        print(f'node lag up to {lag:.0f} ms; longest output gap {gap * 1e3:.0f} ms, RSS '
+              f'{self.rss_before:.0f} MB before, grew {grown:.1f} MB (bound {bound_mb:.1f} + '
+              f'{SLACK_MB:g} MB)')
+        assert lag < MAX_LAG_S * 1e3, f'the node fell {lag:.0f} ms behind the clock'
         assert grown < bound_mb + SLACK_MB, f'RSS grew {grown:.0f} MB (bound {bound_mb:.1f})'
 
 
@@ -165,10 +173,12 @@ def test_a_flood_of_single_profile_samples_is_taken_at_the_tick(ros_env, ros_con
         here = session.here()
         sent = session.flood('points', str(FLOOD), '--from', str(here + 20.0),
                              '--to', str(here + 400.0))['sent']
-        session.probe.spin_until(lambda: int(session.values('track profile input').get(
-            'received', 0)) >= before + sent, 10.0, 'every single sample accounted for')
+        end = time.monotonic() + 10.0
+        while int(session.values('track profile input').get('received', 0)) < before + sent \
+                and time.monotonic() < end:
+            session.probe.spin_for(0.1)
         values = session.values('track profile input')
-        assert int(values['received']) == before + sent  # taken, or counted as shed
+        assert int(values['received']) == before + sent, (before, sent, values)
         assert int(values['stored_samples']) <= int(values['max_stored_samples'])
         session.probe.spin_for(1.0)
     finally:
