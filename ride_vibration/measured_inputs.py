@@ -30,8 +30,11 @@ the sensors that remain); one that never sent anything is absent from every outp
 from __future__ import annotations
 
 import concurrent.futures
+import copy
 import dataclasses
 import math
+import multiprocessing
+import signal
 from typing import Callable
 
 import numpy as np
@@ -169,7 +172,7 @@ class MeasuredInputs:
                                                        estimate_period_s=math.inf)
         self.sensors: dict[str, _Sensor] = {}
         self._t0: int | None = None
-        self._executor: concurrent.futures.ThreadPoolExecutor | None = None
+        self._executor: concurrent.futures.ProcessPoolExecutor | None = None
         self._estimating: tuple[SuspensionHealth, concurrent.futures.Future] | None = None
         self._restart_grid(None)
 
@@ -201,6 +204,7 @@ class MeasuredInputs:
         sensor = self.sensors.get(point)
         if sensor is None:
             sensor = self.sensors[point] = _Sensor(point, self._make_comfort)
+            self._start_worker()
         stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
         z = np.asarray(z, dtype=float)
         n = stamps_ns.size
@@ -334,7 +338,13 @@ class MeasuredInputs:
         self._maybe_estimate()
 
     def _maybe_estimate(self) -> None:
-        """Estimate the effective damping beside the node's loop (it takes ~1 s)."""
+        """
+        Estimate the effective damping beside the node's loop, in a worker process.
+
+        The estimate (~1 s of Python and small numpy calls) in a thread would hold the GIL
+        against the node's tick (p99 lag 120 ms in the bench); a process runs on its own, on a
+        copy of the monitor.
+        """
         health, cfg = self.health, self.health_config
         if health is None or health.observed_s < cfg.min_observation_s:
             return
@@ -345,14 +355,19 @@ class MeasuredInputs:
                 health.adopt_estimate(future.result())
         if self._estimating is None and health.observed_s - self._estimate_at >= \
                 cfg.estimate_period_s:
-            if self._executor is None:
-                self._executor = concurrent.futures.ThreadPoolExecutor(
-                    1, thread_name_prefix='suspension_health')
+            self._start_worker()
             self._estimate_at = health.observed_s
-            self._estimating = (health, self._executor.submit(health.effective_damping))
+            self._estimating = (health, self._executor.submit(_estimate, copy.deepcopy(health)))
+
+    def _start_worker(self) -> None:
+        """Start the estimation process at the first IMU sample (its imports take seconds)."""
+        if self._executor is None and self.health_config is not None:
+            self._executor = concurrent.futures.ProcessPoolExecutor(
+                1, mp_context=multiprocessing.get_context('spawn'), initializer=_ignore_sigint)
+            self._executor.submit(_estimate, None)
 
     def close(self) -> None:
-        """Stop the estimation thread (without waiting for a running estimate)."""
+        """Stop the estimation process (without waiting for a running estimate)."""
         if self._executor is not None:
             self._executor.shutdown(wait=False, cancel_futures=True)
 
@@ -405,3 +420,13 @@ class MeasuredInputs:
         level, message, values = self.health.status()
         values = {'points': ','.join(self._health_points), **values}
         return Health(STATUS_NAME, level, message, values)
+
+
+def _estimate(monitor: SuspensionHealth | None) -> dict[str, float]:
+    """Return the monitor's effective damping (run in the worker process; None: warm up)."""
+    return monitor.effective_damping() if monitor is not None else {}
+
+
+def _ignore_sigint() -> None:
+    """Leave SIGINT to the node: the worker stops when the node closes the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

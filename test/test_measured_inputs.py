@@ -82,16 +82,26 @@ def test_resampled_amplitudes_match_scipy_resample_poly_and_aliases_are_removed(
     assert _amplitude(ref, 200, 30.0) < 0.01 * 0.8
 
 
-def _inputs(**measured) -> tuple[MeasuredInputs, list]:
-    events = []
-    inputs = MeasuredInputs(reference_params(), PipelineConfig(), MeasuredConfig(**measured),
-                            lambda event, count=1, detail='': events.append((event, count)))
-    inputs.follow(T0)
-    return inputs, events
+@pytest.fixture
+def make_inputs():
+    """Return a maker of MeasuredInputs (and the events it noted); close them after."""
+    made = []
+
+    def make(**measured) -> tuple[MeasuredInputs, list]:
+        events = []
+        inputs = MeasuredInputs(reference_params(), PipelineConfig(),
+                                MeasuredConfig(**measured),
+                                lambda event, count=1, detail='': events.append((event, count)))
+        inputs.follow(T0)
+        made.append(inputs)
+        return inputs, events
+    yield make
+    for inputs in made:
+        inputs.close()
 
 
-def test_bad_samples_are_rejected_and_counted_as_events():
-    inputs, events = _inputs()
+def test_bad_samples_are_rejected_and_counted_as_events(make_inputs):
+    inputs, events = make_inputs()
     t = T0 + np.arange(10, dtype=np.int64) * 5_000_000
     z = np.full(10, tp.GRAVITY)
     z[2], z[3] = np.nan, 200.0                      # non-finite, beyond 16 g
@@ -108,27 +118,27 @@ def test_bad_samples_are_rejected_and_counted_as_events():
     assert 'center_received' not in status.values     # a missing sensor is absent
 
 
-def test_a_rate_outside_100_to_2000_hz_is_refused():
-    inputs, events = _inputs()
+def test_a_rate_outside_100_to_2000_hz_is_refused(make_inputs):
+    inputs, events = make_inputs()
     t = T0 + np.arange(100, dtype=np.int64) * (NS // 50)      # 50 Hz
     inputs.offer('front', t, np.full(100, tp.GRAVITY), T0)
     assert inputs.sensors['front'].counts['rate'] > 0 and inputs.comfort_points() == []
     assert Event.IMU_RATE in {e for e, _ in events}
 
 
-def test_without_imus_there_is_no_status():
-    inputs, _ = _inputs()
+def test_without_imus_there_is_no_status(make_inputs):
+    inputs, _ = make_inputs()
     assert inputs.statuses(T0) == [] and inputs.comfort_points() == []
 
 
-def test_measured_comfort_equals_the_offline_comfort_of_the_same_samples(tmp_path):
+def test_measured_comfort_equals_the_offline_comfort_of_the_same_samples(tmp_path, make_inputs):
     rng = np.random.default_rng(5)
     n = 200 * 40
     t = np.arange(n) / 200
     a = (0.4 * np.sin(2 * np.pi * 1.1 * t) + 0.2 * np.sin(2 * np.pi * 7.0 * t)
          + 0.05 * rng.normal(size=n))
     stamps = T0 + np.arange(n, dtype=np.int64) * (NS // 200)
-    inputs, _ = _inputs()
+    inputs, _ = make_inputs()
     for start in range(0, n, 7):                      # messages of a few samples
         inputs.offer('center', stamps[start:start + 7], a[start:start + 7] + tp.GRAVITY, T0)
     (point, monitor), = inputs.comfort_points()
@@ -145,8 +155,8 @@ def test_measured_comfort_equals_the_offline_comfort_of_the_same_samples(tmp_pat
     assert live.n_mv_z_partial == pytest.approx(offline['n_mv_z_partial'], rel=1e-6)
 
 
-def test_predicted_and_measured_pair_on_their_stamps_into_the_health_monitor():
-    inputs, _ = _inputs()
+def test_predicted_and_measured_pair_on_their_stamps_into_the_health_monitor(make_inputs):
+    inputs, _ = make_inputs()
     n = 200 * 12
     stamps = T0 + np.arange(n, dtype=np.int64) * (NS // 200)
     rng = np.random.default_rng(6)

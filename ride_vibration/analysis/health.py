@@ -275,7 +275,7 @@ class SuspensionHealth:
                 'zeta_b_eff': zb}
 
     def adopt_estimate(self, estimate: dict[str, float]) -> None:
-        """Take an :meth:`effective_damping` computed elsewhere (the node's worker thread)."""
+        """Take an :meth:`effective_damping` computed elsewhere (the node's worker process)."""
         self._estimate = dict(estimate)
         self._estimated_at = self.observed_s
 
@@ -292,7 +292,9 @@ class SuspensionHealth:
             for j, point in enumerate(self.points):
                 values[f'{band}_{point}_ratio'] = float(ratio[j])
                 values[f'{band}_{point}_z'] = float(z[j])
-        if not warming and self.observed_s - self._estimated_at >= cfg.estimate_period_s:
+        # estimate_period_s = inf: never here (the node estimates in a worker process).
+        if not warming and math.isfinite(cfg.estimate_period_s) and \
+                self.observed_s - self._estimated_at >= cfg.estimate_period_s:
             self._estimate = self.effective_damping()
             self._estimated_at = self.observed_s
         values.update(self._estimate)

@@ -18,7 +18,7 @@ BENCHES = {
     'comfort': 'ride_vibration.comfort.bench:bench_comfort',
     'damping': 'ride_vibration.analysis.damping:bench_damping',
     'bag': 'ride_vibration.bag.bench:bench_bag',
-    'node': 'ride_vibration.ros.bench:bench_node',
+    'node': 'ride_vibration.ros.bench:bench_node_variants',
     'analysis': 'ride_vibration.analysis.bench:bench_analysis',
     'track': 'ride_vibration.track.bench:bench_track',
     'track_server': 'ride_vibration.ros.bench_track_server:bench_track_server',

@@ -19,6 +19,12 @@ a steady window:
 - ``node_*``: context (samples measured, the load average of
   this shared machine during the run, whether the targets of TARGETS were met).
 
+``bench_node_variants()`` (the ``node`` group of ``ride-vibration bench``) runs it twice in
+the same run: as above, then with telemetry_sim also publishing three IMUs at 200 Hz
+(carbody/imu/*, issue 10; figures prefixed ``imu3x200hz_``, targets IMU_TARGETS; its
+``inputs_dropped`` counts the IMU samples too; the health monitor warms up in 10 s so that
+its damping estimate runs inside the window).
+
 Run it as ``python -m ride_vibration.ros.bench`` (prints JSON) or ``ride-vibration bench``.
 """
 
@@ -42,6 +48,9 @@ SPEED = 200.0 / 3.6
 PROFILE_RATE_HZ = 500.0
 #: Issue 11's targets (this 2-core shared machine: compare with a peer run beside it).
 TARGETS = {'node_cpu_percent': 15.0, 'lag_p99_ms': 10.0, 'inputs_dropped': 0}
+#: Issue 10's targets with three IMUs at 200 Hz beside today's inputs.
+IMU_TARGETS = {'node_cpu_percent': 30.0, 'lag_p99_ms': 20.0, 'inputs_dropped': 0}
+IMU_VARIANT_RATE = 200
 
 
 def cpu_seconds(pid: int) -> float:
@@ -52,7 +61,7 @@ def cpu_seconds(pid: int) -> float:
 
 
 def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
-               tick_rate: float = 100.0) -> dict:
+               tick_rate: float = 100.0, imu_rate: int = 0) -> dict:
     """Run the node against the simulator and return the figures (see the module doc)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -66,14 +75,18 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
         env = ros_environment(domain, log_dir)
         for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
             os.environ[key] = env[key]
+        # With IMUs the health monitor warms up in 10 s, so that its damping estimate (a
+        # worker thread, ~1 s of CPU every 30 s of observation) falls inside the window.
+        health = ('-p', 'health_min_observation:=10.0', '-p', 'health_window:=10.0') \
+            if imu_rate else ()
         node = start_process(python_module(
             'ride_vibration.ros.node', '--ros-args', '-p', 'model_rate:=1000',
-            '-p', 'output_rate:=200', '-p', f'tick_rate:={tick_rate}'), env)
+            '-p', 'output_rate:=200', '-p', f'tick_rate:={tick_rate}', *health), env)
         sim = start_process(python_module(
             'ride_vibration.ros.telemetry_sim', '--ros-args', '-p', f'speed:={SPEED}',
             '-p', 'speed_rate:=50.0', '-p', 'profile_form:=samples',
             '-p', f'profile_spacing:={SPEED / PROFILE_RATE_HZ}',
-            '-p', 'profile_length:=5000.0'), env)
+            '-p', 'profile_length:=5000.0', '-p', f'imu_rate:={imu_rate}'), env)
         context = rclpy.Context()
         rclpy.init(context=context)
         probe = rclpy.create_node('ride_vibration_bench', context=context)
@@ -131,6 +144,10 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
             received_profile = int(last['track profile input']['received'])
             dropped = (sent.get('speed', 0) - received_speed
                        + sent.get('profile_samples', 0) - received_profile)
+            if imu_rate:  # three IMUs: each sent imu_samples messages
+                imus = last.get('measured inputs', {})
+                dropped += 3 * sent.get('imu_samples', 0) - sum(
+                    int(imus.get(f'{point}_received', 0)) for point in topics.IMU)
             lag = np.asarray(lags)
             # The node's own view, per diagnostics period inside the measured window.
             window = [d['model and clock'] for d in diagnostics[n_measured:n_diag]
@@ -145,15 +162,17 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
                 'node_samples_received': int(lag.size),
                 'node_self_lag_median_ms': round(float(np.median(self_median)), 2),
                 'node_self_lag_p99_ms': round(float(np.max(self_p99)), 2),
-                'node_inputs_sent': sent.get('speed', 0) + sent.get('profile_samples', 0),
+                'node_inputs_sent': (sent.get('speed', 0) + sent.get('profile_samples', 0)
+                                     + 3 * sent.get('imu_samples', 0)),
                 'node_bench_seconds': round(t1 - t0, 1),
                 'node_bench_tick_rate_hz': tick_rate,
                 'node_bench_load_average': round(os.getloadavg()[0], 2),
             }
+            targets = IMU_TARGETS if imu_rate else TARGETS
             result['node_meets_targets'] = bool(
-                result['node_cpu_percent'] <= TARGETS['node_cpu_percent']
+                result['node_cpu_percent'] <= targets['node_cpu_percent']
                 and result['lag_p99_ms'] is not None
-                and result['lag_p99_ms'] <= TARGETS['lag_p99_ms'] and dropped <= 0)
+                and result['lag_p99_ms'] <= targets['lag_p99_ms'] and dropped <= 0)
         finally:
             stop_process(sim)
             stop_process(node)
@@ -163,14 +182,25 @@ def bench_node(duration_s: float = 20.0, warmup_s: float = 3.0,
     return result
 
 
+def bench_node_variants(duration_s: float = 20.0) -> dict:
+    """Return the node's figures without IMUs, then with three at 200 Hz (same run)."""
+    plain = bench_node(duration_s)
+    with_imus = bench_node(duration_s, imu_rate=IMU_VARIANT_RATE)
+    return {**plain, **{f'imu3x{IMU_VARIANT_RATE}hz_{key}': value
+                        for key, value in with_imus.items()}}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the bench figures as JSON."""
     import argparse
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=20.0, help='measured seconds')
     parser.add_argument('--tick-rate', type=float, default=100.0, help='node tick rate, Hz')
+    parser.add_argument('--imu-rate', type=int, default=0,
+                        help='telemetry_sim also publishes three IMUs at this rate, Hz')
     args = parser.parse_args(argv)
-    sys.stdout.write(strict_json.dumps(bench_node(args.duration, tick_rate=args.tick_rate)))
+    sys.stdout.write(strict_json.dumps(bench_node(args.duration, tick_rate=args.tick_rate,
+                                                  imu_rate=args.imu_rate)))
     sys.stdout.write('\n')
     return 0
 
