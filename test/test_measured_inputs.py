@@ -173,3 +173,36 @@ def test_predicted_and_measured_pair_on_their_stamps_into_the_health_monitor(mak
     np.testing.assert_allclose(ratio, 1.0, rtol=1e-6)   # measured = predicted, sample by sample
     status = {s.name: s for s in inputs.statuses(int(stamps[-1]))}['suspension_health']
     assert status.level == tp.OK and status.values['warming_up'] is True
+
+
+def _feed(inputs, seconds: float, speed: float, covered: bool, start_j: int,
+          gain: float = 2.0) -> int:
+    """Feed predicted (low-passed noise) and measured = gain × predicted, 1-s blocks."""
+    rng = np.random.default_rng(start_j)
+    sos = scipy.signal.butter(4, 15.0, fs=200, output='sos')
+    n = int(seconds * 200)
+    accel = scipy.signal.sosfilt(sos, rng.normal(size=(n, 3)), axis=0)
+    stamps = T0 + (np.arange(start_j, start_j + n, dtype=np.int64) * NS) // 200
+    for start in range(0, n, 200):
+        sl = slice(start, start + 200)
+        now = int(stamps[sl][-1])
+        for i, point in enumerate(('center', 'front', 'rear')):
+            inputs.offer(point, stamps[sl], gain * accel[sl, i] + tp.GRAVITY, now)
+        inputs.take_block(Block(stamps[sl], accel[sl], np.full(stamps[sl].size, covered)),
+                          speed, now)
+    return start_j + n
+
+
+def test_health_raises_nothing_at_low_speed_or_over_a_gap_and_alarms_on_evidence(make_inputs):
+    from ride_vibration.analysis.health import HealthConfig
+    health = HealthConfig(min_observation_s=10.0, window_s=10.0, hold_s=2.0)
+    inputs, _ = make_inputs(health=health)
+    j = _feed(inputs, 30.0, speed=5.0, covered=True, start_j=0)         # below 10 m/s
+    j = _feed(inputs, 30.0, speed=50.0, covered=False, start_j=j)       # profile gap
+    status = {s.name: s for s in inputs.statuses(T0)}['suspension_health']
+    assert status.level == tp.OK and status.values['warming_up'] is True
+    assert status.values['rejected_low_speed'] > 0 and status.values['rejected_profile_gap'] > 0
+    _feed(inputs, 20.0, speed=50.0, covered=True, start_j=j)            # 4x the energy
+    status = {s.name: s for s in inputs.statuses(T0)}['suspension_health']
+    assert status.level == tp.ERROR, status.message
+    assert status.values['bounce_rear_ratio'] == pytest.approx(4.0, rel=0.05)
