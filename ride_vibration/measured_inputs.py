@@ -217,19 +217,18 @@ class MeasuredInputs:
             bad[Event.IMU_SATURATED] = ~bad[Event.IMU_NON_FINITE] & (
                 np.abs(z) >= self.measured.saturation)
         ok = ~(bad[Event.IMU_NON_FINITE] | bad[Event.IMU_SATURATED])
-        # Stamps must increase: each must be later than every accepted one before it.
-        keep = np.zeros(n, bool)
-        order = np.zeros(n, np.int8)   # 1 duplicate, 2 back
-        last = sensor.last_stamp
-        for i in np.flatnonzero(ok):   # short loop: one message is a few samples
-            s = int(stamps_ns[i])
-            if last is not None and s <= last:
-                order[i] = 1 if s == last else 2
-            else:
-                keep[i], last = True, s
-        sensor.last_stamp = last
-        bad[Event.IMU_DUPLICATE_STAMP] = order == 1
-        bad[Event.IMU_OUT_OF_ORDER] = order == 2
+        # Stamps must increase: each must be later than every accepted one before it (the
+        # running maximum of the valid stamps: a refused one never exceeds it).
+        low = np.iinfo(np.int64).min
+        running = np.maximum.accumulate(np.where(ok, stamps_ns, low))
+        prior = np.concatenate(([low if sensor.last_stamp is None else sensor.last_stamp],
+                                running[:-1]))
+        prior = np.maximum(prior, low if sensor.last_stamp is None else sensor.last_stamp)
+        keep = ok & (stamps_ns > prior)
+        bad[Event.IMU_DUPLICATE_STAMP] = ok & (stamps_ns == prior)
+        bad[Event.IMU_OUT_OF_ORDER] = ok & (stamps_ns < prior)
+        if keep.any():
+            sensor.last_stamp = int(running[-1])
         for event, mask in bad.items():
             count = int(np.count_nonzero(mask))
             if count:
@@ -243,6 +242,16 @@ class MeasuredInputs:
             value = z[keep] - (0.0 if self.measured.gravity_removed else tp.GRAVITY)
             self._take(sensor, stamps_ns[keep], value)
         return accepted
+
+    def shed(self, point: str, count: int) -> None:
+        """Count IMU samples the middleware overwrote before the node took them."""
+        if count > 0:
+            sensor = self.sensors.get(point)
+            if sensor is None:
+                sensor = self.sensors[point] = _Sensor(point, self._make_comfort)
+            sensor.counts['received'] += count
+            sensor.counts['shed'] += count
+            self._note(Event.IMU_SHED, count, point)
 
     def _take(self, sensor: _Sensor, stamps: np.ndarray, value: np.ndarray) -> None:
         """Find the rate from the first samples, then resample onto the grid."""

@@ -113,8 +113,11 @@ def test_bad_samples_are_rejected_and_counted_as_events(make_inputs):
             counts['out_of_order'], counts['accepted']) == (1, 1, 1, 1, 6)
     assert {e for e, _ in events} == {Event.IMU_NON_FINITE, Event.IMU_SATURATED,
                                       Event.IMU_DUPLICATE_STAMP, Event.IMU_OUT_OF_ORDER}
+    inputs.shed('rear', 5)                          # overwritten in the middleware's queue
+    assert Event.IMU_SHED in {e for e, _ in events}
     status = {s.name: s for s in inputs.statuses(T0)}['measured inputs']
     assert status.level == tp.WARN and status.values['rear_rejected_saturated'] == 1
+    assert status.values['rear_rejected_shed'] == 5 and status.values['rear_received'] == 15
     assert 'center_received' not in status.values     # a missing sensor is absent
 
 

@@ -438,7 +438,7 @@ class RideVibrationNode(Node):
         """Take the measured accelerations (linear_acceleration.z) of each IMU."""
         for point, polled in self._imu_in.items():
             msgs, lost = polled.take()
-            self.pipeline.shed(Event.IMU_SHED, lost)
+            self.measured.shed(point, lost)
             if msgs:
                 stamps = [conv.stamp_to_ns(msg.header.stamp) for msg in msgs]
                 values = [msg.linear_acceleration.z for msg in msgs]
