@@ -24,8 +24,7 @@ from typing import Sequence
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, TwistStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle
@@ -44,6 +43,7 @@ from ride_vibration.params import load_params
 from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
 from ride_vibration.ros import run_node
 from ride_vibration.ros import conversions as conv
+from ride_vibration.ros.descriptors import float_range, int_range, text
 from ride_vibration.ros.diagnostics import comfort_factory, comfort_status
 
 NODE_NAME = topics.NODE_NAME
@@ -64,85 +64,68 @@ RUNTIME_PARAMETERS = ('zeta_b', 'zeta_c')
 TYPE_DESCRIPTION_PARAM = 'start_type_description_service'
 
 
-def _float(description: str, lo: float, hi: float, read_only: bool = True,
-           unit: str = '') -> ParameterDescriptor:
-    text = f'{description} [{unit}]' if unit else description
-    return ParameterDescriptor(description=text, read_only=read_only,
-                               floating_point_range=[FloatingPointRange(
-                                   from_value=float(lo), to_value=float(hi), step=0.0)])
-
-
-def _int(description: str, lo: int, hi: int, unit: str = '') -> ParameterDescriptor:
-    text = f'{description} [{unit}]' if unit else description
-    return ParameterDescriptor(description=text, read_only=True,
-                               integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
-
-
-def _text(description: str) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=True)
-
-
 #: name -> (default, descriptor) of every parameter but the damping ratios (declared after
 #: the vehicle file is read, with its values as defaults).
 PARAMETERS = {
-    'vehicle_params_file': ('', _text(
+    'vehicle_params_file': ('', text(
         'vehicle parameter YAML file; empty: the packaged reference vehicle '
         '(config/reference_vehicle.yaml)')),
-    'model_rate': (1000, _int('model rate: exact discrete steps per second', 100, 10000, 'Hz')),
-    'output_rate': (200, _int('output rate of carbody/accel/*; must divide model_rate',
-                              1, 10000, 'Hz')),
-    'tick_rate': (100.0, _float('timer rate at which the model catches up with the clock',
-                                10.0, 1000.0, unit='Hz')),
-    'chainage_origin': (0.0, _float('carbody-centre chainage at the model start',
-                                    -1e9, 1e9, unit='m')),
-    'max_speed': (100.0, _float('speeds above this are rejected as absurd', 1.0, 300.0,
-                                unit='m/s')),
-    'speed_timeout': (0.5, _float('speed older than this is stale (held, flagged ERROR)',
-                                  0.01, 3600.0, unit='s')),
-    'max_catchup': (1.0, _float('a clock leap ahead longer than this restarts the model '
-                                'instead of computing every step', 0.05, 60.0, unit='s')),
-    'profile_max_gap': (1.0, _float('widest spacing of profile samples still interpolated; '
-                                    'wider is a gap (zero excitation, flagged)',
-                                    0.001, 1000.0, unit='m')),
-    'profile_max_length': (20000.0, _float('longest profile span kept in memory',
-                                           10.0, 1e7, unit='m')),
-    'profile_resolution': (0.01, _float('profile samples closer than this merge (the newest '
-                                        'kept): at most profile_max_length / '
-                                        'profile_resolution samples are stored, 16 B each',
-                                        1e-4, 1.0, unit='m')),
-    'min_lookahead': (10.0, _float('WARN when less profile than this lies ahead of the '
-                                   'leading axle', 0.0, 1e5, unit='m')),
-    'comfort_window': (5.0, _float('window of the continuous comfort Cc_z and Sperling Wz',
-                                   1.0, 600.0, unit='s')),
-    'comfort_period': (1.0, _float('period of ride_comfort messages (and comfort updates)',
-                                   0.1, 60.0, unit='s')),
-    'weighting': ('wb-en12299', _text('vertical comfort weighting of the comfort estimators: '
-                                      'wb-en12299 or wb-iso')),
-    'diagnostics_period': (1.0, _float('period of /diagnostics messages', 0.1, 60.0,
-                                       unit='s')),
-    'chainage_rate': (20.0, _float('rate of the chainage estimate on chainage', 10.0, 1000.0,
-                                   unit='Hz')),
-    'fix_slew_max': (20.0, _float('a position fix this close to the estimate is slewed in '
-                                  '(no jump); further re-anchors the model (flagged)',
-                                  0.01, 1e5, unit='m')),
-    'fix_reanchor_max': (2000.0, _float('a position fix further than this from the estimate '
-                                        'is rejected as absurd', 0.02, 1e7, unit='m')),
-    'fix_max_age': (10.0, _float('a position fix stamped longer ago than this is rejected as '
-                                 'stale', 0.01, 3600.0, unit='s')),
-    'hardware_id': ('', _text('hardware id of the /diagnostics statuses; empty: carbody, '
-                              'prefixed by the namespace (coach7/carbody under /coach7)')),
-    'imu_gravity_removed': (False, _text('true: carbody/imu/* already remove gravity; false '
-                                         '(REP 145): 9.80665 m/s^2 is removed from them')),
-    'imu_saturation': (SATURATION, _float('IMU readings at or beyond this magnitude are '
-                                          'clipped and rejected (default +-16 g)', 1.0, 1e4,
-                                          unit='m/s^2')),
-    'health_min_observation': (HealthConfig.min_observation_s, _float(
+    'model_rate': (1000, int_range('model rate: exact discrete steps per second',
+                                   100, 10000, 'Hz')),
+    'output_rate': (200, int_range('output rate of carbody/accel/*; must divide model_rate',
+                                   1, 10000, 'Hz')),
+    'tick_rate': (100.0, float_range('timer rate at which the model catches up with the clock',
+                                     10.0, 1000.0, unit='Hz')),
+    'chainage_origin': (0.0, float_range('carbody-centre chainage at the model start',
+                                         -1e9, 1e9, unit='m')),
+    'max_speed': (100.0, float_range('speeds above this are rejected as absurd', 1.0, 300.0,
+                                     unit='m/s')),
+    'speed_timeout': (0.5, float_range('speed older than this is stale (held, flagged ERROR)',
+                                       0.01, 3600.0, unit='s')),
+    'max_catchup': (1.0, float_range('a clock leap ahead longer than this restarts the model '
+                                     'instead of computing every step', 0.05, 60.0, unit='s')),
+    'profile_max_gap': (1.0, float_range('widest spacing of profile samples still interpolated; '
+                                         'wider is a gap (zero excitation, flagged)',
+                                         0.001, 1000.0, unit='m')),
+    'profile_max_length': (20000.0, float_range('longest profile span kept in memory',
+                                                10.0, 1e7, unit='m')),
+    'profile_resolution': (0.01, float_range('profile samples closer than this merge (the newest '
+                                             'kept): at most profile_max_length / '
+                                             'profile_resolution samples are stored, 16 B each',
+                                             1e-4, 1.0, unit='m')),
+    'min_lookahead': (10.0, float_range('WARN when less profile than this lies ahead of the '
+                                        'leading axle', 0.0, 1e5, unit='m')),
+    'comfort_window': (5.0, float_range('window of the continuous comfort Cc_z and Sperling Wz',
+                                        1.0, 600.0, unit='s')),
+    'comfort_period': (1.0, float_range('period of ride_comfort messages (and comfort updates)',
+                                        0.1, 60.0, unit='s')),
+    'weighting': ('wb-en12299', text('vertical comfort weighting of the comfort estimators: '
+                                     'wb-en12299 or wb-iso')),
+    'diagnostics_period': (1.0, float_range('period of /diagnostics messages', 0.1, 60.0,
+                                            unit='s')),
+    'chainage_rate': (20.0, float_range('rate of the chainage estimate on chainage', 10.0, 1000.0,
+                                        unit='Hz')),
+    'fix_slew_max': (20.0, float_range('a position fix this close to the estimate is slewed in '
+                                       '(no jump); further re-anchors the model (flagged)',
+                                       0.01, 1e5, unit='m')),
+    'fix_reanchor_max': (2000.0, float_range('a position fix further than this from the estimate '
+                                             'is rejected as absurd', 0.02, 1e7, unit='m')),
+    'fix_max_age': (10.0, float_range('a position fix stamped longer ago than this is rejected as '
+                                      'stale', 0.01, 3600.0, unit='s')),
+    'hardware_id': ('', text('hardware id of the /diagnostics statuses; empty: carbody, '
+                             'prefixed by the namespace (coach7/carbody under /coach7)')),
+    'imu_gravity_removed': (False, text('true: carbody/imu/* already remove gravity; false '
+                                        '(REP 145): 9.80665 m/s^2 is removed from them')),
+    'imu_saturation': (SATURATION, float_range('IMU readings at or beyond this magnitude are '
+                                               'clipped and rejected (default +-16 g)', 1.0, 1e4,
+                                               unit='m/s^2')),
+    'health_min_observation': (HealthConfig.min_observation_s, float_range(
         'suspension_health raises nothing before this much accepted running', 10.0, 3600.0,
         unit='s')),
-    'health_window': (HealthConfig.window_s, _float(
+    'health_window': (HealthConfig.window_s, float_range(
         'suspension_health compares band energies over this much running', 10.0, 3600.0,
         unit='s')),
-    'health_hold': (HealthConfig.hold_s, _float(
+    'health_hold': (HealthConfig.hold_s, float_range(
         'suspension_health evidence must hold this long to raise or clear a level',
         0.0, 600.0, unit='s')),
 }
@@ -277,7 +260,7 @@ class RideVibrationNode(Node):
         params = load_params(self._param('vehicle_params_file') or None)
         for name, value in (('zeta_b', params.zeta_b), ('zeta_c', params.zeta_c)):
             level = 'primary (bogie)' if name == 'zeta_b' else 'secondary (carbody)'
-            self.declare_parameter(name, float(value), _float(
+            self.declare_parameter(name, float(value), float_range(
                 f'{level} vertical damping ratio, eq 46; changeable while running '
                 '(re-discretises without a jump)', *DAMPING_RANGE, read_only=False, unit='1'))
         zeta_b, zeta_c = self._param('zeta_b'), self._param('zeta_c')

@@ -21,7 +21,7 @@ from typing import Sequence
 import numpy as np
 from geometry_msgs.msg import PointStamped, TwistStamped
 from sensor_msgs.msg import Imu
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
@@ -32,6 +32,7 @@ from ride_vibration.live_imu import LiveImu, true_vehicle
 from ride_vibration.params import load_params
 from ride_vibration.ros import conversions as conv
 from ride_vibration.ros import print_json_line, run_node
+from ride_vibration.ros.descriptors import float_range
 from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offsets,
                                           synthesize_profile)
 from ride_vibration.track.extension import (DEFAULT_CROSSFADE_M, ExtendedProfile, FixedProfile,
@@ -53,20 +54,15 @@ DISCOVERY_SETTLE_S = 0.5
 MAX_SAMPLE_RATE = 2500.0
 
 
-def _float(text: str, lo: float, hi: float) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, read_only=True, floating_point_range=[
-        FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)])
-
-
 PARAMETERS = {
     'speed_mode': ('constant', ParameterDescriptor(
         description='constant: speed; ramp: initial_speed + acceleration*t (>= 0); '
                     'cruise: from initial_speed towards speed at |acceleration|, then hold',
         read_only=True)),
-    'speed': (200.0 / 3.6, _float('constant or target speed [m/s]', 0.0, 150.0)),
-    'initial_speed': (0.0, _float('speed at the start (ramp, cruise) [m/s]', 0.0, 150.0)),
-    'acceleration': (0.5, _float('ramp slope / cruise acceleration [m/s^2]', -10.0, 10.0)),
-    'speed_rate': (50.0, _float('speed messages per second [Hz]', 1.0, 1000.0)),
+    'speed': (200.0 / 3.6, float_range('constant or target speed [m/s]', 0.0, 150.0)),
+    'initial_speed': (0.0, float_range('speed at the start (ramp, cruise) [m/s]', 0.0, 150.0)),
+    'acceleration': (0.5, float_range('ramp slope / cruise acceleration [m/s^2]', -10.0, 10.0)),
+    'speed_rate': (50.0, float_range('speed messages per second [Hz]', 1.0, 1000.0)),
     'track': ('ore-good', ParameterDescriptor(
         description=f'track spectrum: one of {", ".join(TRACK_NAMES)}', read_only=True)),
     'track_file': ('', ParameterDescriptor(
@@ -77,27 +73,27 @@ PARAMETERS = {
                                     read_only=True, integer_range=[
                                         IntegerRange(from_value=0, to_value=2**31 - 1,
                                                      step=1)])),
-    'profile_spacing': (0.25, _float('chainage spacing of profile samples [m]', 0.01, 10.0)),
-    'profile_length': (20000.0, _float('length of one synthetic realisation [m]; the track '
-                                       'goes on beyond it unless profile_extend is false',
-                                       100.0, 1e6)),
+    'profile_spacing': (0.25, float_range('chainage spacing of profile samples [m]', 0.01, 10.0)),
+    'profile_length': (20000.0, float_range('length of one synthetic realisation [m]; the track '
+                                            'goes on beyond it unless profile_extend is false',
+                                            100.0, 1e6)),
     'profile_extend': (True, ParameterDescriptor(
         description='true: the synthetic track never ends (further realisations of the same '
                     'spectrum and seed, cross-faded: track/extension.py); false: it ends '
                     'after profile_length (warned). A track_file always ends', read_only=True)),
-    'lookahead': (100.0, _float('profile published ahead of the leading axle [m]',
-                                0.0, 10000.0)),
+    'lookahead': (100.0, float_range('profile published ahead of the leading axle [m]',
+                                     0.0, 10000.0)),
     'profile_form': ('segments', ParameterDescriptor(
         description='segments: PointCloud2 on track/vertical_profile; samples: one '
                     'PointStamped per sample on track/vertical_irregularity', read_only=True)),
-    'segment_period': (0.5, _float('period of profile segments [s]', 0.01, 60.0)),
-    'chainage_origin': (0.0, _float('carbody-centre chainage at the start [m]', -1e9, 1e9)),
+    'segment_period': (0.5, float_range('period of profile segments [s]', 0.01, 60.0)),
+    'chainage_origin': (0.0, float_range('carbody-centre chainage at the start [m]', -1e9, 1e9)),
     'vehicle_params_file': ('', ParameterDescriptor(
         description='vehicle parameter file for the axle positions; empty: the packaged '
                     'reference vehicle', read_only=True)),
-    'profile_preload': (1.0, _float('time between the first profile (behind the rear axle to '
-                                    'the look-ahead) and the first speed message [s]',
-                                    0.0, 60.0)),
+    'profile_preload': (1.0, float_range('time between the first profile (behind the rear axle to '
+                                         'the look-ahead) and the first speed message [s]',
+                                         0.0, 60.0)),
     'wait_for_subscriber': (True, ParameterDescriptor(
         description='start the run only once speed and the profile topic have a subscriber',
         read_only=True)),
@@ -106,13 +102,13 @@ PARAMETERS = {
         read_only=True, integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)])),
     'imu_points': ('center,front,rear', ParameterDescriptor(
         description='comma-separated points with an IMU', read_only=True)),
-    'imu_noise': (IMU_NOISE, _float('IMU white noise r.m.s. [m/s^2]', 0.0, 10.0)),
-    'imu_bias': (IMU_BIAS, _float('r.m.s. of each IMU\'s constant bias [m/s^2]', 0.0, 10.0)),
+    'imu_noise': (IMU_NOISE, float_range('IMU white noise r.m.s. [m/s^2]', 0.0, 10.0)),
+    'imu_bias': (IMU_BIAS, float_range('r.m.s. of each IMU\'s constant bias [m/s^2]', 0.0, 10.0)),
     'imu_seed': (1, ParameterDescriptor(description='seed of the IMU noise and bias',
                                         read_only=True)),
     'imu_gravity': (True, ParameterDescriptor(
         description='true: the IMUs report gravity (REP 145); false: removed', read_only=True)),
-    **{f'true_zeta_{kind}_{side}': (-1.0, _float(
+    **{f'true_zeta_{kind}_{side}': (-1.0, float_range(
         f'true vehicle\'s {side} {"secondary" if kind == "c" else "primary"} damping ratio '
         '(eq 46) behind the IMUs; negative: the nominal one', -1.0, 2.0))
        for kind in ('c', 'b') for side in ('front', 'rear')},

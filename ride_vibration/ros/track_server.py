@@ -18,7 +18,7 @@ from typing import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
@@ -27,6 +27,7 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import load_params
 from ride_vibration.ros import conversions as conv
 from ride_vibration.ros import print_json_line, run_node
+from ride_vibration.ros.descriptors import float_range
 from ride_vibration.track.profile import axle_offsets
 from ride_vibration.track.serving import LineMap, SegmentServer
 from ride_vibration.track.spatial_psd import band_note, survey_fit
@@ -41,20 +42,15 @@ DIAGNOSTICS_PERIOD_S = 1.0
 CHAINAGE_TIMEOUT_S = 2.0
 
 
-def _float(text: str, lo: float, hi: float) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, read_only=True, floating_point_range=[
-        FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)])
-
-
 PARAMETERS = {
     'track_file': ('', ParameterDescriptor(
         description='survey CSV (chainage_m|chainage_km, eta_m|eta_mm or left_*/right_*) or '
                     'a bag of track/vertical_profile; required', read_only=True)),
-    'lookahead': (100.0, _float('profile published ahead of the leading axle [m]',
-                                1.0, 10000.0)),
-    'segment_period': (0.5, _float('period of profile segments [s]', 0.01, 60.0)),
-    'chainage_origin': (0.0, _float('the node\'s chainage_origin: its carbody-centre chainage '
-                                    'at the start [m]', -1e9, 1e9)),
+    'lookahead': (100.0, float_range('profile published ahead of the leading axle [m]',
+                                     1.0, 10000.0)),
+    'segment_period': (0.5, float_range('period of profile segments [s]', 0.01, 60.0)),
+    'chainage_origin': (0.0, float_range('the node\'s chainage_origin: its carbody-centre '
+                                         'chainage at the start [m]', -1e9, 1e9)),
     'line_chainage_origin': (math.nan, ParameterDescriptor(
         description='line chainage of the carbody centre at the start [m]; NaN (default): '
                     'chainage_origin', read_only=True)),
@@ -63,9 +59,9 @@ PARAMETERS = {
                     '(line chainage = line_chainage_origin - (node chainage - '
                     'chainage_origin))', read_only=True,
         integer_range=[IntegerRange(from_value=-1, to_value=1, step=2)])),
-    'profile_max_gap': (1.0, _float('the node\'s profile_max_gap: gaps excluded from the '
-                                    'spectrum that detects the survey band [m]',
-                                    0.001, 1000.0)),
+    'profile_max_gap': (1.0, float_range('the node\'s profile_max_gap: gaps excluded from the '
+                                         'spectrum that detects the survey band [m]',
+                                         0.001, 1000.0)),
     'vehicle_params_file': ('', ParameterDescriptor(
         description='vehicle parameter file for the axle positions; empty: the packaged '
                     'reference vehicle', read_only=True)),
