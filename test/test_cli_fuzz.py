@@ -47,6 +47,8 @@ BY_TYPE = {
     'ratio_range': ('0:20', '1:0', 'nan:1', 'abc', '0:inf'),
     'float_list': ('1,nan', '1,1e300', ',', 'abc', '1,-1'),
     'per_bogie': ('0.1,20', 'nan', '1,2,3', '-1'),
+    'metadata_key': ('', ' ', 'a\nb', 'k' * 300),
+    'scheduler_address': ('', ' '),
 }
 BY_METAVAR = {'FILE.png': ('{under_a_file}.png', 'plot.jpg'),
               'LO,HI|D1': ('D9', '5,1', 'nan,1', 'abc')}
@@ -62,8 +64,8 @@ ACCEPTED: dict[tuple[str, str, str], str] = {
 }
 #: Commands whose every run-level case (one the parser accepts) costs seconds: run them with
 #: RIDE_VIBRATION_FUZZ_COSTLY=1 (the parser-level cases always run).
-COSTLY = {'fleet': 'starts a Dask cluster (~5-15 s) before it reads its inputs',
-          'demo': 'starts the node, the recorder and telemetry_sim'}
+#: (fleet checks its inputs before it starts a cluster: its cases run by default, in ms.)
+COSTLY = {'demo': 'starts the node, the recorder and telemetry_sim'}
 #: Good values of required arguments, by (command, dest) or dest.
 GOOD = {
     'speed_kmh': '120', 'duration': '2', 'filter': 'wb-en12299', 'input': '{record}',

@@ -141,6 +141,20 @@ def find_bags(specs: list[str]) -> list[str]:
     return found
 
 
+def check_bags(paths: list[str]) -> None:
+    """
+    Refuse a list of paths none of which can be a bag, before any cluster is started.
+
+    Cheap (names and folder listings, nothing opened): a path that cannot be a bag (a FIFO,
+    a file not named ``.mcap``, a folder with none below it) among bags keeps its row in the
+    report; when every path is such, nothing could be analysed and the run is refused.
+    """
+    if paths and not any(_is_bag(pathlib.Path(path)) for path in paths):
+        more = f' (and {len(paths) - 1} more paths)' if len(paths) > 1 else ''
+        raise RideVibrationError(f'{paths[0]}{more}: not a bag (a folder with metadata.yaml '
+                                 'or .mcap files, or a .mcap file) and no bag below it')
+
+
 def _bags_below(root: pathlib.Path) -> list[str]:
     """Return the bag directories below ``root`` (not inside a bag; links followed once)."""
     bags, visited = [], set()
@@ -159,7 +173,7 @@ def _bags_below(root: pathlib.Path) -> list[str]:
 def _is_bag(path: pathlib.Path) -> bool:
     if path.is_file():
         return path.suffix == '.mcap'
-    return (path / 'metadata.yaml').is_file() or any(path.glob('*.mcap'))
+    return path.is_dir() and ((path / 'metadata.yaml').is_file() or any(path.glob('*.mcap')))
 
 
 def bag_directory_name(path: str) -> str:

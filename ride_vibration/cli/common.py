@@ -147,6 +147,16 @@ def print_csv(header: Sequence[str], columns: Sequence[Sequence[float]]) -> None
         writer.writerow([f'{value:.10g}' for value in row])
 
 
+def output_folder(path: str, option: str) -> str:
+    """Create the output folder ``path`` (of ``option``) now, so that a bad one costs no work."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as err:  # a regular file on the way, no permission, a full disk
+        raise RideVibrationError(f'{option} {path}: cannot create the folder '
+                                 f'({err.strerror})') from None
+    return path
+
+
 def plot_path(path: str | None) -> str | None:
     """Check that a ``--plot`` path is a PNG file name in a folder, before any computing."""
     if path is None:

@@ -12,37 +12,60 @@ Ctrl-C (the report of the bags done is written first).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from ride_vibration.analysis.coaches import DRIFT_RATIO
-from ride_vibration.analysis.fleet_bag import COACH_KEY, FleetOptions, find_bags
+from ride_vibration.analysis.fleet_bag import COACH_KEY, FleetOptions, check_bags, find_bags
 from ride_vibration.analysis.fleet_report import FILES, fleet_report, write_fleet_outputs
 from ride_vibration.analysis.report import AnalysisOptions
 from ride_vibration.analysis.report_files import json_safe
-from ride_vibration.cli.common import add_command, bounded_float, positive_float, print_json
-from ride_vibration.cli.limits import LOCAL_WORKERS, Demand
+from ride_vibration.cli.common import (add_command, bounded_float, bounded_int, output_folder,
+                                       print_json)
+from ride_vibration.cli.limits import LOCAL_WORKERS, SECTIONS, Demand
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
+from ride_vibration.params import load_params
 from ride_vibration.track.spectra import TRACK_NAMES
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a whole number: {text!r}') from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be >= 1, got {text!r}')
-    return value
+#: The widest --drift-ratio: a coach at 100× (40 dB) the fleet is a broken sensor, not drift.
+MAX_DRIFT_RATIO = 100.0
+#: The longest --section-m: longer than any line (10 000 km), the whole line in one section.
+MAX_SECTION_M = 1e7
+#: The most --min-runs (far more runs of a line than any fleet records).
+MAX_MIN_RUNS = 100_000
+#: The most --workers (a scheduler's: a local cluster is bounded by limits.LOCAL_WORKERS).
+MAX_WORKERS = 10_000
+#: The longest --group-by key (a metadata.yaml custom_data key).
+MAX_KEY_LENGTH = 200
+
+_workers = bounded_int(1, MAX_WORKERS, 'workers')
+_bounded_ratio = bounded_float(1.0, MAX_DRIFT_RATIO, '(ratio)')
 
 
 def _ratio(text: str) -> float:
-    value = positive_float(text)
-    if value <= 1:
+    value = _bounded_ratio(text)
+    if value == 1:
         raise argparse.ArgumentTypeError(f'must be > 1, got {text!r}')
     return value
+
+
+def metadata_key(text: str) -> str:
+    """Parse a metadata.yaml custom_data key: not empty, one line, at most MAX_KEY_LENGTH."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError('must name a metadata.yaml custom_data key, got \'\'')
+    if len(text) > MAX_KEY_LENGTH or not text.isprintable():
+        raise argparse.ArgumentTypeError(f'must be a printable key of at most {MAX_KEY_LENGTH} '
+                                         f'characters, got {text[:40]!r}')
+    return text
+
+
+def scheduler_address(text: str) -> str:
+    """Parse a --scheduler address: not empty (an empty one would mean a local cluster)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a scheduler, e.g. tcp://host:8786, got ''")
+    return text
 
 
 def add_parser(subparsers) -> None:
@@ -60,20 +83,22 @@ def add_parser(subparsers) -> None:
     parser.add_argument('bags', nargs='+', metavar='BAG|DIR|GLOB',
                         help='bag directories or .mcap files, folders holding bags, or globs')
     parser.add_argument('--out', metavar='DIR', required=True, help='output folder')
-    parser.add_argument('--scheduler', metavar='ADDRESS',
+    parser.add_argument('--scheduler', type=scheduler_address, metavar='ADDRESS',
                         help='a running Dask scheduler, e.g. tcp://host:8786 (default: a local '
                              'cluster)')
-    parser.add_argument('--workers', type=_positive_int, metavar='N',
+    parser.add_argument('--workers', type=_workers, metavar='N',
                         help='local worker processes (default: one per CPU); with --scheduler, '
                              'wait for N workers before starting')
-    parser.add_argument('--section-m', type=bounded_float(1.0, math.inf, 'm'), default=100.0,
-                        metavar='M',
+    parser.add_argument('--section-m', type=bounded_float(1.0, MAX_SECTION_M, 'm'),
+                        default=100.0, metavar='M',
                         help='chainage section length of the line map (default 100 m)')
-    parser.add_argument('--min-runs', type=_positive_int, default=3, metavar='N',
+    parser.add_argument('--min-runs', type=bounded_int(1, MAX_MIN_RUNS, 'runs'), default=3,
+                        metavar='N',
                         help='sections with fewer runs are marked (default 3)')
-    parser.add_argument('--worst', type=_positive_int, default=10, metavar='N',
+    parser.add_argument('--worst', type=bounded_int(1, int(SECTIONS.maximum), 'sections'),
+                        default=10, metavar='N',
                         help='worst sections listed per point (default 10)')
-    parser.add_argument('--group-by', default=COACH_KEY, metavar='KEY',
+    parser.add_argument('--group-by', type=metadata_key, default=COACH_KEY, metavar='KEY',
                         help='metadata.yaml custom_data key naming the coach (default '
                              f'{COACH_KEY!r}; bags without it: their folder\'s name)')
     parser.add_argument('--drift-ratio', type=_ratio, default=DRIFT_RATIO, metavar='R',
@@ -115,12 +140,16 @@ class _Progress:
 
 def run(args: argparse.Namespace) -> int:
     """Run the fleet and write the report."""
-    from ride_vibration.analysis.fleet import run_fleet     # Dask: only for this command
-
-    paths = find_bags(args.bags)
+    paths = find_bags(args.bags)  # every input checked before a cluster starts (seconds)
+    check_bags(paths)
+    if args.config is not None:
+        load_params(args.config)
+    output_folder(args.out, '--out')
     options = FleetOptions(AnalysisOptions(track=args.track, weighting=args.weighting,
                                            config=args.config),
                            section_m=args.section_m, group_by=args.group_by)
+    from ride_vibration.analysis.fleet import run_fleet     # Dask: only for this command
+
     progress = _Progress()
     fleet = run_fleet(paths, options, args.scheduler, args.workers, progress, progress.started)
     info = {**fleet.cluster, 'bags_total': fleet.total, 'interrupted': fleet.interrupted,
