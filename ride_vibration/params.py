@@ -348,14 +348,10 @@ def _with_rear(params: VehicleParams, block: Any) -> VehicleParams:
 def load_params(path: str | pathlib.Path | None = None) -> VehicleParams:
     """Load a parameter file (default: the packaged reference vehicle)."""
     path = pathlib.Path(path) if path is not None else config_dir() / 'reference_vehicle.yaml'
-    if path.exists() and not path.is_file():  # a FIFO would block the read
-        raise ParameterError(f'parameter file {path} is not a regular file')
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as exc:
-        raise ParameterError(f'cannot read parameter file {path}: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise ParameterError(f'parameter file {path} is not a UTF-8 text file') from None
+    try:  # a regular file of at most safe_yaml.MAX_BYTES, its size checked before reading
+        text = safe_yaml.read_text(path)
+    except RideVibrationError as exc:
+        raise ParameterError(f'cannot read parameter file {exc}') from None
     try:
         data = safe_yaml.load(text, f'parameter file {path}')
     except RideVibrationError as exc:

@@ -19,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from ride_vibration.bounded_file import read_bounded
 from ride_vibration.errors import RideVibrationError
 
 #: Deeper than any real metadata.yaml (6 levels) or parameter file (3), far below Python's
@@ -79,16 +80,7 @@ def load(text: str, where: str) -> Any:
 
 def read_text(path: str | pathlib.Path) -> str:
     """Return a UTF-8 text file of at most ``MAX_BYTES`` (refused unless a regular file)."""
-    path = pathlib.Path(path)
-    try:
-        if not path.is_file():  # a FIFO would block the read
-            raise RideVibrationError(f'{path}: not a regular file')
-        with open(path, 'rb') as f:
-            raw = f.read(MAX_BYTES + 1)
-    except OSError as err:
-        raise RideVibrationError(f'{path}: cannot read ({err.strerror})') from None
-    if len(raw) > MAX_BYTES:
-        raise RideVibrationError(f'{path}: larger than {MAX_BYTES // 2 ** 20} MiB, not read')
+    raw = read_bounded(path, MAX_BYTES)
     try:
         return raw.decode('utf-8')
     except UnicodeDecodeError:

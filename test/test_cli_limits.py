@@ -65,7 +65,7 @@ def _refused(capsys, argv):
     (SPEEDS, ['optimize-damping', '--speeds-kmh', '80:999:0.000001']),
     (DAMPING_MAP, ['optimize-damping', '--speeds-kmh', '80:300:1', '--zeta-b-range', '0:1']),
     (LIVE_SECONDS, ['demo', '--duration', '1e9']),
-    (LOCAL_WORKERS, ['fleet', 'no_bag', '--out', '{out}', '--workers', '100000']),
+    (LOCAL_WORKERS, ['fleet', 'no_bag', '--out', '{out}', '--workers', '1000']),  # parser: 1e4
 ])
 def test_a_request_above_a_limit_is_refused_before_the_work(capsys, tmp_path, limit, argv):
     out = tmp_path / 'bag'

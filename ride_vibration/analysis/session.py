@@ -34,6 +34,7 @@ import pathlib
 
 import numpy as np
 
+from ride_vibration.bounded_file import open_bounded_text
 from ride_vibration.comfort.monitor import ComfortSnapshot
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
@@ -55,6 +56,11 @@ PROFILE_FORMS = ('segments', 'samples')
 MAX_SAMPLE_RATE = 2500.0
 #: Model steps per block of the offline run (bounded temporaries on long sessions).
 _CHUNK_STEPS = 1 << 16
+
+
+#: The largest speed-profile CSV read (a day at 10 Hz is ~20 MB): its rows are parsed into
+#: Python lists, about ten times the file's size in memory.
+MAX_SPEED_PROFILE_BYTES = 64 * 2 ** 20
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,7 +85,7 @@ class SpeedProfile:
         """
         path = pathlib.Path(path)
         try:
-            with open(path, newline='', encoding='utf-8') as f:
+            with open_bounded_text(path, MAX_SPEED_PROFILE_BYTES, newline='') as f:
                 rows = list(csv.reader(f))
         except (OSError, UnicodeDecodeError) as err:
             raise RideVibrationError(f'{path}: cannot read ({err})') from None

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import sys
 
 import numpy as np
 
 from ride_vibration.cli.common import (add_command, add_output_arguments, bounded_float,
                                        plot_path, print_csv, print_json, sample_rate_hz)
-from ride_vibration.cli.limits import INPUT_BYTES, require
+from ride_vibration.bounded_file import open_bounded_text
+from ride_vibration.cli.limits import INPUT_BYTES, too_large
 from ride_vibration.comfort.classes import EN12299_SCALE
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.comfort.report import ComfortReport, comfort_report
@@ -71,12 +71,9 @@ def run(args: argparse.Namespace) -> int:
 
 def read_acceleration_csv(path: str, fs: float | None) -> tuple[float, float, np.ndarray]:
     """Return (t0, fs, a) from a CSV with a header and columns t, a (or a with ``fs``)."""
-    if os.path.exists(path) and not os.path.isfile(path):  # a FIFO would block, a device
-        raise RideVibrationError(f'{path}: not a regular file')  # never end
-    if os.path.isfile(path):
-        require(INPUT_BYTES, os.path.getsize(path), path)
-    try:
-        with open(path, newline='') as stream:
+    try:  # a regular file (a FIFO would block, a device never end) within the byte limit
+        with open_bounded_text(path, int(INPUT_BYTES.maximum), too_large(INPUT_BYTES, path),
+                               newline='') as stream:
             header = [name.strip() for name in next(csv.reader(stream), [])]
             if 'a' not in header:
                 raise RideVibrationError(f'{path}: no column "a" in the header row {header}')
@@ -84,6 +81,10 @@ def read_acceleration_csv(path: str, fs: float | None) -> tuple[float, float, np
             data = np.loadtxt(stream, delimiter=',', usecols=columns, ndmin=2)
     except OSError as exc:
         raise RideVibrationError(f'cannot read {path}: {exc.strerror or exc}') from None
+    except RideVibrationError:
+        raise  # the bounded reader's one line (LimitError is a ValueError too)
+    except UnicodeDecodeError:
+        raise RideVibrationError(f'{path}: not a UTF-8 text file') from None
     except ValueError as exc:
         raise RideVibrationError(f'{path}: {exc} (row 0: the line after the header)') from None
     bad = np.flatnonzero(~np.all(np.isfinite(data), axis=1))

@@ -77,6 +77,11 @@ def require(limit: Limit, amount: float, options: str) -> None:
         raise LimitError(limit_message(limit, amount, options))
 
 
+def too_large(limit: Limit, options: str) -> Callable[[float], LimitError]:
+    """Return the maker of ``limit``'s error for ``options`` (a file's size, say) above it."""
+    return lambda amount: LimitError(limit_message(limit, amount, options))
+
+
 def check_demands(args: argparse.Namespace) -> None:
     """Refuse the request if any demand its subcommand declared is above its limit."""
     demands: Demands | None = getattr(args, 'demands', None)

@@ -36,7 +36,10 @@ import re
 
 import numpy as np
 
-from ride_vibration.errors import RideVibrationError
+from ride_vibration.bounded_file import open_bounded_text
+# A leaf module (no subcommand imported): the limits of every untrusted input in one table.
+from ride_vibration.cli.limits import INPUT_BYTES, too_large
+from ride_vibration.errors import LimitError, RideVibrationError
 
 #: Column name -> factor to metres, for the chainage.
 CHAINAGE_COLUMNS = {'chainage_m': 1.0, 'chainage_km': 1000.0}
@@ -124,8 +127,6 @@ def read_survey(path: os.PathLike | str) -> Survey:
     p = pathlib.Path(path)
     if p.is_dir() or p.suffix.lower() == '.mcap':
         return _read_bag(p)
-    if p.exists() and not p.is_file():  # a FIFO would block the read, a device never end
-        raise RideVibrationError(f'{p}: not a regular file')
     return _read_csv(p)
 
 
@@ -158,9 +159,15 @@ class _Layout:
     width: int
 
 
+def _open(path: pathlib.Path) -> io.TextIOWrapper:
+    """Open a survey CSV: a regular file within the input-bytes limit (1000 km: ~100 MB)."""
+    return open_bounded_text(path, int(INPUT_BYTES.maximum), too_large(INPUT_BYTES, str(path)),
+                             encoding='utf-8-sig', newline='')  # -sig: Excel's BOM
+
+
 def _read_csv(path: pathlib.Path) -> Survey:
     try:
-        with open(path, encoding='utf-8-sig', newline='') as f:  # -sig: Excel's BOM
+        with _open(path) as f:
             header_line, header, band = _header(f, path)
             layout = _layout(header, path, header_line)
             columns = [layout.chainage, *layout.levels]
@@ -198,8 +205,11 @@ def _read_rows(f: io.TextIOBase, path: pathlib.Path, header_line: int,
     NaN, and a chunk that still fails is searched for the bad line.
     """
     try:
-        return np.loadtxt(path, delimiter=',', comments='#', skiprows=header_line,
-                          usecols=columns, ndmin=2, dtype=float, encoding='utf-8-sig')
+        with _open(path) as whole:
+            return np.loadtxt(whole, delimiter=',', comments='#', skiprows=header_line,
+                              usecols=columns, ndmin=2, dtype=float)
+    except LimitError:
+        raise  # the file grew past the limit while read
     except ValueError:
         pass
     chunks = []
@@ -283,7 +293,7 @@ def _parse_chunk(text: str, columns: list[int], path: pathlib.Path) -> np.ndarra
 
 def _data_rows(path: pathlib.Path):
     """Yield (line number, cells) of every data row after the header (the slow path)."""
-    with open(path, encoding='utf-8-sig', newline='') as f:
+    with _open(path) as f:
         header_seen = False
         for number, line in enumerate(f, start=1):
             text = line.strip()

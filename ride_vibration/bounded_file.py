@@ -1,0 +1,105 @@
+"""
+Untrusted input files opened with a byte limit: a regular file only, its size checked first.
+
+A FIFO would block the read (and a device never end); a file of gigabytes read whole to be
+refused afterwards costs the memory the limit is there to save. ``open_bounded`` opens
+without blocking (``O_NONBLOCK``), refuses anything but a regular file, checks the size of
+the opened file (``os.fstat``: no race with a rename between a check and the open) against
+the limit, and returns a reader that never reads more than limit + 1 bytes, so that a file
+that grows after the check is refused too. Errors are one line naming the file.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import stat
+from typing import BinaryIO, Callable
+
+from ride_vibration.errors import RideVibrationError
+
+#: What a caller's ``too_large(size)`` returns: the error to raise for a file of ``size`` bytes.
+TooLarge = Callable[[int], Exception]
+
+
+class _Capped(io.RawIOBase):
+    """A raw reader that refuses to read past ``max_bytes`` (it reads one byte more to know)."""
+
+    def __init__(self, raw: io.FileIO, max_bytes: int, too_large: TooLarge) -> None:
+        super().__init__()
+        self._raw, self._max, self._too_large = raw, max_bytes, too_large
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        return self._raw.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._raw.tell()
+
+    def fileno(self) -> int:
+        return self._raw.fileno()
+
+    def readinto(self, buffer) -> int:
+        position = self._raw.tell()
+        room = self._max + 1 - position
+        if room <= 0:
+            raise self._too_large(position)
+        count = self._raw.readinto(memoryview(buffer)[:room]) or 0
+        if position + count > self._max:
+            raise self._too_large(position + count)
+        return count
+
+    def close(self) -> None:
+        self._raw.close()
+        super().close()
+
+
+def open_bounded(path: str | os.PathLike, max_bytes: int,
+                 too_large: TooLarge | None = None) -> BinaryIO:
+    """
+    Open the regular file ``path`` for reading at most ``max_bytes`` bytes (buffered).
+
+    ``too_large(size)`` makes the error for a larger file (default: a RideVibrationError
+    naming the limit); it is raised before anything is read when the size is known, or by
+    the read that passes the limit.
+    """
+    def default(size: int) -> Exception:
+        return RideVibrationError(f'{path}: larger than {max_bytes / 2 ** 20:.4g} MiB, not read')
+
+    too_large = too_large or default
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, 'O_CLOEXEC', 0))
+    except OSError as err:
+        raise RideVibrationError(f'{path}: cannot read ({err.strerror})') from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):  # a FIFO, a device, a directory
+            raise RideVibrationError(f'{path}: not a regular file')
+        if info.st_size > max_bytes:
+            raise too_large(info.st_size)
+    except BaseException:
+        os.close(fd)
+        raise
+    return io.BufferedReader(_Capped(io.FileIO(fd, 'rb', closefd=True), max_bytes, too_large))
+
+
+def read_bounded(path: str | os.PathLike, max_bytes: int,
+                 too_large: TooLarge | None = None) -> bytes:
+    """Return the bytes of the regular file ``path``, refused above ``max_bytes``."""
+    with open_bounded(path, max_bytes, too_large) as f:
+        try:
+            return f.read()
+        except OSError as err:
+            raise RideVibrationError(f'{path}: cannot read ({err.strerror})') from None
+
+
+def open_bounded_text(path: str | os.PathLike, max_bytes: int, too_large: TooLarge | None = None,
+                      encoding: str = 'utf-8', newline: str | None = None) -> io.TextIOWrapper:
+    """Open the regular file ``path`` as text, refused above ``max_bytes`` bytes."""
+    return io.TextIOWrapper(open_bounded(path, max_bytes, too_large), encoding=encoding,
+                            newline=newline)
