@@ -52,6 +52,12 @@ NMV_WINDOW_S = 5.0
 NMV_WINDOWS_PER_BLOCK = 60
 NMV_PERCENTILE = 95.0
 _QUEUE_S = 0.25  # update() queues this much before filtering (sosfilt costs ~0.2 ms a call)
+#: The most samples in a window or step: sample and block counts are numpy int64.
+MAX_SAMPLES = int(np.iinfo(np.int64).max)
+#: The most blocks one Cc_z window sums (the window, the step and the 5-s N_MV window share a
+#: block of their greatest common number of samples): each costs ~2 µs per update, 10 000 are
+#: ~20 ms per second of data. 600 s windows in steps of 0.1 s at 10 kHz are 6000 blocks.
+MAX_WINDOW_BLOCKS = 10_000
 
 
 @dataclass(frozen=True)
@@ -107,6 +113,13 @@ class ComfortMonitor:
         step_n = _samples('step_s', step_s, self.fs)
         nmv_n = _samples('N_MV window', NMV_WINDOW_S, self.fs)
         block = math.gcd(window_n, step_n, nmv_n)
+        if window_n // block > MAX_WINDOW_BLOCKS:
+            raise RideVibrationError(
+                f'window_s {window_s:g} s would sum {window_n // block} blocks of {block} '
+                f'samples at {self.fs:g} Hz (the longest block shared with step_s {step_s:g} s '
+                f'and the {NMV_WINDOW_S:g}-s N_MV window), at most {MAX_WINDOW_BLOCKS} are '
+                f'summed: use a window of at most {MAX_WINDOW_BLOCKS} steps, a whole multiple '
+                'of step_s')
         self.window_s = window_n / self.fs
         self.step_s = step_n / self.fs
         self.warmup_s = max(self._filter.design.warmup_s(warmup_tolerance),
@@ -290,7 +303,12 @@ class CoveredComfortMonitor:
 
 
 def _samples(name: str, seconds: float, fs: float) -> int:
-    n = round(seconds * fs) if math.isfinite(seconds) else 0
+    """Return ``seconds`` at ``fs`` in whole samples: at least one, at most MAX_SAMPLES."""
+    product = seconds * fs
+    if product >= MAX_SAMPLES:  # 1e300 s (or inf): a count that int64 cannot hold
+        raise RideVibrationError(f'{name} {seconds:g} s at {fs:g} Hz is {product:.3g} samples:'
+                                 f' more than an int64 sample count holds ({MAX_SAMPLES})')
+    n = round(product) if math.isfinite(product) else 0
     if n < 1:
         raise RideVibrationError(f'{name} must be at least one sample at {fs:g} Hz, '
                                  f'got {seconds} s')
