@@ -333,6 +333,9 @@ class RideVibrationNode(Node):
         The node's own loop, not an rclpy timer: one executor wake-up (a wait set rebuilt
         over every entity) costs more than a tick's work, so the executor runs only at
         SERVICE_RATE_HZ, for the parameter services (the inputs are polled by the tick).
+        On sim time it runs before every tick instead: rclpy's time source takes /clock in
+        the executor, and at SERVICE_RATE_HZ the node's clock would lag /clock by up to
+        1/SERVICE_RATE_HZ (the model started and published up to 100 ms late on a replay).
         On the system clock a tick comes just after an output sample is due, so that each
         sample is published within one tick period of its time.
         """
@@ -342,10 +345,10 @@ class RideVibrationNode(Node):
         count = 0
         try:
             while self.context.ok():
+                if self._clock.ros_time_is_active or count % every == 0:
+                    executor.spin_once(timeout_sec=0.0)
                 self._tick()
                 count += 1
-                if count % every == 0:
-                    executor.spin_once(timeout_sec=0.0)
                 time.sleep(self._until_next_tick() / NS)
         except ExternalShutdownException:
             pass
