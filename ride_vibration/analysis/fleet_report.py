@@ -25,8 +25,7 @@ import numpy as np
 from ride_vibration.analysis import line_map
 from ride_vibration.analysis.coaches import compare_coaches
 from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions
-from ride_vibration.analysis.report_files import json_safe
-from ride_vibration.errors import RideVibrationError
+from ride_vibration.analysis.report_files import json_safe, output_dir
 from ride_vibration.model.points import POINTS
 from ride_vibration.plotting import figure
 
@@ -76,11 +75,7 @@ def bag_row(result: BagResult, retries: dict[int, int]) -> dict:
 
 def write_fleet_outputs(report: dict, out_dir: str | pathlib.Path) -> dict[str, str]:
     """Write every file into ``out_dir`` (created); return name -> path."""
-    out = pathlib.Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise RideVibrationError(f'{out}: cannot create ({err.strerror})') from None
+    out = output_dir(out_dir)
     files = {name: str(out / name) for name in FILES}
     report['run']['files'] = files
     _write_bags_csv(report, files['bags.csv'])

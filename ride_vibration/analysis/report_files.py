@@ -32,13 +32,19 @@ PLOT_FMAX_HZ = 30.0
 PLOT_DECADES = 7
 
 
-def write_outputs(analysis: Analysis, out_dir: str | pathlib.Path) -> dict[str, str]:
-    """Write every file into ``out_dir`` (created); return name -> path."""
+def output_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
+    """Create ``out_dir`` (and its parents) for a report's files; one-line error if it can't."""
     out = pathlib.Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise RideVibrationError(f'{out}: cannot create ({err.strerror})') from None
+    return out
+
+
+def write_outputs(analysis: Analysis, out_dir: str | pathlib.Path) -> dict[str, str]:
+    """Write every file into ``out_dir`` (created); return name -> path."""
+    out = output_dir(out_dir)
     files = {name: str(out / name) for name in (
         'summary.json', 'psd.csv', 'third_octave.csv', 'comfort.csv', 'comfort_blocks.csv',
         *(f'psd_{point}.png' for point in POINTS), 'comfort.png')}
