@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import subprocess
 import sys
 
 import pytest
@@ -29,3 +30,18 @@ def ros_context(ros_env, monkeypatch):
     rclpy.init(context=context)
     yield context
     rclpy.shutdown(context=context)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """Mount a 2 MiB tmpfs (root only, as CI runs); skip where that is not allowed."""
+    mount = tmp_path / 'disk'
+    mount.mkdir()
+    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)],
+                          capture_output=True)
+    if done.returncode:
+        pytest.skip('cannot mount a tmpfs here (not root)')
+    try:
+        yield mount
+    finally:
+        subprocess.run(['umount', '-l', str(mount)], check=True)

@@ -12,7 +12,6 @@ from __future__ import annotations
 import errno
 import os
 import pathlib
-import subprocess
 import time
 import warnings
 
@@ -222,21 +221,6 @@ def test_a_write_error_closes_the_bag_with_what_is_on_disk(tmp_path, monkeypatch
     bag.close()
     assert 'Input/output error' in bag.failed
     check_on_disk(tmp_path / 'bag', written)
-
-
-@pytest.fixture
-def small_disk(tmp_path):
-    """Mount a 2 MiB tmpfs (root only); skip where that is not allowed."""
-    mount = tmp_path / 'disk'
-    mount.mkdir()
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)],
-                          capture_output=True)
-    if done.returncode:
-        pytest.skip('cannot mount a tmpfs here (not root)')
-    try:
-        yield mount
-    finally:
-        subprocess.run(['umount', str(mount)], check=True)
 
 
 @pytest.mark.parametrize('compression', [None, 'zstd'])

@@ -167,22 +167,6 @@ def test_bad_topic_names_are_one_line_before_anything_is_created(ros_env, tmp_pa
     assert not (tmp_path / 'bag').exists()
 
 
-@pytest.fixture
-def small_disk(tmp_path):
-    """Mount a 2 MiB tmpfs (root only, as CI runs); skip where that is not allowed."""
-    import subprocess
-    mount = tmp_path / 'disk'
-    mount.mkdir()
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)],
-                          capture_output=True)
-    if done.returncode:
-        pytest.skip('cannot mount a tmpfs here (not root)')
-    try:
-        yield mount
-    finally:
-        subprocess.run(['umount', '-l', str(mount)], check=True)
-
-
 def test_full_disk_stops_with_a_bag_every_reader_opens(ros_env, ros_context, small_disk):
     from mcap.reader import make_reader
     from rosbags.rosbag2 import Reader
