@@ -4,7 +4,8 @@ Re-run the model on a recorded session's inputs: the damping what-if of ``analyz
 Speed → chainage and the recorded profile → axle inputs exactly as the node does
 (:func:`ride_vibration.analysis.session.run_model`), on the node's step grid anchored at the
 first recorded output sample (the node's t0), from rest. Where the bag holds the node's
-``chainage`` the steps take it (position-fix corrections included); otherwise the chainage
+``chainage`` the steps take it (position-fix corrections included, and the model restarts
+from rest where it was re-anchored, as the node's did); otherwise the chainage
 is dead-reckoned from the recorded origin (``simulate``'s settings) or 0, as the notes say.
 For a bag written by ``simulate``
 this reproduces the recorded outputs to rounding; for a live recording it is as close as the
@@ -67,10 +68,16 @@ def resimulate(reader: BagReader, outputs: RecordedOutputs, params: VehicleParam
     t0, last = int(outputs.stamps_ns[0]), int(outputs.stamps_ns[-1])
     steps_ns = step_times(t0, (last - t0) * model_rate // NS + config.decimation, model_rate)
     s = step_chainage(steps_ns, speed_ns, speed, origin, model_rate)
+    restarts = np.zeros(0, dtype=np.int64)
     if recorded is not None:
-        s = chainage_at(steps_ns, s, recorded)
-        origin = float(s[0])
-    run = run_model(params, config, steps_ns, s, buffer)
+        stepped = chainage_at(steps_ns, s, recorded)
+        s, restarts, origin = stepped.chainage_m, stepped.restarts, float(stepped.chainage_m[0])
+    if restarts.size:
+        at = ', '.join(f'{(steps_ns[i] - t0) / NS:.3f}' for i in restarts[:5])
+        notes.append(f'the recorded chainage was re-anchored {restarts.size} time(s) (at '
+                     f'{at}{", ..." if restarts.size > 5 else ""} s from the start): the model '
+                     'restarts from rest there, as the node did')
+    run = run_model(params, config, steps_ns, s, buffer, restarts)
     index = np.clip(np.searchsorted(run.stamps_ns, outputs.stamps_ns), 0, run.stamps_ns.size - 1)
     off_grid = int(np.count_nonzero(run.stamps_ns[index] != outputs.stamps_ns))
     if off_grid:

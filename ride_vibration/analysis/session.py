@@ -31,6 +31,7 @@ import csv
 import dataclasses
 import math
 import pathlib
+from typing import Sequence
 
 import numpy as np
 
@@ -210,27 +211,33 @@ def step_chainage(steps_ns: np.ndarray, speed_ns: np.ndarray, speed_mps: np.ndar
 
 
 def run_model(params: VehicleParams, config: PipelineConfig, steps_ns: np.ndarray,
-              chainage_m: np.ndarray, profile: ProfileBuffer) -> ModelRun:
+              chainage_m: np.ndarray, profile: ProfileBuffer,
+              restarts: Sequence[int] = ()) -> ModelRun:
     """
     Run the model over the steps (stamps, centre chainage) on a profile; decimate as the node.
 
-    Exact ZOH steps (:class:`BlockSimulator`) from rest at the model rate; every
+    Exact ZOH steps (:class:`BlockSimulator`) from rest at the model rate, and from rest
+    again at each step index in ``restarts`` (where the node re-anchored its chainage); every
     ``config.decimation``-th step from the first is an output sample.
     """
     simulator = BlockSimulator(params, 1.0 / config.model_rate)
+    rest = np.zeros_like(simulator.state)
     offsets = axle_offsets(params.a_c, params.a_b)
     k = config.decimation
-    stamps, accel, uncovered, flags = [], [], 0, []
-    chunk = _CHUNK_STEPS - _CHUNK_STEPS % k
-    for start in range(0, len(steps_ns), chunk):
-        eta, covered = profile.axle_inputs(chainage_m[start:start + chunk], offsets)
+    n = len(steps_ns)
+    restart = {int(i) for i in restarts if 0 < int(i) < n}
+    cuts = sorted({*range(0, n, _CHUNK_STEPS), *restart, n})
+    accel, uncovered, flags = [], 0, []
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        if lo in restart:
+            simulator.state = rest
+        eta, covered = profile.axle_inputs(chainage_m[lo:hi], offsets)
         uncovered += int(np.count_nonzero(~covered.all(axis=1)))
-        y = simulator.run(eta)
-        stamps.append(steps_ns[start:start + chunk:k])
-        accel.append(y[::k])
-        flags.append(covered.all(axis=1)[::k])
-    return ModelRun(np.concatenate(stamps) if stamps else np.zeros(0, np.int64),
-                    np.concatenate(accel) if accel else np.zeros((0, 3)), len(steps_ns),
+        pick = slice(-lo % k, None, k)  # the steps of this piece whose index is a multiple of k
+        accel.append(simulator.run(eta)[pick])
+        flags.append(covered.all(axis=1)[pick])
+    return ModelRun(np.asarray(steps_ns[::k]),
+                    np.concatenate(accel) if accel else np.zeros((0, 3)), n,
                     uncovered, np.concatenate(flags) if flags else np.zeros(0, bool),
                     np.asarray(chainage_m[::k], dtype=float))
 

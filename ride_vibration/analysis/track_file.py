@@ -18,6 +18,7 @@ import numpy as np
 from ride_vibration import topics as tp
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.track.chainage import FixPolicy
 from ride_vibration.track.spatial_psd import (SEGMENT_M, MeasuredSpectrum, TrackFit, band_note,
                                               fit_track, spatial_psd, survey_fit)
 from ride_vibration.track.survey import Survey
@@ -44,22 +45,62 @@ def read_chainage(reader: BagReader) -> tuple[np.ndarray, np.ndarray] | None:
     return stamps[keep], x[keep]
 
 
-def chainage_at(steps_ns: np.ndarray, dead_reckoned: np.ndarray,
-                recorded: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """
-    Return the chainage of each step from the recorded one (linear between its samples).
+#: A recorded chainage step that departs from the dead-reckoned one by more than
+#: REANCHOR_FRACTION of the distance run plus REANCHOR_MIN_M is a re-anchor: the node jumped
+#: to a fix and restarted its model from rest. Its own corrections stay far inside this:
+#: slewing moves at most ``slew_fraction`` of the distance run and the odometer scale stays
+#: within ``scale_limits`` (track/chainage.py), twice that is the margin; a re-anchor moves
+#: more than ``fix_slew_max`` (20 m by default). A node run with ``fix_slew_max`` under
+#: REANCHOR_MIN_M, or a recording that lost its chainage for long, hides its smaller jumps.
+REANCHOR_FRACTION = 2.0 * (FixPolicy().slew_fraction
+                           + max(abs(1.0 - limit) for limit in FixPolicy().scale_limits))
+REANCHOR_MIN_M = 1.0
 
+
+@dataclasses.dataclass(frozen=True)
+class StepChainage:
+    """The carbody-centre chainage of each step (m) and the steps where the node re-anchored."""
+
+    chainage_m: np.ndarray
+    #: Indices of the first step after each re-anchor (the node's model restarted there).
+    restarts: np.ndarray
+
+
+def chainage_at(steps_ns: np.ndarray, dead_reckoned: np.ndarray,
+                recorded: tuple[np.ndarray, np.ndarray]) -> StepChainage:
+    """
+    Return the chainage of each step from the recorded one, and where it was re-anchored.
+
+    Linear between recorded samples, except across a re-anchor (a jump, see
+    REANCHOR_FRACTION), which the node applies from the step after the last sample before it
+    (the node publishes that sample when it re-anchors): from there to the next sample the
+    chainage is dead-reckoned back from that next sample, and the model restarts there.
     Outside the recorded span, the dead-reckoned chainage (same steps) is shifted to join it:
     fixes and slews the node applied are reproduced, the ends continue at the held speed.
+    Times are taken relative to the first step, so that float64 keeps them to the ns.
     """
-    t, x = recorded
-    s = np.interp(steps_ns, t, x)
-    before, after = steps_ns < t[0], steps_ns > t[-1]
+    steps_ns = np.asarray(steps_ns, dtype=np.int64)
+    t_ns, x = recorded
+    origin = int(steps_ns[0]) if steps_ns.size else 0
+    ts = (steps_ns - origin).astype(float)
+    t = (np.asarray(t_ns, dtype=np.int64) - origin).astype(float)
+    s = np.interp(ts, t, x)
+    run_at_t = np.interp(t, ts, dead_reckoned)
+    run = np.diff(run_at_t)
+    jumps = np.flatnonzero(np.abs(np.diff(x) - run) > REANCHOR_FRACTION * np.abs(run)
+                           + REANCHOR_MIN_M)
+    restarts = []
+    for i in jumps.tolist():
+        lo, hi = np.searchsorted(ts, [t[i], t[i + 1]], 'right')
+        if lo < hi:
+            s[lo:hi] = x[i + 1] - (run_at_t[i + 1] - dead_reckoned[lo:hi])
+            restarts.append(int(lo))
+    before, after = ts < t[0], ts > t[-1]
     if before.any():
-        s[before] = dead_reckoned[before] + (x[0] - np.interp(t[0], steps_ns, dead_reckoned))
+        s[before] = dead_reckoned[before] + (x[0] - run_at_t[0])
     if after.any():
-        s[after] = dead_reckoned[after] + (x[-1] - np.interp(t[-1], steps_ns, dead_reckoned))
-    return s
+        s[after] = dead_reckoned[after] + (x[-1] - run_at_t[-1])
+    return StepChainage(s, np.array(restarts, dtype=np.int64))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,7 +163,8 @@ def session_chainage(reader: BagReader, stamps_ns: np.ndarray, speed_ns: np.ndar
     dead_reckoned = origin + np.cumsum(held * dt)
     recorded = read_chainage(reader)
     if recorded is not None:
-        return chainage_at(stamps_ns, dead_reckoned, recorded), 'recorded chainage topic'
+        return (chainage_at(stamps_ns, dead_reckoned, recorded).chainage_m,
+                'recorded chainage topic')
     if 'chainage_origin_m' in described:
         return dead_reckoned, (f'not recorded: dead reckoning from the simulated origin '
                                f'{origin:g} m')
