@@ -39,10 +39,6 @@ N_OUTPUT = 1600  # 8 s at 200 Hz: 444 m of line, served segment by segment
 
 
 @pytest.mark.slow  # ~25-45 s: three processes start, 8 s of live session
-@pytest.mark.xfail(strict=False, reason='open bug (issue 9): in about half the runs the live '
-                   'output differs from simulate --track-file by 2.66 % r.m.s. (the same '
-                   'figure every time: a discrete, timing-dependent difference, no restart, '
-                   'no uncovered step), and the recorder may still miss the first chainage')
 def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, tmp_path):
     x, z = synthesize_profile(track_spectrum('ore-poor'), 3000.0, 0.25, 23, start_m=1000.0)
     survey = tmp_path / 'line.csv'
@@ -75,10 +71,15 @@ def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, 
             return status is not None and int(status[2]['accepted']) > 0
         probe.spin_until(node_has_profile, 30.0, 'the node to store the served profile')
         # The recorder subscribes to each topic once it has discovered its publisher: wait
-        # for it (beside the probe, and the node on speed) before the train moves, or the
-        # bag misses the session's first chainage and speeds.
-        probe.spin_until(lambda: all(probe.node.count_subscribers(topic) >= 2 for topic in (
-            tp.CHAINAGE, tp.SPEED, tp.ACCEL['center'])), 30.0, 'the recorder to subscribe')
+        # for it (beside the probe, and the node on speed and the profile) and for a segment
+        # served after that before the train moves, or the bag misses the session's first
+        # chainage, speeds or stretch of line.
+        subscribers = {tp.CHAINAGE: 2, tp.SPEED: 2, tp.ACCEL['center']: 2,
+                       tp.PROFILE_SEGMENTS: 3}
+        probe.spin_until(lambda: all(probe.node.count_subscribers(topic) >= n for topic, n in
+                                     subscribers.items()), 30.0, 'the recorder to subscribe')
+        served = len(segments)
+        probe.spin_until(lambda: len(segments) > served, 30.0, 'a segment for the recorder')
 
         def send_speed() -> None:
             speed_pub.publish(twist_from_speed(probe.node.get_clock().now().nanoseconds, V))
@@ -98,6 +99,9 @@ def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, 
                 int(status[2]['rejected_absurd']) >= 1
         probe.spin_until(flagged, 20.0, 'the re-anchor and the rejection in /diagnostics')
         level, message, values = probe.status('chainage')
+        # A second and a half after the re-anchor, for the recording's resimulation below.
+        more = len(probe.accel['center']) + 300
+        probe.spin_until(lambda: len(probe.accel['center']) >= more, 20.0, 'more outputs')
     finally:
         codes = [stop_process(proc, signal.SIGINT) for proc in (server, node, recorder)]
         probe.close()
@@ -127,14 +131,20 @@ def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, 
             assert relative_rms(live[point], offline) < 0.01, point
 
     # The recording: chainage and both fixes stored; resimulated at the recorded chainage,
-    # it gives the live outputs up to the re-anchor (where the node restarted its model).
+    # it gives the live outputs, the re-anchor included: the jump lies between two adjacent
+    # chainage samples and the resimulation restarts its model there, as the node did.
     with open_bag(recorded) as reader:
         assert reader.topics[tp.POSITION_FIX].count == 2
         stamps, x_rec = read_chainage(reader)
         assert x_rec[0] == pytest.approx(ORIGIN, abs=V * 0.06)
         outputs = read_outputs(reader)
         resim = resimulate(reader, outputs, load_params(), 1000)
-    first = slice(0, N_OUTPUT)
+    jump = np.flatnonzero(np.diff(x_rec) > 40.0)
+    assert jump.size == 1 and stamps[jump[0] + 1] - stamps[jump[0]] <= 0.03e9
     assert resim.chainage_origin_m == pytest.approx(ORIGIN, abs=1e-6)
+    assert resim.uncovered_steps == 0 and any('re-anchored 1 time' in n for n in resim.notes)
+    after = outputs.stamps_ns > stamps[jump[0]]
+    assert np.count_nonzero(after) > 300 and np.count_nonzero(~after) >= N_OUTPUT
     for i, point in enumerate(POINTS):
-        assert relative_rms(resim.accel[first, i], outputs.accel[first, i]) < 0.01, point
+        assert relative_rms(resim.accel[:, i], outputs.accel[:, i]) < 0.01, point
+        assert relative_rms(resim.accel[after, i], outputs.accel[after, i]) < 0.01, point

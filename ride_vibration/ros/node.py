@@ -404,7 +404,11 @@ class RideVibrationNode(Node):
         msgs, lost = self._fix_in.take()
         for msg in msgs:  # a zero stamp (hand-made message) is a fix of now
             stamp = conv.stamp_to_ns(msg.header.stamp) or now
+            before = pipeline.last_step_chainage()
+            reanchored = pipeline.counts[Event.FIX_REANCHORED]
             pipeline.offer_fix(stamp, float(msg.point.x), now)
+            if pipeline.counts[Event.FIX_REANCHORED] > reanchored:
+                self._bracket_jump(before)
         budget = MAX_CLOUD_SAMPLES
         while budget > 0:
             msgs, lost = self._cloud_in.take(limit=1)
@@ -454,6 +458,17 @@ class RideVibrationNode(Node):
         if steady >= self._diag_due:
             self._diag_due = max(self._diag_due + self._diag_ns, steady)
             self._publish_diagnostics()
+
+    def _bracket_jump(self, before: tuple[int, float] | None) -> None:
+        """
+        Publish the chainage of the last step before a re-anchor, and the next after it.
+
+        A recording then holds the jump between two adjacent ticks, so a resimulation finds
+        the step where the chainage jumped and the model restarted (analysis/track_file.py).
+        """
+        if before is not None:
+            self._chainage_pub.publish(conv.point_from_sample(before[0], before[1], 0.0))
+        self._chainage_due = time.monotonic_ns()
 
     def _publish_block(self, block) -> None:
         """Publish a block's samples on carbody/accel/* (CDR bytes from one template each)."""
