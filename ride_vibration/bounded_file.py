@@ -59,6 +59,26 @@ class _Capped(io.RawIOBase):
         super().close()
 
 
+def open_regular(path: str | os.PathLike) -> tuple[int, int]:
+    """
+    Open a regular file for reading without blocking; return its descriptor and size.
+
+    A FIFO's open does not wait for a writer (O_NONBLOCK), and nothing is read from it:
+    anything but a regular file (a FIFO, a device, a directory) is closed again and raises a
+    RideVibrationError naming it. An OSError of the open itself passes to the caller, which
+    says what the file was for.
+    """
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, 'O_CLOEXEC', 0))
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise RideVibrationError(f'{path}: not a regular file')
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, info.st_size
+
+
 def open_bounded(path: str | os.PathLike, max_bytes: int,
                  too_large: TooLarge | None = None) -> BinaryIO:
     """
@@ -73,18 +93,12 @@ def open_bounded(path: str | os.PathLike, max_bytes: int,
 
     too_large = too_large or default
     try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, 'O_CLOEXEC', 0))
+        fd, size = open_regular(path)
     except OSError as err:
         raise RideVibrationError(f'{path}: cannot read ({err.strerror})') from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):  # a FIFO, a device, a directory
-            raise RideVibrationError(f'{path}: not a regular file')
-        if info.st_size > max_bytes:
-            raise too_large(info.st_size)
-    except BaseException:
+    if size > max_bytes:
         os.close(fd)
-        raise
+        raise too_large(size)
     return io.BufferedReader(_Capped(io.FileIO(fd, 'rb', closefd=True), max_bytes, too_large))
 
 

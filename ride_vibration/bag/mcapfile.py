@@ -34,7 +34,6 @@ import dataclasses
 import functools
 import io
 import os
-import stat
 import struct
 import sys
 import zlib
@@ -375,21 +374,6 @@ class BoundedFile:
         data = os.pread(self._f.fileno(), size, self.pos) if size else b''
         self.pos += len(data)
         return data
-
-
-def open_regular(path: os.PathLike | str) -> tuple[BinaryIO, int]:
-    """
-    Open a regular file for reading without blocking; return it and its size.
-
-    A FIFO, a device or a directory (a folder named ``x.mcap``) raises McapFormatError: a
-    FIFO's open does not wait for a writer (O_NONBLOCK), and nothing is read from it.
-    """
-    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, 'O_CLOEXEC', 0))
-    info = os.fstat(fd)
-    if not stat.S_ISREG(info.st_mode):
-        os.close(fd)
-        raise McapFormatError('not a regular file')
-    return os.fdopen(fd, 'rb'), info.st_size
 
 
 @dataclasses.dataclass

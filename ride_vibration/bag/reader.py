@@ -40,6 +40,7 @@ from ride_vibration import safe_yaml
 from ride_vibration.bag import cdr, mcapfile, metadata
 from ride_vibration.bag.metadata import BagMetadata, TopicInfo
 from ride_vibration.bag.qos import parse_qos
+from ride_vibration.bounded_file import open_regular
 from ride_vibration.errors import RideVibrationError
 
 _WORKERS = min(4, os.cpu_count() or 1)  # threads that read and decode chunks ahead
@@ -140,14 +141,13 @@ def _natural_key(path: pathlib.Path) -> tuple[Any, ...]:
 
 def _open_file(path: pathlib.Path, recover: bool, report: ReadReport) -> StorageFile:
     try:
-        handle, size = mcapfile.open_regular(path)
+        fd, size = open_regular(path)
     except FileNotFoundError:
         raise RideVibrationError(f'{path}: storage file listed in metadata.yaml is missing') \
             from None
-    except mcapfile.McapFormatError as err:
-        raise RideVibrationError(f'{path}: {err}') from None
     except OSError as err:
         raise RideVibrationError(f'{path}: cannot open ({err.strerror})') from None
+    handle = os.fdopen(fd, 'rb')
     try:
         bounded = mcapfile.BoundedFile(handle, size)
         try:
