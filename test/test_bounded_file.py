@@ -21,7 +21,7 @@ from ride_vibration.analysis.calibrate import read_modes
 from ride_vibration.analysis.session import MAX_SPEED_PROFILE_BYTES, SpeedProfile
 from ride_vibration.bounded_file import open_bounded, read_bounded
 from ride_vibration.cli.comfort import read_acceleration_csv
-from ride_vibration.cli.limits import INPUT_BYTES
+from ride_vibration.limits import INPUT_BYTES
 from ride_vibration.errors import LimitError, ParameterError, RideVibrationError
 from ride_vibration.params import load_params
 from ride_vibration.track.survey import read_survey

@@ -1,7 +1,7 @@
 """
 Requests that would exhaust memory or time are refused up front, naming the limit.
 
-Each limit of ``cli/limits.py`` is hit by a request that would need far more than the
+Each limit of ``limits.py`` is hit by a request that would need far more than the
 machine has; the refusal must come in one line that names the options, the amount and the
 limit, and must come before the work: the memory Python allocates during the call is
 measured (tracemalloc) and must stay small. Also: strict JSON on stdout, warnings and
@@ -22,11 +22,11 @@ import pytest
 from ride_vibration import strict_json
 from ride_vibration.cli import TRACEBACK_ENV, build_parser, main
 from ride_vibration.cli import modes as modes_command
-from ride_vibration.cli.limits import (BAG_MESSAGES, DAMPING_MAP, FREQUENCIES, INPUT_BYTES,
-                                       LIMITS, LIVE_SECONDS, LOCAL_WORKERS, MODEL_STEPS,
-                                       PROFILE_SAMPLES, SECTIONS, SPEEDS, require)
 from ride_vibration.cli.simulate import demands as simulate_demands
 from ride_vibration.errors import LimitError
+from ride_vibration.limits import (BAG_MESSAGES, DAMPING_MAP, FREQUENCIES, INPUT_BYTES, LIMITS,
+                                   LIVE_SECONDS, LOCAL_WORKERS, MODEL_STEPS, PROFILE_SAMPLES,
+                                   SECTIONS, SPEEDS, require)
 
 README = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
 #: Bytes Python may allocate while refusing a request (the parser and its modules are built

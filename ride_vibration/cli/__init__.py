@@ -2,9 +2,10 @@
 The ``ride-vibration`` command: one subcommand per module of this package.
 
 Each subcommand module defines ``add_parser(subparsers)`` (which sets ``func`` on its parser)
-and a ``run(args) -> int``; its parser may declare ``demands`` (:mod:`.limits`), checked
-before ``run``. Errors meant for the user (:class:`RideVibrationError`, bad arguments, a
-limit) become one line on stderr and exit code 2, never a traceback; warnings are one line;
+and a ``run(args) -> int``; its parser may declare ``demands``
+(:mod:`ride_vibration.limits`), checked before ``run``. Errors meant for the user
+(:class:`RideVibrationError`, bad arguments, a limit) become one line on stderr and exit
+code 2, never a traceback; warnings are one line;
 anything else is a bug: one line and exit code 1 (the traceback with ``TRACEBACK_ENV`` set).
 """
 
@@ -18,7 +19,7 @@ import warnings
 from typing import Sequence
 
 from ride_vibration import __version__
-from ride_vibration.cli.limits import check_demands
+from ride_vibration.limits import check_demands
 from ride_vibration.errors import RideVibrationError
 
 #: Set (to anything) to see the traceback of an internal error instead of its one line.

@@ -11,7 +11,7 @@ import numpy as np
 from ride_vibration.cli.common import (add_command, add_output_arguments, bounded_float,
                                        plot_path, print_csv, print_json, sample_rate_hz)
 from ride_vibration.bounded_file import open_bounded_text
-from ride_vibration.cli.limits import INPUT_BYTES, too_large
+from ride_vibration.limits import INPUT_BYTES, too_large
 from ride_vibration.comfort.classes import EN12299_SCALE
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.comfort.report import ComfortReport, comfort_report

@@ -14,7 +14,7 @@ import numpy as np
 from ride_vibration import strict_json
 # The basic number types live below cli/ and ros/ (both use them); re-exported here.
 from ride_vibration.argtypes import finite_float, non_negative_float, positive_float  # noqa: F401
-from ride_vibration.cli.limits import FREQUENCIES, Demand, Demands, require
+from ride_vibration.limits import FREQUENCIES, Demand, Demands, require
 from ride_vibration.comfort.digital import MAX_FS_HZ, MIN_FS_HZ
 from ride_vibration.errors import RideVibrationError
 
@@ -80,7 +80,7 @@ def add_command(subparsers: Any, name: str, func: Any, help_text: str,
     Register a subcommand parser that runs ``func(args)``.
 
     ``demands(args)`` states the work its options ask for; ``cli.main`` checks it against the
-    limits before ``func`` runs (:mod:`ride_vibration.cli.limits`).
+    limits before ``func`` runs (:mod:`ride_vibration.limits`).
     """
     parser = subparsers.add_parser(name, help=help_text, description=description or help_text)
     parser.set_defaults(func=func, command=name, demands=demands)

@@ -35,7 +35,7 @@ from typing import Iterator
 
 from ride_vibration import strict_json, topics
 from ride_vibration.cli.common import add_command, bounded_float
-from ride_vibration.cli.limits import LIVE_SECONDS, Demand
+from ride_vibration.limits import LIVE_SECONDS, Demand
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
                                       ros_environment, start_process, stop_process)

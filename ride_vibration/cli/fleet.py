@@ -21,7 +21,7 @@ from ride_vibration.analysis.report import AnalysisOptions
 from ride_vibration.analysis.report_files import json_safe
 from ride_vibration.cli.common import (add_command, bounded_float, bounded_int, output_folder,
                                        print_json)
-from ride_vibration.cli.limits import LOCAL_WORKERS, SECTIONS, Demand
+from ride_vibration.limits import LOCAL_WORKERS, SECTIONS, Demand
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS

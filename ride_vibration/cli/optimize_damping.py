@@ -13,7 +13,7 @@ from ride_vibration.analysis.damping import (DEFAULT_BAND_HZ, DEFAULT_ZETA_C_RAN
                                              plot_damping_map)
 from ride_vibration.cli.common import (add_command, add_output_arguments, frequency_hz,
                                        plot_path, positive_float, print_json)
-from ride_vibration.cli.limits import DAMPING_MAP, SPEEDS, Demand, limit_message
+from ride_vibration.limits import DAMPING_MAP, SPEEDS, Demand, limit_message
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_kmh, vehicle
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.track.spectra import TRACK_NAMES

@@ -18,7 +18,7 @@ from ride_vibration.analysis.session import (PROFILE_FORMS, SessionOptions, Spee
 from ride_vibration.analysis.session_bag import CHAINAGE_RATE_HZ, write_session
 from ride_vibration.cli.common import (add_command, bounded_float, finite_float,
                                        positive_float, print_json, rate_hz)
-from ride_vibration.cli.limits import BAG_MESSAGES, MODEL_STEPS, PROFILE_SAMPLES, Demand
+from ride_vibration.limits import BAG_MESSAGES, MODEL_STEPS, PROFILE_SAMPLES, Demand
 from ride_vibration.cli.measured_options import add_measured_arguments, measurement
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_kmh, vehicle
 from ride_vibration.comfort.digital import MAX_FS_HZ

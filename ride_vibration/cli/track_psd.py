@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from ride_vibration.cli.common import add_command, plot_path, positive_float, print_json
-from ride_vibration.cli.limits import SECTIONS, require
+from ride_vibration.limits import SECTIONS, require
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.plotting import figure
 from ride_vibration.track.spatial_psd import (FRA_NAMES, ORE_GOOD, ORE_POOR, SEGMENT_M,

@@ -37,9 +37,8 @@ import re
 import numpy as np
 
 from ride_vibration.bounded_file import open_bounded_text
-# A leaf module (no subcommand imported): the limits of every untrusted input in one table.
-from ride_vibration.cli.limits import INPUT_BYTES, too_large
 from ride_vibration.errors import LimitError, RideVibrationError
+from ride_vibration.limits import INPUT_BYTES, too_large
 
 #: Column name -> factor to metres, for the chainage.
 CHAINAGE_COLUMNS = {'chainage_m': 1.0, 'chainage_km': 1000.0}
