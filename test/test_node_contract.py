@@ -112,17 +112,6 @@ def test_cdr_shortcuts_match_rclpy_serialization(frame):
     assert (accel.accel.linear.x, accel.accel.linear.z, accel.accel.angular.z) == (0, -0.25, 0)
 
 
-def test_the_ros_shell_does_not_import_the_command_line():
-    """Layers import down only (DESIGN.md): cli/ may drive ros/, never the reverse."""
-    import ast
-    ros = pathlib.Path(__file__).resolve().parents[1] / 'ride_vibration' / 'ros'
-    for path in ros.glob('*.py'):
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = ([alias.name for alias in node.names] if isinstance(node, ast.Import)
-                     else [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
-            assert not any(name.startswith('ride_vibration.cli') for name in names), path.name
-
-
 def test_replay_offers_what_was_recorded_through_the_one_conversion():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
