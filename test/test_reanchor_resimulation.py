@@ -112,3 +112,8 @@ def test_run_model_restarts_from_rest_where_told():
 def _offsets(params) -> np.ndarray:
     a_c, a_b = params.a_c, params.a_b
     return np.array([a_c + a_b, a_c - a_b, -a_c + a_b, -a_c - a_b])  # eq 2
+
+
+def test_no_steps_no_chainage():
+    stepped = chainage_at(np.zeros(0, np.int64), np.zeros(0), (np.array([T0]), np.array([5.0])))
+    assert stepped.chainage_m.size == 0 and stepped.restarts.size == 0

@@ -80,8 +80,10 @@ def chainage_at(steps_ns: np.ndarray, dead_reckoned: np.ndarray,
     Times are taken relative to the first step, so that float64 keeps them to the ns.
     """
     steps_ns = np.asarray(steps_ns, dtype=np.int64)
+    if steps_ns.size == 0:
+        return StepChainage(np.zeros(0), np.zeros(0, dtype=np.int64))
     t_ns, x = recorded
-    origin = int(steps_ns[0]) if steps_ns.size else 0
+    origin = int(steps_ns[0])
     ts = (steps_ns - origin).astype(float)
     t = (np.asarray(t_ns, dtype=np.int64) - origin).astype(float)
     s = np.interp(ts, t, x)
