@@ -140,7 +140,9 @@ def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, 
         outputs = read_outputs(reader)
         resim = resimulate(reader, outputs, load_params(), 1000)
     jump = np.flatnonzero(np.diff(x_rec) > 40.0)
-    assert jump.size == 1 and stamps[jump[0] + 1] - stamps[jump[0]] <= 0.03e9
+    # Bracketed: the sample before the jump is the node's last step before it (published
+    # at once), the one after it normally the next tick's, well within the 50-ms period.
+    assert jump.size == 1 and stamps[jump[0] + 1] - stamps[jump[0]] < 0.045e9
     assert resim.chainage_origin_m == pytest.approx(ORIGIN, abs=1e-6)
     assert resim.uncovered_steps == 0 and any('re-anchored 1 time' in n for n in resim.notes)
     after = outputs.stamps_ns > stamps[jump[0]]
