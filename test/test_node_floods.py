@@ -41,7 +41,9 @@ FLOOD = 100_000
 #: allocations, the fixed-depth input queues (5000 samples, 50 clouds).
 SLACK_MB = 40.0
 #: Longest wait between two output samples received by this (busy) test process, and the
-#: longest the node may fall behind the clock by its own measure (25 ticks), while flooded.
+#: longest the node may fall behind the clock by its own measure (25 ticks), while flooded;
+#: both plus the longest stall of the whole machine, seen by a peer that only sleeps
+#: (``stall_witness.py``: a shared virtual machine sometimes stops for ~0.3 s).
 MAX_GAP_S = 0.5
 MAX_LAG_S = 0.25
 
@@ -60,6 +62,8 @@ class Session:
     def __init__(self, ros_env, ros_context, *node_args: str, steady_speed: bool = True
                  ) -> None:
         self.env = ros_env
+        self.witness = start_process([sys.executable, str(REPO / 'test' / 'stall_witness.py')],
+                                     ros_env)
         self.node = start_process(python_module(
             'ride_vibration.ros.node', '--ros-args', '-p', 'diagnostics_period:=0.5',
             *node_args), ros_env)
@@ -118,7 +122,9 @@ class Session:
         assert self.node.poll() is None, 'the node died under the flood'
         code, _, err = stop_process(self.node, signal.SIGINT)
         self.probe.close()
+        _, seen, _ = stop_process(self.witness, signal.SIGTERM)
         assert code == 0 and 'Traceback' not in err, err
+        stall = json.loads(seen.strip().splitlines()[-1])['longest_stall_s']
         stamps, _ = accel_arrays(self.probe.accel['center'])
         steps = np.diff(stamps)
         odd = np.flatnonzero(steps != NS // 200)
@@ -126,14 +132,15 @@ class Session:
                                f'{steps[odd][:5] / 1e6} ms, at {odd[:5]} of {steps.size}')
         assert self.values('model and clock')['clock_jumps_forward'] == '0'
         gap = float(np.diff(self.arrivals[self.flood_start:]).max())
-        assert gap < MAX_GAP_S, f'an output gap of {gap:.3f} s'
+        assert gap < MAX_GAP_S + stall, f'an output gap of {gap:.3f} s (machine {stall:.3f} s)'
         grown = max(self.rss) - self.rss_before
         lag = max(float(entry['model and clock'][2]['lag_max_ms'])
                   for entry in self.probe.diagnostics if 'model and clock' in entry)
         print(f'node lag up to {lag:.0f} ms; longest output gap {gap * 1e3:.0f} ms, RSS '
               f'{self.rss_before:.0f} MB before, grew {grown:.1f} MB (bound {bound_mb:.1f} + '
-              f'{SLACK_MB:g} MB)')
-        assert lag < MAX_LAG_S * 1e3, f'the node fell {lag:.0f} ms behind the clock'
+              f'{SLACK_MB:g} MB); the machine stalled up to {stall * 1e3:.0f} ms')
+        assert lag < (MAX_LAG_S + stall) * 1e3, \
+            f'the node fell {lag:.0f} ms behind the clock (machine stalls {stall * 1e3:.0f} ms)'
         assert grown < bound_mb + SLACK_MB, f'RSS grew {grown:.0f} MB (bound {bound_mb:.1f})'
 
 
