@@ -23,7 +23,7 @@ from node_testing import Probe, accel_arrays
 from ride_vibration.pipeline import PROFILE_SAMPLE_BYTES, PipelineConfig
 from ride_vibration.track.profile import synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
-from ros_testing import REPO, python_module, start_process, stop_process
+from ros_testing import REPO, StallWitness, python_module, start_process, stop_process
 
 rclpy = pytest.importorskip('rclpy')
 from geometry_msgs.msg import AccelStamped, TwistStamped  # noqa: E402
@@ -62,8 +62,7 @@ class Session:
     def __init__(self, ros_env, ros_context, *node_args: str, steady_speed: bool = True
                  ) -> None:
         self.env = ros_env
-        self.witness = start_process([sys.executable, str(REPO / 'test' / 'stall_witness.py')],
-                                     ros_env)
+        self.witness = StallWitness(ros_env)
         self.node = start_process(python_module(
             'ride_vibration.ros.node', '--ros-args', '-p', 'diagnostics_period:=0.5',
             *node_args), ros_env)
@@ -122,9 +121,8 @@ class Session:
         assert self.node.poll() is None, 'the node died under the flood'
         code, _, err = stop_process(self.node, signal.SIGINT)
         self.probe.close()
-        _, seen, _ = stop_process(self.witness, signal.SIGTERM)
+        stall = self.witness.stop()
         assert code == 0 and 'Traceback' not in err, err
-        stall = json.loads(seen.strip().splitlines()[-1])['longest_stall_s']
         stamps, _ = accel_arrays(self.probe.accel['center'])
         steps = np.diff(stamps)
         odd = np.flatnonzero(steps != NS // 200)

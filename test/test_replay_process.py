@@ -10,7 +10,7 @@ import pytest
 
 from bag_builders import write_message
 from ride_vibration.bag import BagWriter, encode_rows
-from ros_testing import python_module, start_process, stop_process
+from ros_testing import StallWitness, python_module, start_process, stop_process
 
 rclpy = pytest.importorskip('rclpy')
 from geometry_msgs.msg import AccelStamped, TwistStamped  # noqa: E402
@@ -76,10 +76,12 @@ def replay(ros_env, bag, *args):
 def test_replay_publishes_everything_with_its_timing(ros_env, ros_context, tmp_path):
     make_bag(tmp_path / 'bag')
     listener = Listener(ros_context)
+    witness = StallWitness(ros_env)
     try:
         code, err = listener.run(replay(ros_env, tmp_path / 'bag', '--rate', '2'), ACCEL_COUNT)
     finally:
         listener.close()
+        stall = witness.stop()
     assert code == 0 and 'Traceback' not in err, err
     assert 'published 330 messages' in err
     arrived = np.array(listener.accel)
@@ -88,7 +90,8 @@ def test_replay_publishes_everything_with_its_timing(ros_env, ros_context, tmp_p
     bag_s = np.arange(ACCEL_COUNT) * 0.01
     slope, offset = np.polyfit(bag_s, arrived[:, 0], 1)
     assert slope == pytest.approx(0.5, abs=0.03)  # --rate 2: half the bag's time
-    assert np.abs(arrived[:, 0] - (slope * bag_s + offset)).max() < 0.05
+    # 50 ms, plus what the whole machine stopped for meanwhile (a VM pause delays them all).
+    assert np.abs(arrived[:, 0] - (slope * bag_s + offset)).max() < 0.05 + stall
 
 
 def test_replay_clock_topics_and_start_offset(ros_env, ros_context, tmp_path):
