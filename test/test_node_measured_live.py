@@ -18,6 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from node_testing import Probe
 from ride_vibration import topics
+from ride_vibration.analysis.health import HealthConfig
 from ride_vibration.ros.conversions import level_of, values_of
 from ros_testing import python_module, start_process, stop_process
 
@@ -52,7 +53,11 @@ def test_live_imus_give_measured_comfort_and_the_rear_health_alarm(
         level, message, values = health()
         assert level >= topics.WARN and 'rear secondary damping low' in message, message
         ratio = {p: float(values[f'bounce_{p}_ratio']) for p in ('center', 'front', 'rear')}
-        assert ratio['rear'] > 1.3 and float(values['bounce_rear_z']) >= 4.0
+        # Raised above warn_ratio (1.3), the alarm is held down to clear_ratio (hysteresis):
+        # the ratio read later, while the alarm is held, may sit just under 1.3 (1.2997
+        # in one CI run); it clears only after staying under the clear ratio.
+        assert ratio['rear'] > HealthConfig().clear_ratio and \
+            float(values['bounce_rear_z']) >= 4.0, ratio
         # The bounce mode moves the whole carbody: the centre sees the worn damper too, the
         # front least; the pitch-bounce split of the estimate puts it on the rear bogie.
         assert ratio['rear'] > ratio['front'], ratio
