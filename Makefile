@@ -24,7 +24,7 @@ demo: venv
 	$(PY) -m ride_vibration demo --out demo_output
 
 test: venv lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -rxX
 
 lint: venv
 	$(PY) -m flake8 ride_vibration test setup.py
