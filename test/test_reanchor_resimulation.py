@@ -18,7 +18,7 @@ from ride_vibration.analysis.track_file import REANCHOR_MIN_M, chainage_at
 from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import load_params
 from ride_vibration.pipeline import PipelineConfig
-from ride_vibration.track.profile import ProfileBuffer, synthesize_profile
+from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 
 RATE = 1000
@@ -29,6 +29,13 @@ LAST_BEFORE = 1234  # the last step before the re-anchor
 JUMP_M = 50.0
 
 
+def _moving() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the steps (ns), their indices and the dead-reckoned chainage at V."""
+    steps = step_times(T0, N, RATE)
+    k = np.arange(N)
+    return steps, k, 1500.0 + V * k / RATE
+
+
 def _recorded(true_s: np.ndarray, steps_ns: np.ndarray, extra: list[int]):
     """Sample a chainage as the node records it: every 50 steps, plus the given steps."""
     index = np.unique(np.r_[np.arange(20, N, 50), np.array(extra, dtype=int)])
@@ -36,9 +43,7 @@ def _recorded(true_s: np.ndarray, steps_ns: np.ndarray, extra: list[int]):
 
 
 def test_a_bracketed_jump_lies_on_its_step_and_restarts_there():
-    steps = step_times(T0, N, RATE)
-    k = np.arange(N)
-    dead = 1500.0 + V * k / RATE
+    steps, k, dead = _moving()
     true_s = dead + np.where(k > LAST_BEFORE, JUMP_M, 0.0)
     recorded = _recorded(true_s, steps, [LAST_BEFORE, LAST_BEFORE + 10])
     stepped = chainage_at(steps, dead, recorded)
@@ -49,9 +54,7 @@ def test_a_bracketed_jump_lies_on_its_step_and_restarts_there():
 def test_an_unbracketed_jump_is_put_after_the_sample_before_it():
     # An older recording (20 Hz only): the jump is somewhere in the 50 ms; it is put at the
     # start and the chainage there dead-reckoned back from the sample after it.
-    steps = step_times(T0, N, RATE)
-    k = np.arange(N)
-    dead = 1500.0 + V * k / RATE
+    steps, k, dead = _moving()
     true_s = dead + np.where(k > LAST_BEFORE, JUMP_M, 0.0)
     recorded = _recorded(true_s, steps, [])
     stepped = chainage_at(steps, dead, recorded)
@@ -64,9 +67,7 @@ def test_an_unbracketed_jump_is_put_after_the_sample_before_it():
 
 @pytest.mark.parametrize('scale', [0.9, 1.1])
 def test_slews_and_the_odometer_scale_are_not_jumps(scale):
-    steps = step_times(T0, N, RATE)
-    k = np.arange(N)
-    dead = 1500.0 + V * k / RATE
+    steps, k, dead = _moving()
     # A 5 % slew of a 20 m error, from the fix step on, and the odometer 10 % off.
     slew = np.clip((k - 500) * 0.05 * V / RATE, 0.0, 20.0)
     true_s = 1500.0 + scale * V * k / RATE + slew
@@ -98,7 +99,7 @@ def test_run_model_restarts_from_rest_where_told():
     s[LAST_BEFORE + 1:] += JUMP_M
     run = run_model(params, config, steps, s, buffer, [LAST_BEFORE + 1])
     # The same by hand: one simulator up to the jump, a fresh one (from rest) after it.
-    eta, _ = buffer.axle_inputs(s, _offsets(params))
+    eta, _ = buffer.axle_inputs(s, axle_offsets(params.a_c, params.a_b))
     cut = LAST_BEFORE + 1
     by_hand = np.vstack([BlockSimulator(params, 1 / RATE).run(eta[:cut]),
                          BlockSimulator(params, 1 / RATE).run(eta[cut:])])[::config.decimation]
@@ -107,11 +108,6 @@ def test_run_model_restarts_from_rest_where_told():
     # Without the restart the state carried over the jump differs: the test can fail.
     carried = run_model(params, config, steps, s, buffer)
     assert np.max(np.abs(carried.accel - by_hand)) > 1e-3
-
-
-def _offsets(params) -> np.ndarray:
-    a_c, a_b = params.a_c, params.a_b
-    return np.array([a_c + a_b, a_c - a_b, -a_c + a_b, -a_c - a_b])  # eq 2
 
 
 def test_no_steps_no_chainage():
