@@ -64,14 +64,22 @@ class Event(enum.StrEnum):
                   'fix_reanchor_max from the estimate)')
     FIX_REANCHORED = ('fix_reanchored', 'position fix far from the estimate: chainage '
                       're-anchored, model restarted from rest')
+    IMU_FRAME = ('imu_rejected_frame', 'IMU samples rejected (frame_id not the frame of the '
+                 "topic's point)")
     IMU_NON_FINITE = 'imu_rejected_non_finite', 'IMU samples rejected (non-finite)'
     IMU_SATURATED = ('imu_rejected_saturated', 'IMU samples rejected (saturated: at or beyond '
                      'imu_saturation)')
+    IMU_FUTURE = ('imu_rejected_future', "IMU samples rejected (stamped ahead of the node's "
+                  'clock)')
+    IMU_STALE = ('imu_rejected_stale', "IMU samples rejected (stamped long before the node's "
+                 'clock)')
     IMU_DUPLICATE_STAMP = 'imu_rejected_duplicate_stamp', 'IMU samples rejected (duplicate_stamp)'
     IMU_OUT_OF_ORDER = 'imu_rejected_out_of_order', 'IMU samples rejected (stamped back)'
     IMU_RATE = ('imu_rejected_rate', 'IMU samples rejected (rate outside 100-2000 Hz)')
     IMU_SHED = ('imu_rejected_shed', 'IMU samples shed: more than the node takes per tick')
     IMU_GAP = 'imu_gap', 'IMU gap: resampling restarted after it'
+    IMU_RATE_CHANGED = ('imu_rate_changed', 'IMU rate changed after it was found: resampling '
+                        'restarted, the rate found again')
 
     @property
     def source(self) -> str:

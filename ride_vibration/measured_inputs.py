@@ -3,11 +3,16 @@ Measured carbody accelerations in the node, ROS-free: checks, resampling, comfor
 
 Each ``carbody/imu/<point>`` (sensor_msgs/Imu, vertical = ``linear_acceleration.z``, z up)
 reaches :class:`MeasuredInputs` as (stamp ns, value) arrays. A sample is rejected, and counted
-as an :class:`~ride_vibration.events.Event`, when it is not finite, at or beyond the sensor's
-range (``saturation``: a clipped reading is no acceleration), or stamped at or before the
-last accepted one. Gravity (REP 145: an accelerometer reports +9.80665 m/s² up at rest) is
-removed unless the sensor already removes it. The rate is found from the first
-``RATE_SAMPLES`` intervals and must be 100-2000 Hz (issue 10).
+as an :class:`~ride_vibration.events.Event`, when its frame_id is not its point's
+(``IMU_FRAMES``), it is not finite, at or beyond the sensor's range (``saturation``: a
+clipped reading is no acceleration), stamped more than ``STAMP_LEAD_S`` ahead of the node's
+clock or ``STAMP_AGE_S`` behind it (a stamp is untrusted: one far off would set the sensor's
+order, and the span resampled, for good), or at or before the last accepted one. Gravity
+(REP 145: an accelerometer reports +9.80665 m/s² up at rest) is removed unless the sensor
+already removes it. The rate is found from the first ``RATE_SAMPLES`` intervals and must be
+100-2000 Hz; each later window of as many intervals whose median departs by more than
+``RATE_CHANGE`` is a rate change (counted): the rate is found again, and refused if out of
+range.
 
 Resampling onto the model's output grid t_j = t0 + j/output_rate (the stamps of
 ``carbody/accel/*``): an IMU faster than the grid is low-passed first by a causal Butterworth
@@ -35,7 +40,7 @@ import dataclasses
 import math
 import multiprocessing
 import signal
-from typing import Callable
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 import scipy.signal
@@ -53,6 +58,17 @@ from ride_vibration.pipeline import NS, Block, Health, PipelineConfig
 SATURATION = 16.0 * tp.GRAVITY
 #: Intervals that set a sensor's rate (their median).
 RATE_SAMPLES = 32
+#: A window of RATE_SAMPLES intervals whose median rate departs from the rate found by more
+#: than this fraction is a rate change (jitter moves a median far less).
+RATE_CHANGE = 0.1
+#: Samples stamped further ahead of the node's clock than this are rejected, s: the clocks of
+#: two machines agree far better (a position fix may lead by as much, FixPolicy.max_lead_s).
+STAMP_LEAD_S = 1.0
+#: Samples stamped further behind the node's clock than this are rejected, s: the queue of
+#: an IMU topic holds 5 s at 200 Hz, and a sample older than the pairing ring is unused.
+STAMP_AGE_S = 10.0
+#: Characters of a rejected frame_id quoted in the log.
+FRAME_QUOTE = 60
 #: Anti-alias low-pass: order and corner as a fraction of the output rate.
 ANTI_ALIAS_ORDER = 12
 ANTI_ALIAS_FRACTION = 0.4
@@ -133,18 +149,37 @@ class _Sensor:
     def __init__(self, point: str, make_comfort: Callable[[], object]) -> None:
         self.point = point
         self.make_comfort = make_comfort
-        self.counts: dict[str, int] = {'received': 0, 'accepted': 0, 'gaps': 0}
+        self.counts: dict[str, int] = {'received': 0, 'accepted': 0, 'gaps': 0,
+                                       'rate_changes': 0}
         self.counts.update({e.reason: 0 for e in IMU_REJECTIONS})
         self.last_stamp: int | None = None
         self.last_arrival: int | None = None
         self.restart()
 
     def restart(self) -> None:
+        self.find_rate()
+        self.comfort = self.make_comfort()
+        self.samples_out = 0
+
+    def find_rate(self) -> None:
+        """Forget the rate and the resampler: the next RATE_SAMPLES intervals find them."""
         self.rate_hz: float | None = None
         self.resampler: StreamingResampler | None = None
         self.held: list[tuple[np.ndarray, np.ndarray]] = []
-        self.comfort = self.make_comfort()
-        self.samples_out = 0
+        self.last_pushed: int | None = None
+        self.intervals: list[np.ndarray] = []
+
+    def rate_change(self, stamps: np.ndarray) -> float | None:
+        """Return the rate of the window these stamps complete if it departs from the rate."""
+        d = np.diff(stamps if self.last_pushed is None else
+                    np.concatenate(([self.last_pushed], stamps)))
+        self.last_pushed = int(stamps[-1])
+        self.intervals.append(d)
+        if sum(i.size for i in self.intervals) < RATE_SAMPLES:
+            return None
+        rate = NS / float(np.median(np.concatenate(self.intervals)))
+        self.intervals = []
+        return rate if abs(rate / self.rate_hz - 1.0) > RATE_CHANGE else None
 
 
 class MeasuredInputs:
@@ -199,8 +234,13 @@ class MeasuredInputs:
             self._restart_grid(model_start_ns)
 
     # -- input ------------------------------------------------------------------------------
-    def offer(self, point: str, stamps_ns: np.ndarray, z: np.ndarray, now_ns: int) -> int:
-        """Check a point's samples (m/s², gravity included unless removed); return accepted."""
+    def offer(self, point: str, stamps_ns: np.ndarray, z: np.ndarray, now_ns: int,
+              frames: Sequence[str] | None = None) -> int:
+        """
+        Check a point's samples (m/s², gravity included unless removed); return accepted.
+
+        ``frames``: the samples' frame_id, each to be the point's (None: not checked).
+        """
         sensor = self.sensors.get(point)
         if sensor is None:
             sensor = self.sensors[point] = _Sensor(point, self._make_comfort)
@@ -212,11 +252,14 @@ class MeasuredInputs:
         if n == 0:
             return 0
         sensor.last_arrival = now_ns
-        bad = {Event.IMU_NON_FINITE: ~np.isfinite(z)}
-        with np.errstate(invalid='ignore'):
-            bad[Event.IMU_SATURATED] = ~bad[Event.IMU_NON_FINITE] & (
-                np.abs(z) >= self.measured.saturation)
-        ok = ~(bad[Event.IMU_NON_FINITE] | bad[Event.IMU_SATURATED])
+        if now_ns > 0 and sensor.last_stamp is not None and \
+                sensor.last_stamp > now_ns + STAMP_LEAD_S * NS:
+            sensor.last_stamp = None  # the clock went back (a bag loop): a new sequence
+        bad: dict[Event, np.ndarray] = {}
+        ok = np.ones(n, bool)
+        for event, mask in self._checks(point, stamps_ns, z, now_ns, frames):
+            bad[event] = ok & mask   # each sample counted once, under its first reason
+            ok &= ~mask
         # Stamps must increase: each must be later than every accepted one before it (the
         # running maximum of the valid stamps: a refused one never exceeds it).
         low = np.iinfo(np.int64).min
@@ -234,14 +277,29 @@ class MeasuredInputs:
             if count:
                 sensor.counts[event.reason] += count
                 first = int(np.flatnonzero(mask)[0])
-                self._note(event, count, f'{point}: {z[first]!r} m/s2 stamped '
-                                         f'{stamps_ns[first] / NS:.6f} s')
+                self._note(event, count, _detail(point, event, int(stamps_ns[first]),
+                                                 float(z[first]), now_ns,
+                                                 frames[first] if frames is not None else ''))
         accepted = int(np.count_nonzero(keep))
         sensor.counts['accepted'] += accepted
         if accepted:
             value = z[keep] - (0.0 if self.measured.gravity_removed else tp.GRAVITY)
             self._take(sensor, stamps_ns[keep], value)
         return accepted
+
+    def _checks(self, point: str, stamps_ns: np.ndarray, z: np.ndarray, now_ns: int,
+                frames: Sequence[str] | None) -> Iterator[tuple[Event, np.ndarray]]:
+        """Yield (rejection, samples it applies to) in the order of precedence."""
+        if frames is not None:
+            expected = tp.IMU_FRAMES[point]
+            yield Event.IMU_FRAME, np.fromiter((f != expected for f in frames), bool, len(frames))
+        yield Event.IMU_NON_FINITE, ~np.isfinite(z)
+        with np.errstate(invalid='ignore'):
+            saturated = np.abs(z) >= self.measured.saturation
+        yield Event.IMU_SATURATED, saturated
+        if now_ns > 0:  # a clock that runs (sim time before /clock reads 0)
+            yield Event.IMU_FUTURE, stamps_ns > now_ns + int(STAMP_LEAD_S * NS)
+            yield Event.IMU_STALE, stamps_ns < now_ns - int(STAMP_AGE_S * NS)
 
     def shed(self, point: str, count: int) -> None:
         """Count IMU samples the middleware overwrote before the node took them."""
@@ -257,6 +315,13 @@ class MeasuredInputs:
         """Find the rate from the first samples, then resample onto the grid."""
         if self._t0 is None:
             return  # no grid before the model starts
+        if sensor.resampler is not None:
+            rate = sensor.rate_change(stamps)
+            if rate is not None:
+                sensor.counts['rate_changes'] += 1
+                self._note(Event.IMU_RATE_CHANGED, 1, f'{sensor.point}: {rate:.1f} Hz after '
+                           f'{sensor.rate_hz:.1f} Hz')
+                sensor.find_rate()
         if sensor.resampler is None:
             sensor.held.append((stamps, value))
             t = np.concatenate([s for s, _ in sensor.held])
@@ -272,6 +337,7 @@ class MeasuredInputs:
                 return
             sensor.rate_hz = rate
             sensor.resampler = StreamingResampler(rate, self.config.output_rate, self._t0)
+            sensor.last_pushed = int(t[-1])
             stamps = t
             value = np.concatenate([v for _, v in sensor.held])
             sensor.held = []
@@ -397,7 +463,8 @@ class MeasuredInputs:
             if sensor is None:
                 continue
             for key, count in sensor.counts.items():
-                name = key if key in ('received', 'accepted', 'gaps') else f'rejected_{key}'
+                name = key if key in ('received', 'accepted', 'gaps', 'rate_changes') \
+                    else f'rejected_{key}'
                 values[f'{point}_{name}'] = count
             values[f'{point}_rate_hz'] = sensor.rate_hz if sensor.rate_hz else float('nan')
             rejected = sum(sensor.counts[e.reason] for e in IMU_REJECTIONS)
@@ -408,6 +475,9 @@ class MeasuredInputs:
                     f'{point} finding its rate')
             if rejected:
                 text += f' ({rejected} rejected)'
+                level = max(level, tp.WARN)
+            if sensor.counts['rate_changes']:
+                text += f' (rate changed x{sensor.counts["rate_changes"]})'
                 level = max(level, tp.WARN)
             if silent:
                 level = max(level, tp.WARN)
@@ -429,6 +499,17 @@ class MeasuredInputs:
         level, message, values = self.health.status()
         values = {'points': ','.join(self._health_points), **values}
         return Health(STATUS_NAME, level, message, values)
+
+
+def _detail(point: str, event: Event, stamp: int, value: float, now_ns: int, frame: str) -> str:
+    """Return what a rejected sample was, for the log."""
+    text = f'{point}: {value!r} m/s2 stamped {stamp / NS:.6f} s'
+    if event is Event.IMU_FRAME:
+        return text + f' in frame {frame[:FRAME_QUOTE]!r}, not {tp.IMU_FRAMES[point]!r}'
+    if event in (Event.IMU_FUTURE, Event.IMU_STALE):
+        return text + (f", {(stamp - now_ns) / NS:+.6g} s from the node's clock (taken: "
+                       f'-{STAMP_AGE_S:g} to +{STAMP_LEAD_S:g} s)')
+    return text
 
 
 def _estimate(monitor: SuspensionHealth | None) -> dict[str, float]:

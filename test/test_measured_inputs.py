@@ -3,13 +3,17 @@ The node's measured inputs, without rclpy: checks, streaming resampling, measure
 
 The resampler is held against scipy (the same low-pass in one call; ``resample_poly``'s
 anti-aliased FIR for the amplitudes), the measured comfort against the offline ``comfort``
-command on the same samples (a process, through its CSV input).
+command on the same samples (a process, through its CSV input). Hostile samples (stamps far
+from the clock, a rate that changes, a wrong frame_id) are rejected and counted, and the
+sensor goes on; far stamps run in a child whose address space is capped.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import multiprocessing
+import resource
 import subprocess
 import sys
 
@@ -19,8 +23,9 @@ import scipy.signal
 
 from ride_vibration import topics as tp
 from ride_vibration.events import Event
-from ride_vibration.measured_inputs import (ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER,
-                                            MeasuredConfig, MeasuredInputs, StreamingResampler)
+from ride_vibration.measured_inputs import (ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER, STAMP_AGE_S,
+                                            STAMP_LEAD_S, MeasuredConfig, MeasuredInputs,
+                                            StreamingResampler)
 from ride_vibration.params import reference_params
 from ride_vibration.pipeline import NS, Block, PipelineConfig
 
@@ -84,14 +89,15 @@ def test_resampled_amplitudes_match_scipy_resample_poly_and_aliases_are_removed(
 
 @pytest.fixture
 def make_inputs():
-    """Return a maker of MeasuredInputs (and the events it noted); close them after."""
+    """Return a maker of MeasuredInputs (and the events it noted, with detail); close after."""
     made = []
 
     def make(**measured) -> tuple[MeasuredInputs, list]:
         events = []
         inputs = MeasuredInputs(reference_params(), PipelineConfig(),
                                 MeasuredConfig(**measured),
-                                lambda event, count=1, detail='': events.append((event, count)))
+                                lambda event, count=1, detail='': events.append(
+                                    (event, count, detail)))
         inputs.follow(T0)
         made.append(inputs)
         return inputs, events
@@ -111,10 +117,10 @@ def test_bad_samples_are_rejected_and_counted_as_events(make_inputs):
     counts = inputs.sensors['rear'].counts
     assert (counts['non_finite'], counts['saturated'], counts['duplicate_stamp'],
             counts['out_of_order'], counts['accepted']) == (1, 1, 1, 1, 6)
-    assert {e for e, _ in events} == {Event.IMU_NON_FINITE, Event.IMU_SATURATED,
-                                      Event.IMU_DUPLICATE_STAMP, Event.IMU_OUT_OF_ORDER}
+    assert {e for e, *_ in events} == {Event.IMU_NON_FINITE, Event.IMU_SATURATED,
+                                       Event.IMU_DUPLICATE_STAMP, Event.IMU_OUT_OF_ORDER}
     inputs.shed('rear', 5)                          # overwritten in the middleware's queue
-    assert Event.IMU_SHED in {e for e, _ in events}
+    assert Event.IMU_SHED in {e for e, *_ in events}
     status = {s.name: s for s in inputs.statuses(T0)}['measured inputs']
     assert status.level == tp.WARN and status.values['rear_rejected_saturated'] == 1
     assert status.values['rear_rejected_shed'] == 5 and status.values['rear_received'] == 15
@@ -124,9 +130,9 @@ def test_bad_samples_are_rejected_and_counted_as_events(make_inputs):
 def test_a_rate_outside_100_to_2000_hz_is_refused(make_inputs):
     inputs, events = make_inputs()
     t = T0 + np.arange(100, dtype=np.int64) * (NS // 50)      # 50 Hz
-    inputs.offer('front', t, np.full(100, tp.GRAVITY), T0)
+    inputs.offer('front', t, np.full(100, tp.GRAVITY), int(t[-1]))
     assert inputs.sensors['front'].counts['rate'] > 0 and inputs.comfort_points() == []
-    assert Event.IMU_RATE in {e for e, _ in events}
+    assert Event.IMU_RATE in {e for e, *_ in events}
 
 
 def test_without_imus_there_is_no_status(make_inputs):
@@ -142,8 +148,9 @@ def test_measured_comfort_equals_the_offline_comfort_of_the_same_samples(tmp_pat
          + 0.05 * rng.normal(size=n))
     stamps = T0 + np.arange(n, dtype=np.int64) * (NS // 200)
     inputs, _ = make_inputs()
-    for start in range(0, n, 7):                      # messages of a few samples
-        inputs.offer('center', stamps[start:start + 7], a[start:start + 7] + tp.GRAVITY, T0)
+    for start in range(0, n, 7):                      # messages of a few samples, as they come
+        inputs.offer('center', stamps[start:start + 7], a[start:start + 7] + tp.GRAVITY,
+                     int(stamps[start:start + 7][-1]))
     (point, monitor), = inputs.comfort_points()
     live = monitor.snapshot()
     csv = tmp_path / 'center.csv'
@@ -209,3 +216,156 @@ def test_health_raises_nothing_at_low_speed_or_over_a_gap_and_alarms_on_evidence
     status = {s.name: s for s in inputs.statuses(T0)}['suspension_health']
     assert status.level == tp.ERROR, status.message
     assert status.values['bounce_rear_ratio'] == pytest.approx(4.0, rel=0.05)
+
+
+#: A capped child may map this much beyond what it inherits from the test process: under the
+#: 1.6 GB that one grid-index array of a stamp 1e6 s ahead asked for (2e8 int64).
+HEADROOM_BYTES = 2 ** 30
+#: A wall-clock stamp (2023), so that a stamp of 0 or below lies far behind the clock.
+EPOCH = 1_700_000_000 * NS
+#: Injected bad stamps, (point, offset from the clock ns, or an absolute stamp, rejection).
+FAR_STAMPS = (('center', 10 ** 6 * NS, 'future'), ('front', 10 ** 5 * NS, 'future'),
+              ('rear', int((STAMP_LEAD_S + 0.01) * NS), 'future'),
+              ('center', -10 ** 6 * NS, 'stale'), ('front', -int((STAMP_AGE_S + 0.01) * NS),
+                                                   'stale'),
+              ('rear', 2 ** 62, 'future'), ('center', 0, 'stale'), ('rear', -2 ** 62, 'stale'))
+
+
+def _capped_child(scenario, send) -> None:
+    """Run ``scenario()`` with the address space capped; send ('ok', result) or the error."""
+    with open('/proc/self/statm') as statm:
+        mapped = int(statm.read().split()[0]) * resource.getpagesize()
+    resource.setrlimit(resource.RLIMIT_AS, (mapped + HEADROOM_BYTES, mapped + HEADROOM_BYTES))
+    try:
+        send.send(('ok', scenario()))
+    except BaseException as exc:  # MemoryError included: reported to the test, not lost
+        send.send(('error', f'{type(exc).__name__}: {exc}'))
+
+
+def _run_capped(scenario, timeout_s: float = 120.0):
+    """Return ``scenario()`` run in a forked child with HEADROOM_BYTES of address space."""
+    ctx = multiprocessing.get_context('fork')
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_capped_child, args=(scenario, send))
+    child.start()
+    send.close()
+    try:
+        assert receive.poll(timeout_s), f'the capped child gave no answer in {timeout_s} s'
+        kind, value = receive.recv()
+    finally:
+        child.join(5.0)
+        if child.is_alive():   # still closing its estimation worker: not needed any more
+            child.kill()
+            child.join(5.0)
+    assert kind == 'ok', value
+    return value
+
+
+def _far_stamps_scenario() -> dict:
+    """Three IMUs at 200 Hz for 4 s, 10-ms messages, with the FAR_STAMPS among them."""
+    notes = []
+    inputs = MeasuredInputs(reference_params(), PipelineConfig(), MeasuredConfig(),
+                            lambda event, count=1, detail='': notes.append((event, detail)))
+    inputs.follow(EPOCH)
+    injected = {i * 40 + 20: bad for i, bad in enumerate(FAR_STAMPS)}    # every 0.2 s
+    try:
+        for k in range(400):
+            now = EPOCH + (2 * k + 1) * 5_000_000
+            for point in ('center', 'front', 'rear'):
+                stamps = np.array([now - 5_000_000, now], np.int64)
+                bad = injected.get(k)
+                if bad is not None and bad[0] == point:
+                    far = bad[1] if abs(bad[1]) >= 2 ** 62 or bad[1] == 0 else now + bad[1]
+                    stamps = np.array([stamps[0], far, stamps[1]], np.int64)
+                inputs.offer(point, stamps, np.full(stamps.size, tp.GRAVITY), now)
+        values = {s.name: s for s in inputs.statuses(now)}['measured inputs'].values
+        return {'values': values,
+                'samples_out': {p: inputs.sensors[p].samples_out for p in inputs.sensors},
+                'notes': [(str(e), d) for e, d in notes]}
+    finally:
+        inputs.close()
+
+
+def test_a_stamp_far_from_the_clock_is_rejected_counted_and_allocates_nothing():
+    result = _run_capped(_far_stamps_scenario)
+    values = result['values']
+    for point in ('center', 'front', 'rear'):
+        expected = {'future': 0, 'stale': 0}
+        for where, _, reason in FAR_STAMPS:
+            expected[reason] += where == point
+        assert values[f'{point}_rejected_future'] == expected['future'], point
+        assert values[f'{point}_rejected_stale'] == expected['stale'], point
+        # Nothing else refused: the far stamp did not become the sensor's latest.
+        assert values[f'{point}_rejected_out_of_order'] == 0, point
+        assert values[f'{point}_accepted'] == 800, point
+        assert values[f'{point}_rate_hz'] == pytest.approx(200.0)
+    # Every good sample reached the grid: at the grid's rate and on its stamps, each is a grid
+    # sample (those that found the rate too, resampled once it was found).
+    assert result['samples_out'] == {'center': 800, 'front': 800, 'rear': 800}
+    details = [d for e, d in result['notes'] if e == 'imu_rejected_future']
+    assert any("+1e+06 s from the node's clock" in d for d in details), details
+
+
+def _stream(rate: float, seconds: float, start_ns: int, jitter_ns: int = 0,
+            seed: int = 0) -> np.ndarray:
+    """Return the stamps of an IMU at ``rate`` from ``start_ns``, jittered uniformly."""
+    n = int(round(rate * seconds))
+    jitter = np.random.default_rng(seed).integers(-jitter_ns, jitter_ns + 1, n) if jitter_ns \
+        else 0
+    return start_ns + np.round(np.arange(n) * (NS / rate)).astype(np.int64) + jitter
+
+
+def _offer_as_messages(inputs, point: str, stamps: np.ndarray, per_tick_ns: int = NS // 100,
+                       frames: list[str] | None = None) -> None:
+    """Offer the stamps as a node's tick would: what came in each 10 ms, now = the last."""
+    tick = (stamps - stamps[0]) // per_tick_ns
+    for k in np.unique(tick):
+        sl = np.flatnonzero(tick == k)
+        inputs.offer(point, stamps[sl], np.full(sl.size, tp.GRAVITY), int(stamps[sl][-1]),
+                     None if frames is None else [frames[i] for i in sl])
+
+
+def test_a_rate_that_changes_after_it_was_found_is_flagged_and_found_again(make_inputs):
+    inputs, events = make_inputs()
+    # The centre stays at 200 Hz with ±10 % jitter: a window's median hardly moves.
+    _offer_as_messages(inputs, 'center', _stream(200, 2.0, T0, jitter_ns=500_000, seed=2))
+    for point, fast in (('front', 3500), ('rear', 1000)):
+        first = _stream(200, 1.0, T0)
+        _offer_as_messages(inputs, point, first)
+        _offer_as_messages(inputs, point, _stream(fast, 1.0, int(first[-1]) + NS // 200))
+    values = {s.name: s for s in inputs.statuses(T0 + 2 * NS)}['measured inputs'].values
+    assert values['center_rate_changes'] == 0 and values['center_rate_hz'] == \
+        pytest.approx(200, rel=0.01)
+    # 3.5 kHz is out of range: flagged once, then refused as the rate, never taken as 200 Hz.
+    assert values['front_rate_changes'] == 1 and math.isnan(values['front_rate_hz'])
+    assert values['front_rejected_rate'] >= 3500 - 2 * 35 - 33
+    # 1 kHz is in range: flagged once and found again; resampled at it from then on.
+    assert values['rear_rate_changes'] == 1 and values['rear_rate_hz'] == pytest.approx(1000)
+    assert values['rear_rejected_rate'] == 0
+    # The grid keeps its 200 Hz from the 1-kHz samples (all but the window that found it).
+    assert inputs.sensors['rear'].samples_out >= 400 - 2 * 33 // 5 - 2
+    changed = [d for e, _, d in events if e is Event.IMU_RATE_CHANGED]
+    assert len(changed) == 2 and '3500' in changed[0] and 'after 200.0 Hz' in changed[0]
+    status = {s.name: s for s in inputs.statuses(T0 + 2 * NS)}['measured inputs']
+    assert status.level == tp.WARN and 'rear 1000 Hz (rate changed x1)' in status.message
+
+
+def test_a_wrong_frame_id_is_rejected_and_a_clock_gone_back_starts_a_new_sequence(make_inputs):
+    inputs, events = make_inputs()
+    for point in ('center', 'front', 'rear'):
+        stamps = _stream(200, 1.0, T0 + 30 * NS)
+        frames = [tp.IMU_FRAMES[point]] * stamps.size
+        wrong = [tp.IMU_FRAMES[p] for p in tp.IMU_FRAMES if p != point] + ['', 'x' * 10000]
+        for i, frame in enumerate(wrong):
+            frames[50 + 20 * i] = frame
+        _offer_as_messages(inputs, point, stamps, frames=frames)
+        # A bag loop: the clock and the stamps go back 20 s; the sensor follows them.
+        _offer_as_messages(inputs, point, stamps - 20 * NS, frames=[tp.IMU_FRAMES[point]] * 200)
+    values = {s.name: s for s in inputs.statuses(T0 + 11 * NS)}['measured inputs'].values
+    for point in ('center', 'front', 'rear'):
+        assert values[f'{point}_rejected_frame'] == 4, point
+        assert values[f'{point}_accepted'] == 2 * 200 - 4, point
+        assert values[f'{point}_rejected_out_of_order'] == 0, point
+    details = [d for e, _, d in events if e is Event.IMU_FRAME]
+    assert any("not 'carbody_rear_imu'" in d and "'carbody_center_imu'" in d for d in details)
+    assert all(len(d) < 200 for d in details)     # a long frame_id is quoted short

@@ -425,14 +425,15 @@ class RideVibrationNode(Node):
         self._take_imus(now)
 
     def _take_imus(self, now: int) -> None:
-        """Take the measured accelerations (linear_acceleration.z) of each IMU."""
+        """Take the measured accelerations (linear_acceleration.z) of each IMU, and frames."""
         for point, polled in self._imu_in.items():
             msgs, lost = polled.take()
             self.measured.shed(point, lost)
             if msgs:
                 stamps = [conv.stamp_to_ns(msg.header.stamp) for msg in msgs]
                 values = [msg.linear_acceleration.z for msg in msgs]
-                self.measured.offer(point, np.array(stamps, np.int64), np.array(values), now)
+                self.measured.offer(point, np.array(stamps, np.int64), np.array(values), now,
+                                    [msg.header.frame_id for msg in msgs])
 
     # -- model ------------------------------------------------------------------------------
     def _tick(self) -> None:
