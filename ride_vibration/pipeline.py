@@ -490,7 +490,7 @@ class Pipeline:
         if not result.accepted:
             event = Event('fix_rejected_' + result.reason)
             self.note(event, detail=f'{chainage!r} m stamped {stamp_ns / NS:.6f} s'
-                      + (f', {result.error_m:+.1f} m off' if math.isfinite(result.error_m)
+                      + (f', {result.error_m:+.6g} m off' if math.isfinite(result.error_m)
                          else ''))
             return event
         if result.action != REANCHORED:  # a re-anchor is counted by its event

@@ -92,8 +92,24 @@ def test_fix_50_m_off_reanchors_and_absurd_ones_are_rejected():
 
 def test_fix_before_the_start_sets_the_origin():
     est = ChainageEstimator(0.0)
-    assert est.offer(0, 5000.0, 0).action == ANCHORED
-    assert est.advance(10.0, 3, RATE, 0)[0] == 5000.0
+    assert est.offer(0, 1500.0, 0).action == ANCHORED
+    assert est.advance(10.0, 3, RATE, 0)[0] == 1500.0
+    far = ChainageEstimator(0.0, FixPolicy(reanchor_max_m=1e4))  # a wider bound lets it
+    assert far.offer(0, 5000.0, 0).action == ANCHORED and far.chainage == 5000.0
+
+
+@pytest.mark.parametrize('x', [1e308, -1e308, 5e6, -5e6, 2000.5, -2000.5])
+def test_a_first_fix_far_from_the_origin_is_absurd_and_sets_nothing(x):
+    """One fix before the start is held to the bound of every later one (reanchor_max_m)."""
+    origin = 12300.0
+    est = ChainageEstimator(origin)
+    result = est.offer(0, origin + x, 0)
+    assert not result.accepted and result.reason == 'absurd'
+    assert est.chainage == origin and est.last_fix_ns is None
+    # The correct fixes still count: the first anchors, the next ones slew.
+    assert est.offer(0, origin + 40.0, 0).action == ANCHORED
+    est.advance(50.0, 1000, RATE, 0)
+    assert est.offer(NS, origin + 40.0 + 50.0 + 3.0, NS).action == SLEWED
 
 
 def test_fix_stamped_in_the_past_is_compared_with_the_estimate_then():

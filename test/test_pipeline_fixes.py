@@ -104,3 +104,27 @@ def test_fast_speed_sensor_with_fixes_every_km_through_the_pipeline():
     assert max(errors) < 0.5
     assert {h.name: h for h in p.health(now)}['chainage'].values['odometer_scale'] == \
         pytest.approx(1 / 1.01, rel=1e-4)
+
+
+@pytest.mark.parametrize('x', [1e308, 5e6, -5e6])
+def test_a_first_fix_before_the_first_speed_far_off_is_rejected_and_sets_nothing(x):
+    """The first fix meets the bound of every later one: fix_reanchor_max from the origin."""
+    xs, zs = synthesize_profile(track_spectrum('ore-poor'), 3000.0, 0.25, 4, start_m=-50.0)
+    p = Pipeline(load_params(), PipelineConfig())
+    p.offer_profile(xs, zs, T0)
+    assert p.offer_fix(T0, x, T0) is Event.FIX_ABSURD
+    status = _status(p, T0)
+    assert status.level == WARN and 'rejected absurd x1' in status.message
+    assert status.values['rejected_absurd'] == 1 and status.values['fixes_anchored'] == 0
+    assert len(status.message) < 200                 # 1e308 is not written out in full
+    p.offer_speed(T0, V, T0)
+    now, chain = _run(p, 2.0, T0)
+    # The train runs from the origin on the profile: excitation, not zeros.
+    assert chain[-1][1] == pytest.approx(V * 2.0, abs=1.0)
+    assert {h.name: h for h in p.health(now)}['track profile input'].level == OK
+    block = p.advance(now + TICK)
+    assert block.covered.all() and np.abs(block.accel).max() > 0
+    notices = [n for n in p.take_notices() if n.event is Event.FIX_ABSURD]
+    assert notices and len(notices[0].text()) < 200
+    here = p.last_step_chainage()[1]
+    assert p.offer_fix(now, here + 3.0, now) is None and p.counts['fix_slewed'] == 1

@@ -16,6 +16,11 @@ stamp (still to be slewed corrections included) is handled by its size:
 - beyond, or non-finite, stale (older than ``max_age_s``) or from the future (stamped after
   the clock by more than ``max_lead_s``): **rejected** with its reason.
 
+Before the model starts (no speed yet) a fix within ``reanchor_max_m`` of the estimate (the
+origin, or an earlier such fix) is **anchored**: the estimate becomes it. A fix further off is
+rejected as absurd there too: one message (x = 1e308, a fix of another line) must not set the
+origin, from where every correct fix would be absurd.
+
 Odometer scale: after each accepted fix, c = (x_f − x_f0)/(d − d0) over the fixes kept
 (``scale_fixes``, since the last re-anchor; the origin counts as the first), d being the raw
 integrated speed, once they span ``scale_min_m``; clamped to ``scale_limits``. A constant
@@ -155,13 +160,13 @@ class ChainageEstimator:
             return FixResult(None, 'stale', math.nan)
         if stamp_ns - now_ns > p.max_lead_s * NS:
             return FixResult(None, 'future', math.nan)
+        error = x - self.estimate_at(stamp_ns)
+        if abs(error) > p.reanchor_max_m:  # before the start too: one fix sets no origin
+            return FixResult(None, 'absurd', error)
         if self._t_next is None:  # the model has not started: the fix is the origin
             self._s, self._pending = x, 0.0
             self._reset_scale(stamp_ns, x)
-            return self._taken(ANCHORED, 0.0, stamp_ns)
-        error = x - self.estimate_at(stamp_ns)
-        if abs(error) > p.reanchor_max_m:
-            return FixResult(None, 'absurd', error)
+            return self._taken(ANCHORED, error, stamp_ns)
         if abs(error) > p.slew_max_m:
             self._s += self._pending + error
             self._pending = 0.0
