@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 
 def positive_float(text: str) -> float:
@@ -36,3 +37,16 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f'must be finite, got {text!r}')
     return value
+
+
+def one_line(text: object) -> str:
+    """Return ``text`` on one line: a parser's multi-line report joined with ' | '."""
+    return ' | '.join(line.strip() for line in str(text).splitlines() if line.strip())
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (``PROG: error: ...``) and exit code 2."""
+
+    def error(self, message: str) -> None:  # noqa: D102 (argparse API)
+        sys.stderr.write(f'{self.prog}: error: {one_line(message)}\n')
+        sys.exit(2)

@@ -56,10 +56,13 @@ INPUT_BYTES = Limit('bytes of input', 1e9,
                     'read whole into memory: about 5e7 samples, several GB while parsed')
 LIVE_SECONDS = Limit('seconds of live run', 86400.0,
                      'one day: the recorded bag grows by about 5 MB a minute')
+CLOCK_RATE = Limit('clock messages a second', 1000.0,
+                   'the node ticks at most 1000 times a second (tick_rate): a faster /clock '
+                   'only loads the middleware and every subscriber')
 
 #: Every limit, in the order README lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
-          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, LIVE_SECONDS)
+          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, LIVE_SECONDS, CLOCK_RATE)
 
 #: The type of a subcommand's demand function.
 Demands = Callable[[argparse.Namespace], Iterable[Demand]]

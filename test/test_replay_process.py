@@ -150,3 +150,17 @@ def test_replay_of_a_missing_bag_is_one_line(ros_env, tmp_path):
                          ros_env)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 2 and 'no such bag' in err and 'Traceback' not in err
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--clock', '1e9'], '--clock asks for 1e+09 clock messages a second; the limit is 1e+03'),
+    (['--clock', '1000.5'], 'the limit is 1e+03'),
+    (['--clock', 'abc'], "argument --clock: not a number: 'abc'"),
+])
+def test_replay_options_out_of_bounds_are_one_line(capsys, tmp_path, argv, message):
+    from ride_vibration.ros.player import parse_args
+    with pytest.raises(SystemExit) as stop:
+        parse_args([str(tmp_path / 'bag'), *argv])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert parse_args([str(tmp_path / 'bag'), '--clock', '1000']).clock == 1000.0

@@ -19,6 +19,7 @@ import warnings
 from typing import Sequence
 
 from ride_vibration import __version__
+from ride_vibration.argtypes import OneLineParser, one_line
 from ride_vibration.limits import check_demands
 from ride_vibration.errors import RideVibrationError
 
@@ -46,31 +47,18 @@ SUBCOMMANDS = (
 )
 
 
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line and exit code 2."""
-
-    def error(self, message: str) -> None:  # noqa: D102 (argparse API)
-        sys.stderr.write(f'{self.prog}: error: {one_line(message)}\n')
-        sys.exit(2)
-
-
 def build_parser() -> argparse.ArgumentParser:
     """Build the top-level parser with every subcommand registered."""
-    parser = _Parser(prog='ride-vibration',
-                     description='Railway carbody vertical vibration and ride comfort '
-                                 '(Dumitriu vehicle-track model).')
+    parser = OneLineParser(prog='ride-vibration',
+                           description='Railway carbody vertical vibration and ride comfort '
+                                       '(Dumitriu vehicle-track model).')
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
     subparsers = parser.add_subparsers(title='commands', metavar='COMMAND',
-                                       parser_class=_Parser)
+                                       parser_class=OneLineParser)
     subparsers.required = True
     for name in SUBCOMMANDS:
         importlib.import_module(f'{__name__}.{name}').add_parser(subparsers)
     return parser
-
-
-def one_line(text: object) -> str:
-    """Return ``text`` on one line: a parser's multi-line report joined with ' | '."""
-    return ' | '.join(line.strip() for line in str(text).splitlines() if line.strip())
 
 
 def main(argv: Sequence[str] | None = None) -> int:

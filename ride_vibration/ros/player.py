@@ -33,8 +33,9 @@ from rosgraph_msgs.msg import Clock
 from ride_vibration import topics as contract
 from ride_vibration.bag import open_bag
 from ride_vibration.bag.reader import BagReader
-from ride_vibration.argtypes import non_negative_float, positive_float
-from ride_vibration.errors import RideVibrationError
+from ride_vibration.argtypes import OneLineParser, non_negative_float, positive_float
+from ride_vibration.errors import LimitError, RideVibrationError
+from ride_vibration.limits import CLOCK_RATE, require
 from ride_vibration.ros.bag_support import StopSignals, message_class, rclpy_qos
 
 NODE_NAME = contract.PLAYER_NODE_NAME
@@ -154,7 +155,7 @@ def input_topics(bag: BagReader) -> list[str]:
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     """Parse the command line (ROS arguments already removed)."""
-    parser = argparse.ArgumentParser(prog='replay', description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog='replay', description=__doc__.splitlines()[0])
     parser.add_argument('bag', help='bag directory (or .mcap file)')
     parser.add_argument('--rate', '-r', type=positive_float, default=1.0,
                         help='playback speed factor (default 1)')
@@ -169,13 +170,19 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                         help='start this many seconds into the bag')
     parser.add_argument('--clock', nargs='?', type=positive_float, const=100.0, metavar='HZ',
                         help='publish /clock following the bag time, HZ times a second of wall '
-                        'time (default 100)')
+                        f'time (default 100, at most {CLOCK_RATE.maximum:g})')
     parser.add_argument('--delay', '-d', type=non_negative_float, default=0.0, metavar='S',
                         help='sleep this long after creating the publishers')
     parser.add_argument('--wait-for-subscribers', type=non_negative_float, default=0.0,
                         metavar='S',
                         help='wait up to S seconds until every topic has a subscriber')
-    return parser.parse_args(argv)
+    options = parser.parse_args(argv)
+    if options.clock is not None:
+        try:
+            require(CLOCK_RATE, options.clock, '--clock')
+        except LimitError as err:
+            parser.error(str(err))
+    return options
 
 
 def main(args: Sequence[str] | None = None) -> int:
