@@ -3,7 +3,8 @@ Bad input never stops the node: each problem is named in /diagnostics, counted, 
 
 The node runs on ``use_sim_time``; the test publishes /clock (10 ms of sim time per 10 ms),
 speed and the profile itself and walks through: no profile at all, bad speed samples (NaN,
-negative, absurd, duplicate stamp, out-of-order stamp), a profile with a gap and non-finite
+negative, absurd, duplicate stamp, out-of-order stamp), IMU samples stamped far from the
+clock or in another frame beside a steady 100-Hz IMU, a profile with a gap and non-finite
 samples, a clock jump back (bag loop), then good input again, and last a /clock that stops.
 """
 
@@ -15,9 +16,10 @@ import signal
 import numpy as np
 from geometry_msgs.msg import TwistStamped
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import PointCloud2
+from sensor_msgs.msg import Imu, PointCloud2
 
 from node_testing import Probe, accel_arrays
+from ride_vibration import topics
 from ride_vibration.ros.conversions import cloud_from_profile, ns_to_stamp, twist_from_speed
 from ride_vibration.track.profile import synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
@@ -28,13 +30,16 @@ NS = 1_000_000_000
 
 
 class Scenario:
-    """The test's telemetry: /clock every tick, speed every other tick, injected bad speeds."""
+    """The test's telemetry: /clock and the centre IMU every tick, speed every other tick."""
 
     def __init__(self, probe: Probe) -> None:
         node = probe.node
         self.clock_pub = node.create_publisher(Clock, '/clock', 10)
         self.speed_pub = node.create_publisher(TwistStamped, 'speed', 50)
         self.cloud_pub = node.create_publisher(PointCloud2, 'track/vertical_profile', 10)
+        self.imu_pub = node.create_publisher(Imu, 'carbody/imu/center', 50)
+        #: Extra IMU messages to send, one a tick: (stamp offset from the clock ns, frame).
+        self.imu_injected: list[tuple[int, str]] = []
         self.sim_ns = 1000 * NS
         self.last_stamp = self.sim_ns
         self.ticks = 0
@@ -47,6 +52,10 @@ class Scenario:
             return
         self.sim_ns += NS // 100
         self.clock_pub.publish(Clock(clock=ns_to_stamp(self.sim_ns)))
+        self.imu(self.sim_ns, topics.IMU_FRAMES['center'])
+        if self.imu_injected:
+            offset, frame = self.imu_injected.pop(0)
+            self.imu(self.sim_ns + offset, frame)
         self.ticks += 1
         if self.ticks % 2:
             return
@@ -58,6 +67,13 @@ class Scenario:
             return
         self.last_stamp = self.sim_ns
         self.speed_pub.publish(twist_from_speed(self.sim_ns, SPEED))
+
+    def imu(self, stamp_ns: int, frame: str) -> None:
+        msg = Imu()
+        msg.header.stamp = ns_to_stamp(stamp_ns)
+        msg.header.frame_id = frame
+        msg.linear_acceleration.z = topics.GRAVITY
+        self.imu_pub.publish(msg)
 
 
 def _profile(start: float, length: float, gap: tuple[float, float] | None = None,
@@ -105,6 +121,25 @@ def test_bad_input_is_rejected_named_counted_and_recovered(ros_env, ros_context)
         probe.spin_until(all_speed_rejections_named, 15.0, 'every speed rejection named')
         assert int(status('speed input')[2]['rejected_non_finite']) == 2
         probe.spin_until(lambda: status('speed input')[0] == 0, 10.0, 'speed OK again')
+
+        # 2b. IMU samples stamped 1e6 s and 1e5 s ahead, at 0, and in the front IMU's frame,
+        # beside the steady centre IMU: each rejected and counted, the IMU goes on.
+        def imu(key: str) -> int:
+            return int(status('measured inputs')[2].get(f'center_{key}', -1))
+        probe.spin_until(lambda: imu('accepted') > 50, 15.0, 'the centre IMU accepted')
+        scenario.imu_injected += [(10 ** 6 * NS, topics.IMU_FRAMES['center']),
+                                  (10 ** 5 * NS, topics.IMU_FRAMES['center']),
+                                  (-scenario.sim_ns, topics.IMU_FRAMES['center']),
+                                  (0, topics.IMU_FRAMES['front'])]
+        probe.spin_until(lambda: (imu('rejected_future'), imu('rejected_stale'),
+                                  imu('rejected_frame')) == (2, 1, 1), 15.0,
+                         'the bad IMU samples counted')
+        level, message, _ = status('measured inputs')
+        assert level == 1 and 'center 100 Hz (4 rejected)' in message, message
+        accepted = imu('accepted')
+        probe.spin_until(lambda: imu('accepted') >= accepted + 100, 15.0,
+                         'the centre IMU accepted after them')
+        assert imu('rejected_out_of_order') == 0 and imu('rate_changes') == 0
 
         # 3. A profile with a gap 60-80 m ahead and non-finite samples far ahead.
         here = float(status('model and clock')[2]['chainage_m'])
