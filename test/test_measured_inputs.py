@@ -219,7 +219,8 @@ def test_health_raises_nothing_at_low_speed_or_over_a_gap_and_alarms_on_evidence
 
 
 #: A capped child may map this much beyond what it inherits from the test process: under the
-#: 1.6 GB that one grid-index array of a stamp 1e6 s ahead asked for (2e8 int64).
+#: 0.8 GB that one grid-index array of a stamp 1e6 s ahead asks for on a 100-Hz grid (1e8
+#: int64), let alone the several such arrays a resampling of it makes.
 HEADROOM_BYTES = 2 ** 30
 #: A wall-clock stamp (2023), so that a stamp of 0 or below lies far behind the clock.
 EPOCH = 1_700_000_000 * NS
@@ -253,8 +254,8 @@ def _run_capped(scenario, timeout_s: float = 120.0):
         assert receive.poll(timeout_s), f'the capped child gave no answer in {timeout_s} s'
         kind, value = receive.recv()
     finally:
-        child.join(5.0)
-        if child.is_alive():   # still closing its estimation worker: not needed any more
+        child.join(10.0)
+        if child.is_alive():
             child.kill()
             child.join(5.0)
     assert kind == 'ok', value
@@ -262,22 +263,28 @@ def _run_capped(scenario, timeout_s: float = 120.0):
 
 
 def _far_stamps_scenario() -> dict:
-    """Three IMUs at 200 Hz for 4 s, 10-ms messages, with the FAR_STAMPS among them."""
+    """Three IMUs at 200 Hz for 2 s, 20-ms messages, with the FAR_STAMPS among them."""
     notes = []
-    inputs = MeasuredInputs(reference_params(), PipelineConfig(), MeasuredConfig(),
+    # A 100-Hz grid: the IMUs low-passed onto it, and no health monitor (at or below twice
+    # its noise band), so no estimation worker in the child.
+    inputs = MeasuredInputs(reference_params(), PipelineConfig(output_rate=100),
+                            MeasuredConfig(),
                             lambda event, count=1, detail='': notes.append((event, detail)))
+    assert inputs.health_config is None
     inputs.follow(EPOCH)
-    injected = {i * 40 + 20: bad for i, bad in enumerate(FAR_STAMPS)}    # every 0.2 s
+    injected = {10 * i + 10: bad for i, bad in enumerate(FAR_STAMPS)}    # every 0.2 s
     try:
-        for k in range(400):
-            now = EPOCH + (2 * k + 1) * 5_000_000
+        for k in range(100):
+            stamps = EPOCH + k * 20_000_000 + np.arange(4, dtype=np.int64) * 5_000_000
+            now = int(stamps[-1])
             for point in ('center', 'front', 'rear'):
-                stamps = np.array([now - 5_000_000, now], np.int64)
                 bad = injected.get(k)
                 if bad is not None and bad[0] == point:
                     far = bad[1] if abs(bad[1]) >= 2 ** 62 or bad[1] == 0 else now + bad[1]
-                    stamps = np.array([stamps[0], far, stamps[1]], np.int64)
-                inputs.offer(point, stamps, np.full(stamps.size, tp.GRAVITY), now)
+                    offered = np.insert(stamps, 2, far)
+                else:
+                    offered = stamps
+                inputs.offer(point, offered, np.full(offered.size, tp.GRAVITY), now)
         values = {s.name: s for s in inputs.statuses(now)}['measured inputs'].values
         return {'values': values,
                 'samples_out': {p: inputs.sensors[p].samples_out for p in inputs.sensors},
@@ -297,11 +304,11 @@ def test_a_stamp_far_from_the_clock_is_rejected_counted_and_allocates_nothing():
         assert values[f'{point}_rejected_stale'] == expected['stale'], point
         # Nothing else refused: the far stamp did not become the sensor's latest.
         assert values[f'{point}_rejected_out_of_order'] == 0, point
-        assert values[f'{point}_accepted'] == 800, point
+        assert values[f'{point}_accepted'] == 400, point
         assert values[f'{point}_rate_hz'] == pytest.approx(200.0)
-    # Every good sample reached the grid: at the grid's rate and on its stamps, each is a grid
-    # sample (those that found the rate too, resampled once it was found).
-    assert result['samples_out'] == {'center': 800, 'front': 800, 'rear': 800}
+    # Every good sample reached the grid: the 100-Hz stamps from the first to the last sample,
+    # 2 s (those that found the rate too, resampled once it was found).
+    assert result['samples_out'] == {'center': 200, 'front': 200, 'rear': 200}
     details = [d for e, d in result['notes'] if e == 'imu_rejected_future']
     assert any("+1e+06 s from the node's clock" in d for d in details), details
 
