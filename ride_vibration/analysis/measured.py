@@ -132,6 +132,9 @@ class MeasuredSignals:
     accel: dict[str, np.ndarray]
     rate_hz: dict[str, float]
     notes: list[str]
+    #: Per point: the bridged gaps (longer than two intervals) as (last before, first after)
+    #: stamps, ns, shape (n, 2).
+    gaps_ns: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 def read_measured(reader: BagReader) -> MeasuredSignals:
@@ -154,7 +157,7 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
                                  f'{tp.IMU_TYPE})')
     data = reader.read_arrays_many({name: ['header.stamp', 'linear_acceleration.z']
                                     for name in found.values()})
-    stamps, accel, rates, notes = {}, {}, {}, []
+    stamps, accel, rates, notes, gaps_ns = {}, {}, {}, [], {}
     for point, name in found.items():
         t = data[name]['header.stamp'].astype(np.int64)
         z = data[name]['linear_acceleration.z'].astype(float)
@@ -173,7 +176,9 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
         if not lo <= rate <= hi:
             raise RideVibrationError(f'{reader.path}: {name} at {rate:g} Hz; measured '
                                      f'accelerations must be sampled at {lo:g}..{hi:g} Hz')
-        gaps = int(np.count_nonzero(np.diff(t) > 2 * step))
+        wide = np.flatnonzero(np.diff(t) > 2 * step)
+        gaps_ns[point] = np.column_stack((t[wide], t[wide + 1]))
+        gaps = int(wide.size)
         if gaps:
             notes.append(f'{point}: {gaps} gaps longer than two sample intervals, bridged by '
                          'interpolation')
@@ -183,4 +188,4 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
         z = np.interp(offsets.astype(float), (t - t[0]).astype(float), z)
         stamps[point] = t[0] + offsets
         accel[point], rates[point] = z - z.mean(), rate
-    return MeasuredSignals(stamps, accel, rates, notes)
+    return MeasuredSignals(stamps, accel, rates, notes, gaps_ns)

@@ -152,11 +152,19 @@ def traversed_stretch(survey: Survey, lo_m: float, hi_m: float, chainage_source:
 
 def session_chainage(reader: BagReader, stamps_ns: np.ndarray, speed_ns: np.ndarray,
                      speed_mps: np.ndarray, described: dict) -> tuple[np.ndarray, str]:
-    """
-    Return the carbody-centre chainage at each output stamp (m) and where it came from.
+    """Return the carbody-centre chainage at each output stamp (m) and where it came from."""
+    stepped, source = session_step_chainage(reader, stamps_ns, speed_ns, speed_mps, described)
+    return stepped.chainage_m, source
 
-    The recorded ``chainage`` if the bag has it; else dead reckoning from the origin a
-    simulated bag records, or from 0 m (the node's default), said in the source.
+
+def session_step_chainage(reader: BagReader, stamps_ns: np.ndarray, speed_ns: np.ndarray,
+                          speed_mps: np.ndarray, described: dict) -> tuple[StepChainage, str]:
+    """
+    Return the chainage at each stamp with the re-anchors in it, and where it came from.
+
+    The recorded ``chainage`` if the bag has it (:func:`chainage_at`); else dead reckoning
+    from the origin a simulated bag records, or from 0 m (the node's default), said in the
+    source (no re-anchors then).
     """
     origin = float(described.get('chainage_origin_m', 0.0))
     held = np.interp(stamps_ns, speed_ns, speed_mps) if speed_ns.size else np.zeros(
@@ -165,9 +173,10 @@ def session_chainage(reader: BagReader, stamps_ns: np.ndarray, speed_ns: np.ndar
     dead_reckoned = origin + np.cumsum(held * dt)
     recorded = read_chainage(reader)
     if recorded is not None:
-        return (chainage_at(stamps_ns, dead_reckoned, recorded).chainage_m,
-                'recorded chainage topic')
+        return chainage_at(stamps_ns, dead_reckoned, recorded), 'recorded chainage topic'
+    none = np.zeros(0, dtype=np.int64)
     if 'chainage_origin_m' in described:
-        return dead_reckoned, (f'not recorded: dead reckoning from the simulated origin '
-                               f'{origin:g} m')
-    return dead_reckoned, 'not recorded: dead reckoning from origin 0 m (the node\'s default)'
+        return StepChainage(dead_reckoned, none), (
+            f'not recorded: dead reckoning from the simulated origin {origin:g} m')
+    return StepChainage(dead_reckoned, none), (
+        'not recorded: dead reckoning from origin 0 m (the node\'s default)')

@@ -40,6 +40,7 @@ SUBCOMMANDS = (
     'health',
     'fleet',
     'track_psd',
+    'track_estimate',
     'paper',
     'optimize_damping',
     'demo',

@@ -15,6 +15,8 @@ bogies this system block-diagonalises into the decoupled one, equal to rounding 
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from ride_vibration.model.beam import carbody_modes
@@ -64,12 +66,14 @@ def output_rows(params: VehicleParams, A: np.ndarray, B: np.ndarray,
     return W @ A[rows], W @ B[rows]
 
 
-def axle_transfer(params: VehicleParams, omega: np.ndarray, x: np.ndarray) -> np.ndarray:
+def axle_transfer_function(params: VehicleParams,
+                           x: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     """
-    Return the carbody displacement at ``x`` per unit harmonic input at each axle, (n_f, n_x, 4).
+    Return ω -> the carbody displacement at ``x`` per unit harmonic input at each axle.
 
-    Solves the 44-state first-order form through its eigenvectors (as
-    ``response.system_transfer``): w(ω) = W V₁ (iω − Λ)⁻¹ V⁻¹ B.
+    The 44-state first-order form is decomposed once (w(ω) = W V₁ (iω − Λ)⁻¹ V⁻¹ B, as
+    ``response.system_transfer``), so that callers evaluating many frequency grids (one per
+    speed) pay only the diagonal scaling; each call returns shape (n_f, n_x, 4).
     """
     A, B = first_order(params)
     eigenvalues, vectors = np.linalg.eig(A)
@@ -77,6 +81,15 @@ def axle_transfer(params: VehicleParams, omega: np.ndarray, x: np.ndarray) -> np
     W = carbody_weights(params, x)
     positions = np.argsort(_state_order())[:N_DOF]   # where each p sits in the state
     shapes = W @ vectors[positions]                   # (n_x, 44)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        poles = 1.0 / (1j * np.asarray(omega)[:, None] - eigenvalues[None, :])
-    return (poles[:, None, :] * shapes[None]) @ modal_input
+
+    def transfer(omega: np.ndarray) -> np.ndarray:
+        with np.errstate(divide='ignore', invalid='ignore'):
+            poles = 1.0 / (1j * np.asarray(omega)[:, None] - eigenvalues[None, :])
+        return (poles[:, None, :] * shapes[None]) @ modal_input
+
+    return transfer
+
+
+def axle_transfer(params: VehicleParams, omega: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Return the carbody displacement at ``x`` per unit input at each axle, (n_f, n_x, 4)."""
+    return axle_transfer_function(params, x)(omega)

@@ -373,3 +373,27 @@ def _read_bag(path: pathlib.Path) -> Survey:
     last = np.r_[np.diff(x) > SAME_CHAINAGE_M, True]
     return Survey(str(path), x[last], z[last], int(np.count_nonzero(~good)),
                   'bag track/vertical_profile')
+
+
+def write_survey_csv(path: os.PathLike | str, chainage_m: np.ndarray, eta_m: np.ndarray,
+                     comments: list[str], band_m: tuple[float, float] | None = None) -> None:
+    """
+    Write a survey CSV (``chainage_m,eta_mm``) that :func:`read_survey` reads back, atomically.
+
+    ``comments`` become ``#`` lines on top, followed by the ``wavelength_band_m`` directive
+    when ``band_m`` is given; the file appears complete or not at all.
+    """
+    path = pathlib.Path(path)
+    head = ''.join(f'# {line}\n' for line in comments)
+    if band_m is not None:
+        head += f'# wavelength_band_m: {band_m[0]:g}, {band_m[1]:g}\n'
+    tmp = path.with_name(path.name + '.tmp')
+    try:
+        with open(tmp, 'w', encoding='utf-8', newline='') as f:
+            f.write(head + 'chainage_m,eta_mm\n')
+            np.savetxt(f, np.column_stack((chainage_m, 1e3 * np.asarray(eta_m))),
+                       delimiter=',', fmt=('%.3f', '%.5f'))
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()

@@ -1,0 +1,238 @@
+"""
+The vertical level under the carbody from its accelerations: a spatial-domain inversion.
+
+The three carbody points see the one profile η(s) (under the carbody centre at chainage s)
+through known transfer functions: at speed v a spatial frequency κ (cycle/m) is a harmonic
+of f = κv, and point p reads A_p(κ) = H_p(κ) E(κ) with
+
+    H_p(κ) = −ω² Σ_j G_pj(ω) e^{i2πκ d_j},   ω = 2πκv,
+
+G_pj the carbody displacement per unit input at axle j (``model/coupled.py``) and d_j the
+axle offsets of eq 2, fixed in space whatever the speed. On the chainage grid the
+accelerations are cut into Hann windows (half-overlapping, so that they sum to one), each
+window is Fourier transformed and solved, bin by bin, as the weighted least-squares problem
+of the three outputs,
+
+    Ê = Σ_p H_p* A_p / N_p  /  r,   r = Σ_p |H_p|² / N_p,
+
+with N_p each sensor's noise density on the grid (its temporal density times v). Its noise
+density is 1/r. A bin is **invertible** where an ORE-good track (the quietest line it is meant
+to measure, eq 38) would stand above that noise, S_ORE·r ≥ ``SNR_MIN``, and the bin lies
+below the anti-alias cut-off; other bins are left out and reported. The windows' estimates
+are overlap-added. Each window uses its own mean speed: speed changes within a window (1 km)
+shift only the dynamic part's frequency, never the axle geometry.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.fft
+import scipy.signal
+
+from ride_vibration.model import coupled
+from ride_vibration.model.points import POINTS, point_positions
+from ride_vibration.params import VehicleParams
+from ride_vibration.track.profile import axle_offsets
+from ride_vibration.track.spatial_psd import ORE_GOOD
+from ride_vibration.track.survey import EN13848_BANDS_M
+
+#: Bands reported, in order (EN 13848-1 longitudinal level), and the band the profile holds.
+BANDS = tuple(EN13848_BANDS_M)
+OUTPUT_BAND_M = (min(lo for lo, _ in EN13848_BANDS_M.values()),
+                 max(hi for _, hi in EN13848_BANDS_M.values()))
+#: Wavelengths inverted per window (m), fully inside, tapered to zero outside (raised cosine
+#: in log wavelength over a factor TAPER): wider than the output band, whose sharp limits
+#: apply to the whole stretch. The inverse of an acceleration integrates twice, so a sharp
+#: limit per window would ring far beyond the window and wrap around its transform.
+INVERTED_BAND_M = (OUTPUT_BAND_M[0] / 1.25, 1.5 * OUTPUT_BAND_M[1])
+TAPER = 2.0
+#: Order of each band's Butterworth filter, and the reach of its response in the band's
+#: longest wavelengths (where it has decayed to well under 1 %).
+FILTER_ORDER = 4
+FILTER_REACH = 2.0
+#: A bin is invertible where the prior's power over the estimate's noise is at least this.
+SNR_MIN = 1.0
+
+
+def prior_density(kappa: np.ndarray) -> np.ndarray:
+    """Return the ORE-good level's one-sided density per cycle/m at κ (cycle/m): 2π·S(2πκ)."""
+    return 2.0 * math.pi * ORE_GOOD.S(2.0 * math.pi * np.asarray(kappa, dtype=float))
+
+
+class SpatialResponse:
+    """H_p(κ) of the module docstring for one vehicle and a set of carbody points."""
+
+    def __init__(self, params: VehicleParams, points: tuple[str, ...] = POINTS) -> None:
+        """Decompose the vehicle's model once; ``points`` name the carbody points read."""
+        x = point_positions(params)[[POINTS.index(p) for p in points]]
+        self._transfer = coupled.axle_transfer_function(params, x)
+        self._offsets = axle_offsets(params.a_c, params.a_b)
+
+    def __call__(self, kappa: np.ndarray, speed_mps: float) -> np.ndarray:
+        """Return the acceleration per unit η at κ (cycle/m) and speed, (n_κ, n_points)."""
+        kappa = np.asarray(kappa, dtype=float)
+        omega = 2.0 * math.pi * kappa * speed_mps
+        delays = np.exp(2j * math.pi * kappa[:, None] * self._offsets[None, :])
+        return -omega[:, None] ** 2 * np.einsum('fxj,fj->fx', self._transfer(omega), delays)
+
+
+def inverted_band(kappa: np.ndarray) -> np.ndarray:
+    """Return the weight (0..1) of each κ (cycle/m) in the per-window inversion."""
+    lam = 1.0 / np.asarray(kappa, dtype=float)
+    lo, hi = INVERTED_BAND_M
+    x = np.clip(np.maximum(np.log(lo / lam), np.log(lam / hi)) / math.log(TAPER), 0.0, 1.0)
+    return np.cos(0.5 * math.pi * x) ** 2
+
+
+def band_gains(kappa: np.ndarray, spacing_m: float) -> dict[str, np.ndarray]:
+    """Return, per band, the power gain of its zero-phase filter at κ (cycle/m): |B|⁴."""
+    out = {}
+    for band in BANDS:
+        _, gain = scipy.signal.sosfreqz(band_filter(band, spacing_m),
+                                        worN=2.0 * math.pi * np.asarray(kappa) * spacing_m)
+        out[band] = np.abs(gain) ** 4
+    return out
+
+
+@dataclasses.dataclass
+class StretchInverse:
+    """
+    The inversion of one stretch, on its chainage grid (n samples).
+
+    ``eta`` is the estimate in ``INVERTED_BAND_M`` (invertible bins only), m. Per band, as
+    the overlap-added window values at each sample: ``noise_var`` is the variance the sensor
+    noise adds to the band-passed estimate (m², ∫gN dκ with g the band's power gain and N the
+    estimate's noise density), ``observed`` the share of the band's prior (ORE) power in
+    invertible bins, and ``noise_sq`` (∫(gN)² dκ) and ``cross`` (∫g²S N dκ / ∫gS dκ, S the
+    prior) the integrals that the scatter of a variance estimated over a length needs.
+    ``excluded`` lists, per window, its speed (m/s) and the wavelength intervals (m) of the
+    inverted band it could not invert.
+    """
+
+    eta: np.ndarray
+    noise_var: dict[str, np.ndarray]
+    observed: dict[str, np.ndarray]
+    noise_sq: dict[str, np.ndarray]
+    cross: dict[str, np.ndarray]
+    excluded: list[tuple[float, list[tuple[float, float]]]]
+
+
+def _intervals(kappa: np.ndarray, bad: np.ndarray) -> list[tuple[float, float]]:
+    """Return the wavelength intervals (m, short first) of the runs of ``bad`` bins."""
+    flags = np.r_[False, bad, False].astype(np.int8)
+    edges = np.flatnonzero(np.diff(flags))
+    return [(float(1.0 / kappa[b - 1]), float(1.0 / kappa[a]))
+            for a, b in zip(edges[0::2].tolist(), edges[1::2].tolist())]
+
+
+def invert_stretch(accel: np.ndarray, speed: np.ndarray, spacing_m: float,
+                   noise_psd: np.ndarray, cutoff_hz: float, response: SpatialResponse,
+                   window: int) -> StretchInverse:
+    """
+    Invert one stretch: accelerations (n, points) and speed (n,) on a uniform chainage grid.
+
+    ``noise_psd`` is each point's one-sided temporal noise density ((m/s²)²/Hz), ``cutoff_hz``
+    the anti-alias low-pass applied before the grid, ``window`` the window length (samples,
+    even). See the module docstring.
+    """
+    n, points = accel.shape
+    hop = window // 2
+    taper = 0.5 - 0.5 * np.cos(2.0 * math.pi * np.arange(window) / window)  # periodic Hann
+    nfft = 2 * window
+    kappa_all = np.fft.rfftfreq(nfft, spacing_m)
+    lo, hi = INVERTED_BAND_M
+    use = np.flatnonzero((kappa_all > 1.0 / (TAPER * hi)) & (kappa_all < TAPER / lo))
+    kappa = kappa_all[use]
+    keep = inverted_band(kappa)
+    dk = 1.0 / (nfft * spacing_m)
+    prior = prior_density(kappa)
+    gains = band_gains(kappa, spacing_m)
+    band_prior = {b: float(np.sum(prior * g)) for b, g in gains.items()}
+    out = np.zeros(n + 3 * window)
+    sums = {name: {b: np.zeros(n + 3 * window) for b in BANDS}
+            for name in ('noise_var', 'observed', 'noise_sq', 'cross')}
+    excluded = []
+    for start in range(-hop, n, hop):
+        a, b = max(start, 0), min(start + window, n)
+        if b <= a:
+            continue
+        w = taper[a - start:b - start]
+        v = float(np.sum(w * speed[a:b]) / np.sum(w))
+        seg = accel[a:b] - (w @ accel[a:b]) / np.sum(w)
+        padded = np.zeros((nfft, points))
+        padded[hop + a - start:hop + b - start] = w[:, None] * seg
+        spectrum = np.fft.rfft(padded, axis=0)[use]
+        H = response(kappa, v)
+        weight = 1.0 / (noise_psd[None, :] * v)             # 1/N_p on the grid, per cycle/m
+        r = np.sum(np.abs(H) ** 2 * weight, axis=1)
+        good = (prior * r >= SNR_MIN) & (kappa * v <= cutoff_hz)
+        estimate = np.zeros(kappa_all.size, complex)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            estimate[use] = np.where(good, keep * np.sum(np.conj(H) * weight * spectrum,
+                                                         axis=1) / r, 0.0)
+        at = start - hop + window                              # out index of padded[0]
+        out[at:at + nfft] += np.fft.irfft(estimate, nfft)
+        span = slice(a + window, b + window)
+        for band, g in gains.items():
+            gn = g[good] / r[good]
+            values = {'noise_var': np.sum(gn) * dk,
+                      'observed': np.sum(prior[good] * g[good]) / band_prior[band],
+                      'noise_sq': np.sum(gn ** 2) * dk,
+                      'cross': np.sum(g[good] * prior[good] * gn) / band_prior[band]}
+            for name, value in values.items():
+                sums[name][band][span] += w * float(value)
+        excluded.append((v, _intervals(kappa, ~good)))
+    inner = slice(window, window + n)
+    return StretchInverse(out[inner], **{name: {b: x[inner] for b, x in per_band.items()}
+                                         for name, per_band in sums.items()},
+                          excluded=excluded)
+
+
+def band_filter(band: str, spacing_m: float) -> np.ndarray:
+    """
+    Return the band's filter (second-order sections) on a grid of ``spacing_m``.
+
+    A Butterworth band-pass of order ``FILTER_ORDER`` between the band's wavelength limits,
+    applied forward and backward (zero phase, |B|²): unlike an ideal filter, whose 1/x tails
+    make a section's value depend on the record kilometres away, its response decays within
+    a few of the band's longest wavelengths.
+    """
+    lo, hi = EN13848_BANDS_M[band]
+    return scipy.signal.butter(FILTER_ORDER, [1.0 / hi, 1.0 / lo], btype='bandpass',
+                               fs=1.0 / spacing_m, output='sos')
+
+
+def band_pass(eta: np.ndarray, spacing_m: float) -> dict[str, np.ndarray]:
+    """Return η split into the EN 13848-1 bands (:func:`band_filter`, zero-padded stretch)."""
+    n = eta.size
+    pad = int(math.ceil(FILTER_REACH * OUTPUT_BAND_M[1] / spacing_m))
+    nfft = scipy.fft.next_fast_len(n + 2 * pad, real=True)
+    spectrum = np.fft.rfft(np.r_[np.zeros(pad), eta], nfft)
+    kappa = np.fft.rfftfreq(nfft, spacing_m)
+    return {band: np.fft.irfft(spectrum * np.sqrt(gain), nfft)[pad:pad + n]
+            for band, gain in band_gains(kappa, spacing_m).items()}
+
+
+def response_ratio(model: SpatialResponse, true: SpatialResponse, speed_mps: float,
+                   noise_psd: np.ndarray, kappa: np.ndarray,
+                   spacing_m: float) -> dict[str, float]:
+    """
+    Return, per band, the std the inversion with ``model`` reads when ``true`` is the vehicle.
+
+    As a ratio to the true std on an ORE-shaped track: the estimate is E·T(κ) with
+    T = Σ_p H_m,p* H_t,p / N_p / r_m, so the band's variance scales by the prior-weighted mean
+    of |T|² over its invertible bins.
+    """
+    Hm, Ht = model(kappa, speed_mps), true(kappa, speed_mps)
+    weight = 1.0 / noise_psd[None, :]
+    r = np.sum(np.abs(Hm) ** 2 * weight, axis=1) / speed_mps
+    T = np.sum(np.conj(Hm) * Ht * weight, axis=1) / speed_mps / r
+    prior = prior_density(kappa)
+    good = prior * r >= SNR_MIN
+    weight = {band: np.where(good, prior * g, 0.0)
+              for band, g in band_gains(kappa, spacing_m).items()}
+    return {band: float(np.sqrt(np.sum(np.abs(T) ** 2 * w) / np.sum(w))) if np.any(w > 0)
+            else math.nan for band, w in weight.items()}
