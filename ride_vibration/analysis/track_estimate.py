@@ -360,7 +360,8 @@ def _sections(stretches: list[_Stretch], opt: EstimateOptions) -> list[dict]:
 def _vehicle(params: VehicleParams, source: str, response: SpatialResponse,
              inputs: TrackInputs, speed: float, spacing_m: float, notes: list[str]) -> dict:
     """Return the vehicle used and what a ζ_c off by ZETA_C_FACTORS does to the estimate."""
-    kappa = np.geomspace(1.0 / OUTPUT_BAND_M[1], 1.0 / OUTPUT_BAND_M[0], 600)
+    # A uniform grid: the ratios are integrals over κ.
+    kappa = np.linspace(0.5 / OUTPUT_BAND_M[1], 1.25 / OUTPUT_BAND_M[0], 4000)
     sensitivity = {}
     for factor in ZETA_C_FACTORS:
         true = params

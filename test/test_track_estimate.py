@@ -1,0 +1,270 @@
+"""
+``track-estimate``: the line's longitudinal level from the carbody IMUs, against the truth.
+
+The line is an ORE-good profile whose level changes along it (a gain from 0.6 to 2, per
+km), written as a survey file and run by ``simulate --measured --track-file``. The truth per
+section is the true profile filtered as the output states (a zero-phase Butterworth
+band-pass of order 4 per EN 13848-1 band, here with scipy's filtfilt on the whole line: an
+implementation independent of the estimator's), its standard deviation over the section.
+Tolerances are the issue's (10 % at 0.02 m/s² noise, 15 % at 0.1) in the worst reported
+section; every run must also report enough sections that a broken estimator cannot pass by
+reporting nothing. Sessions are built once per module and shared.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import json
+import pathlib
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from ride_vibration.analysis.measured import ImuOptions, measure
+from ride_vibration.analysis.session import (NS, SessionOptions, SpeedProfile,
+                                             generate_session, survey_start)
+from ride_vibration.analysis.session_bag import write_session
+from ride_vibration.cli import main
+from ride_vibration.params import load_params
+from ride_vibration.track.profile import synthesize_profile
+from ride_vibration.track.spectra import track_spectrum
+from ride_vibration.track.survey import read_survey
+
+LINE_M = 4000.0
+SPACING = 0.25
+BANDS = {'d1': (3.0, 25.0), 'd2': (25.0, 70.0), 'd3': (70.0, 150.0)}
+#: Sections a run must report per band (D1, D2) for its comparison to mean anything.
+MIN_REPORTED = 4
+
+
+def _km_gain(x: np.ndarray) -> np.ndarray:
+    return np.interp(x, 500.0 + 1000.0 * np.arange(4), [1.0, 2.0, 0.6, 1.5])
+
+
+@pytest.fixture(scope='module')
+def line(tmp_path_factory):
+    """Return the line: chainage, true η, the survey file and the true band levels."""
+    x, z = synthesize_profile(track_spectrum('ore-good'), LINE_M, SPACING, 3, start_m=0.0)
+    z = z * _km_gain(x)
+    path = tmp_path_factory.mktemp('line') / 'line.csv'
+    np.savetxt(path, np.column_stack([x, 1e3 * z]), delimiter=',', header='chainage_m,eta_mm',
+               comments='', fmt='%.10g')
+    truth = {b: scipy.signal.sosfiltfilt(scipy.signal.butter(
+        4, [1 / hi, 1 / lo], btype='bandpass', fs=1 / SPACING, output='sos'), z)
+        for b, (lo, hi) in BANDS.items()}
+    return x, z, path, truth
+
+
+def _duration(kmh: float, length_m: float) -> str:
+    return f'{length_m / (kmh / 3.6):.1f}'
+
+
+def _quiet_main(argv: list[str]) -> tuple[int, str]:
+    """Run the command line in-process; return its exit code and stdout."""
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(argv)
+    return code, out.getvalue()
+
+
+@pytest.fixture(scope='module')
+def runs(line, tmp_path_factory):
+    """Return run(name, simulate options, estimate options) -> summary, cached per name."""
+    root = tmp_path_factory.mktemp('runs')
+    cache = {}
+
+    def run(name, simulate=None, estimate=(), bag=None):
+        if name not in cache:
+            if bag is None:
+                bag = root / name
+                assert _quiet_main(['simulate', '--track-file', str(line[2]), '--measured',
+                                    '--seed', '4', '--out', str(bag), *simulate])[0] == 0
+            code, out = _quiet_main(['track-estimate', str(bag), '--out',
+                                     str(root / f'{name}_out'), '--json', *estimate])
+            assert code == 0
+            cache[name] = json.loads(out)
+        return cache[name]
+    run.root = root
+    return run
+
+
+def _truth(line, band: str, lo: float, hi: float) -> float:
+    x, _, _, truth = line
+    inside = (x >= lo) & (x < hi)
+    return 1e3 * float(np.std(truth[band][inside]))
+
+
+def _errors(line, summary: dict, band: str, shift_m: float = 0.0,
+            within: tuple[float, float] = (-np.inf, np.inf)) -> list[float]:
+    """Return est/true − 1 of the reported sections of a band (truth at chainage + shift)."""
+    out = []
+    for sec in summary['sections']:
+        value = sec[f'{band}_std_mm']
+        if value is not None and within[0] <= sec['start_m'] and sec['end_m'] <= within[1]:
+            out.append(value / _truth(line, band, sec['start_m'] + shift_m,
+                                      sec['end_m'] + shift_m) - 1)
+    return out
+
+
+CASES = [('80kmh', 80, 0.02, 2000.0, 0.10), ('160kmh', 160, 0.02, 3800.0, 0.10),
+         ('200kmh', 200, 0.02, 3800.0, 0.10), ('160kmh_noisy', 160, 0.1, 3800.0, 0.15)]
+
+
+@pytest.mark.parametrize('name,kmh,noise,length,tolerance', CASES, ids=[c[0] for c in CASES])
+def test_sections_match_the_true_profile_in_the_worst_section(runs, line, name, kmh, noise,
+                                                              length, tolerance):
+    summary = runs(name, ['--speed-kmh', str(kmh), '--duration', _duration(kmh, length),
+                          '--imu-noise', str(noise)])
+    for band in ('d1', 'd2'):
+        errors = _errors(line, summary, band)
+        assert len(errors) >= MIN_REPORTED, (band, summary['sections'])
+        assert max(np.abs(errors)) <= tolerance, (band, errors)
+    # D3 where it is reported (its uncertainty decides), same tolerance.
+    errors = _errors(line, summary, 'd3')
+    assert not errors or max(np.abs(errors)) <= tolerance, errors
+    if noise == 0.02 and kmh >= 160:
+        assert len(errors) >= MIN_REPORTED   # long waves at speed stand well above 0.02
+
+
+def test_the_noisy_run_leaves_out_what_the_noise_hides_and_says_why(runs):
+    quiet = runs('160kmh', ['--speed-kmh', '160', '--duration', _duration(160, 3800.0)])
+    noisy = runs('160kmh_noisy', ['--speed-kmh', '160', '--duration', _duration(160, 3800.0),
+                                  '--imu-noise', '0.1'])
+    assert noisy['noise']['center']['white_rms_m_s2'] == pytest.approx(0.1, rel=0.1)
+    # Each sensor's r.m.s. is its white noise, estimated to a few % (Welch over ~1 min).
+    shortest = [min(lo for lo, _ in item['wavelengths_m'] if lo >= 2.0)
+                for item in noisy['not_invertible']
+                if any(lo >= 2.0 for lo, _ in item['wavelengths_m'])]
+    assert shortest, noisy['not_invertible']   # 0.1 m/s² hides the shortest D1 waves at 160
+    for sec in noisy['sections']:
+        for band in BANDS:
+            assert (sec[f'{band}_std_mm'] is None) == (sec[f'{band}_reason'] is not None)
+    left = sum(s['d3_std_mm'] is None for s in noisy['sections'])
+    assert left > sum(s['d3_std_mm'] is None for s in quiet['sections'])
+
+
+def test_a_worn_damper_is_read_right_with_the_identified_vehicle(runs, line):
+    zeta = 0.7 * load_params().zeta_c
+    sim = ['--speed-kmh', '80', '--duration', _duration(80, 2000.0), '--true-zeta-c',
+           f'{zeta:g}']
+    nominal = runs('worn_nominal', sim)
+    bag = runs.root / 'worn_nominal'
+    vehicle = runs.root / 'worn.yaml'
+    assert _quiet_main(['identify', str(bag), '--segment', '20.48', '--write-config',
+                        str(vehicle)])[0] == 0
+    identified = runs('worn_identified', estimate=['--config', str(vehicle)], bag=bag)
+    # The nominal vehicle is off, by what its notes state for a zeta_c 0.7 times the model's:
+    # the bounce resonance (1.2 Hz) lies in D1 at 80 km/h (18 m).
+    stated = nominal['vehicle']['bias_if_true_zeta_c']['zeta_c_x0.7']['d1']
+    errors = _errors(line, nominal, "d1")
+    measured = np.median(np.array(errors) + 1)
+    assert abs(stated - 1) > 0.05 and measured == pytest.approx(stated, abs=0.03), errors
+    assert any('x0.7' in note or '×0.7' in note for note in nominal['notes'])
+    for band in ('d1', 'd2'):
+        errors = _errors(line, identified, band)
+        assert len(errors) >= MIN_REPORTED and max(np.abs(errors)) <= 0.10, (band, errors)
+
+
+def test_a_varying_speed_gives_the_same_sections(runs, line, tmp_path):
+    profile = runs.root / 'speed.csv'
+    profile.write_text('t,speed_kmh\n0,150\n25,200\n45,200\n75,160\n')
+    summary = runs('varying', ['--speed-profile', str(profile), '--duration', '72'])
+    constant = runs('160kmh', ['--speed-kmh', '160', '--duration', _duration(160, 3800.0)])
+    for band in ('d1', 'd2'):
+        errors = _errors(line, summary, band)
+        assert len(errors) >= MIN_REPORTED and max(np.abs(errors)) <= 0.10, (band, errors)
+        pairs = [(a[f'{band}_std_mm'], b[f'{band}_std_mm'])
+                 for a, b in zip(summary['sections'], constant['sections'])
+                 if a[f'{band}_std_mm'] and b[f'{band}_std_mm']]
+        assert pairs and max(abs(a / b - 1) for a, b in pairs) <= 0.10
+
+
+def _reanchored_bag(line, path: pathlib.Path, jump_s: float, jump_m: float,
+                    gap_s: tuple[float, float]) -> None:
+    """160 km/h, the node's chainage jump_m short until a fix at jump_s; an IMU gap."""
+    params = load_params()
+    survey = read_survey(line[2])
+    session = generate_session(params, SessionOptions(
+        duration_s=float(_duration(160, 3800.0)), speed=SpeedProfile.constant(160 / 3.6),
+        survey=survey, chainage_origin_m=survey_start(params, survey), seed=4))
+    measured = measure(session, params, ImuOptions(seed=4))
+    t0 = int(session.accel_ns[0])
+    session.accel_chainage_m = session.accel_chainage_m - np.where(
+        session.accel_ns < t0 + int(jump_s * NS), jump_m, 0.0)
+    keep = ~((measured.stamps_ns >= t0 + int(gap_s[0] * NS))
+             & (measured.stamps_ns < t0 + int(gap_s[1] * NS)))
+    write_session(session, path, measured=dataclasses.replace(
+        measured, stamps_ns=measured.stamps_ns[keep], accel_z=measured.accel_z[keep]))
+
+
+def test_a_reanchor_puts_each_part_where_the_chainage_said(runs, line):
+    bag = runs.root / 'reanchored'
+    jump_m = 30.0
+    _reanchored_bag(line, bag, jump_s=35.0, jump_m=jump_m, gap_s=(64.0, 65.0))
+    summary = runs('reanchored', bag=bag)
+    assert len(summary['stretches']) == 3     # split at the re-anchor and at the IMU gap
+    fix_m = summary['stretches'][1]['start_m']
+    # Where the train was at 35 s, within one 20-Hz chainage interval (2.2 m at 160 km/h).
+    assert fix_m == pytest.approx(10.78 + 35.0 * 160 / 3.6, abs=2.5)
+    assert any('re-anchor' in note for note in summary['notes'])
+    for band in ('d1', 'd2'):
+        before = _errors(line, summary, band, shift_m=jump_m, within=(0.0, fix_m - jump_m))
+        after = _errors(line, summary, band, within=(fix_m, LINE_M))
+        assert len(before) >= 2 and len(after) >= 2, (band, summary['sections'])
+        assert max(np.abs(before + after)) <= 0.10, (band, before, after)
+    # Nothing is reported from the 30 m the jump skipped as if it had been run over.
+    hole = [s for s in summary['sections'] if s['start_m'] <= fix_m - jump_m < s['end_m']]
+    assert all(s['d1_std_mm'] is None for s in hole)
+
+
+def test_the_profile_reads_back_with_the_true_lines_ore_level(runs, line, capsys):
+    summary = runs('160kmh', ['--speed-kmh', '160', '--duration', _duration(160, 3800.0)])
+    profile = summary['profile']
+    band = summary['profile_band_m']
+    assert band == [3.0, 150.0]
+    capsys.readouterr()
+    assert main(['track-psd', profile, '--json']) == 0
+    estimated = json.loads(capsys.readouterr().out)
+    assert estimated['band_source'] == 'declared'
+    assert main(['track-psd', str(line[2]), '--band-m', f'{band[0]:g},{band[1]:g}',
+                 '--json']) == 0
+    true = json.loads(capsys.readouterr().out)
+    assert estimated['fit_band_m'] == true['fit_band_m']
+    assert estimated['ore_A_rad_m'] == pytest.approx(true['ore_A_rad_m'], rel=0.10)
+
+
+def test_the_plot_is_written(runs, tmp_path):
+    bag = runs.root / '160kmh'
+    plot = tmp_path / 'level.png'
+    assert _quiet_main(['track-estimate', str(bag), '--out', str(tmp_path / 'o'),
+                        '--plot', str(plot)])[0] == 0
+    assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and plot.stat().st_size > 20_000
+
+
+def _all_nan_bag(line, path: pathlib.Path) -> None:
+    params = load_params()
+    session = generate_session(params, SessionOptions(duration_s=20.0,
+                                                      speed=SpeedProfile.constant(40.0)))
+    measured = measure(session, params, ImuOptions())
+    write_session(session, path, measured=dataclasses.replace(
+        measured, accel_z=np.full_like(measured.accel_z, np.nan)))
+
+
+@pytest.mark.parametrize('case', ['no_imus', 'five_seconds', 'all_nan'])
+def test_unusable_bags_are_one_line_and_exit_2(case, line, tmp_path, capsys):
+    bag = tmp_path / case
+    if case == 'all_nan':
+        _all_nan_bag(line, bag)
+    else:
+        extra = ['--measured'] if case == 'five_seconds' else []
+        assert main(['simulate', '--speed-kmh', '160', '--duration',
+                     '5' if case == 'five_seconds' else '20', '--out', str(bag), *extra]) == 0
+    capsys.readouterr()
+    assert main(['track-estimate', str(bag), '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('ride-vibration track-estimate: error: ') and err.count('\n') == 1
+    assert {'no_imus': 'no measured accelerations', 'five_seconds': 'long enough',
+            'all_nan': 'fewer than two samples'}[case] in err
