@@ -24,6 +24,7 @@ BENCHES = {
     'track_server': 'ride_vibration.ros.bench_track_server:bench_track_server',
     'fleet': 'ride_vibration.analysis.fleet_bench:bench_fleet',
     'identify': 'ride_vibration.analysis.identify_bench:bench_identify',
+    'track_estimate': 'ride_vibration.analysis.track_estimate_bench:bench_track_estimate',
 }
 #: Groups run only when named with --only: they take many minutes of real time.
 LONG_BENCHES = {
