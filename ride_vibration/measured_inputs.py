@@ -34,7 +34,6 @@ import copy
 import dataclasses
 import math
 import multiprocessing
-import signal
 from typing import Callable
 
 import numpy as np
@@ -48,6 +47,7 @@ from ride_vibration.events import IMU_REJECTIONS, Event
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import VehicleParams
 from ride_vibration.pipeline import NS, Block, Health, PipelineConfig
+from ride_vibration.stopping import ignore_stop_signals, stop_signals_blocked
 
 #: Default range of the sensor: ±16 g, the largest range of common MEMS accelerometers, m/s².
 SATURATION = 16.0 * tp.GRAVITY
@@ -173,6 +173,7 @@ class MeasuredInputs:
         self.sensors: dict[str, _Sensor] = {}
         self._t0: int | None = None
         self._executor: concurrent.futures.ProcessPoolExecutor | None = None
+        self._workers: set[multiprocessing.process.BaseProcess] = set()
         self._estimating: tuple[SuspensionHealth, concurrent.futures.Future] | None = None
         self._restart_grid(None)
 
@@ -371,14 +372,31 @@ class MeasuredInputs:
     def _start_worker(self) -> None:
         """Start the estimation process at the first IMU sample (its imports take seconds)."""
         if self._executor is None and self.health_config is not None:
-            self._executor = concurrent.futures.ProcessPoolExecutor(
-                1, mp_context=multiprocessing.get_context('spawn'), initializer=_ignore_sigint)
-            self._executor.submit(_estimate, None)
+            before = set(multiprocessing.active_children())
+            # Started with SIGINT/SIGTERM blocked, it ignores them from its first instruction
+            # (a Ctrl-C reaches the whole process group): its parent alone stops it.
+            with stop_signals_blocked():
+                self._executor = concurrent.futures.ProcessPoolExecutor(
+                    1, mp_context=multiprocessing.get_context('spawn'),
+                    initializer=ignore_stop_signals)
+                self._executor.submit(_estimate, None)
+            self._workers = set(multiprocessing.active_children()) - before
 
     def close(self) -> None:
-        """Stop the estimation process (without waiting for a running estimate)."""
-        if self._executor is not None:
-            self._executor.shutdown(wait=False, cancel_futures=True)
+        """
+        Stop the estimation process now and wait until it and the pool's thread are gone.
+
+        The worker holds nothing but a copy of the monitor, so it is killed rather than left
+        to finish an estimate; the pool then has nothing left for its exit hook to wake.
+        """
+        if self._executor is None:
+            return
+        pool, self._executor, self._estimating = self._executor, None, None
+        pool.shutdown(wait=False, cancel_futures=True)
+        for worker in self._workers:
+            worker.kill()
+            worker.join()
+        pool.shutdown(wait=True)
 
     # -- status -----------------------------------------------------------------------------
     def comfort_points(self) -> list[tuple[str, object]]:
@@ -434,8 +452,3 @@ class MeasuredInputs:
 def _estimate(monitor: SuspensionHealth | None) -> dict[str, float]:
     """Return the monitor's effective damping (run in the worker process; None: warm up)."""
     return monitor.effective_damping() if monitor is not None else {}
-
-
-def _ignore_sigint() -> None:
-    """Leave SIGINT to the node: the worker stops when the node closes the pool."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)

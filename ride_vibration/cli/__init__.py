@@ -21,6 +21,9 @@ from typing import Sequence
 from ride_vibration import __version__
 from ride_vibration.limits import check_demands
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.stopping import install_if_executable
+
+install_if_executable()  # ``demo``: a stop while it starts ends it at once, quietly
 
 #: Set (to anything) to see the traceback of an internal error instead of its one line.
 TRACEBACK_ENV = 'RIDE_VIBRATION_TRACEBACK'

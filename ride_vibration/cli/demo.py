@@ -27,7 +27,6 @@ import math
 import os
 import pathlib
 import shutil
-import signal
 import subprocess
 import tempfile
 import time
@@ -37,6 +36,7 @@ from ride_vibration import strict_json, topics
 from ride_vibration.cli.common import add_command, bounded_float
 from ride_vibration.limits import LIVE_SECONDS, Demand
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.stopping import STOP
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
                                       ros_environment, start_process, stop_process)
 
@@ -82,20 +82,6 @@ def add_parser(subparsers) -> None:
                         help='nominal: no IMUs; worn-damper: IMUs of a vehicle with the rear '
                         'secondary damping halved, and the suspension_health alarm (give '
                         '--duration 60)')
-
-
-class _StopFlag:
-    """
-    Record SIGINT/SIGTERM; the main loop then stops the children and returns.
-
-    A flag, not an exception: nothing is raised inside rclpy's executor.
-    """
-
-    def __init__(self) -> None:
-        self.signal: int | None = None
-
-    def __call__(self, signum, frame) -> None:
-        self.signal = signum
 
 
 def _fresh_bag_path(out: pathlib.Path) -> pathlib.Path:
@@ -155,6 +141,7 @@ def _num(text: str, digits: int) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the live demo, then the analysis; 0 when all went through and stopped cleanly."""
+    STOP.running()  # a stop request ends the live part; the children are stopped in order
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bag = _fresh_bag_path(out)
@@ -178,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
           + f'; wrote {out}/comfort.csv, {out}/summary.json and the bag {bag}', flush=True)
     if interrupted:
         print('ride-vibration demo: analysis skipped (interrupted)', flush=True)
-        return 130
+        return 0
     if not (rows and all(code == 0 for code in codes.values())):
         return 1
     files = _analyse(bag, out / ANALYSIS_NAME)
@@ -218,7 +205,6 @@ class _Live:
         self.procs: dict[str, subprocess.Popen] = {}
         self.rows: list[dict[str, str]] = []
         self.codes: dict[str, int] = {}
-        self.stop = _StopFlag()
 
     @property
     def pids(self) -> dict[str, int]:
@@ -228,8 +214,6 @@ class _Live:
     def run(self, params_file: pathlib.Path, bag: pathlib.Path, duration: float) -> bool:
         """Start the children, print comfort for ``duration`` s; return if interrupted."""
         import rclpy
-        previous = {sig: signal.signal(sig, self.stop) for sig in (signal.SIGINT,
-                                                                   signal.SIGTERM)}
         context = rclpy.Context()
         try:
             self._start(topics.NODE_NAME, 'ride_vibration.ros.node', '--ros-args',
@@ -238,19 +222,15 @@ class _Live:
             rclpy.init(context=context)
             self._listen(context)
             self._wait_for_recorder()
-            if self.stop.signal is None:
+            if not STOP:
                 self._start(topics.SIM_NODE_NAME, 'ride_vibration.ros.telemetry_sim',
                             '--ros-args', '-p', f'speed:={SPEED_KMH / 3.6}',
                             '-p', f'track:={TRACK}', '-p', 'profile_form:=segments',
                             '-p', f'profile_preload:={PROFILE_PRELOAD_S}')
             self._print_comfort(duration)
-            interrupted = self.stop.signal is not None
-        except KeyboardInterrupt:
-            interrupted = True
+            interrupted = bool(STOP)
         finally:
             rclpy.try_shutdown(context=context)
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
         if interrupted:
             print('ride-vibration demo: interrupted, stopping', flush=True)
         return interrupted
@@ -315,7 +295,7 @@ class _Live:
         """
         deadline = time.monotonic() + 60.0
         listener = self.listener
-        while self.stop.signal is None and not (
+        while not STOP and not (
                 listener.count_subscribers(topics.ACCEL['center'])
                 and listener.count_subscribers(topics.SPEED)
                 and listener.count_subscribers(topics.PROFILE_SEGMENTS)):
@@ -328,7 +308,7 @@ class _Live:
         from ride_vibration.ros.conversions import values_of
         start = None
         deadline = time.monotonic() + 60.0
-        while self.stop.signal is None:
+        while not STOP:
             self._spin()
             while self.inbox:
                 statuses = {s.hardware_id: values_of(s) for s in self.inbox.pop(0).status}

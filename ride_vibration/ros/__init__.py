@@ -5,7 +5,28 @@ from __future__ import annotations
 import sys
 from typing import Callable, Sequence
 
-from ride_vibration import strict_json
+from ride_vibration.stopping import STOP, install_if_executable
+
+# First of all, before the seconds of imports that follow (numpy included): a stop during
+# them ends the process at once, without a traceback.
+install_if_executable()
+
+#: Longest wait of the executor for work, s: a stop request is seen within it.
+SPIN_PERIOD_S = 0.1
+
+
+def spin_until_stopped(node) -> None:
+    """Run ``node``'s callbacks until a stop request (or an external shutdown)."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while not STOP and node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=0.0)
 
 
 def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | None = None,
@@ -14,29 +35,31 @@ def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | N
     """
     Spin ``make_node()`` until SIGINT or SIGTERM; return the process exit code.
 
-    0 on a clean stop by either signal (no traceback: rclpy's handlers shut the context
-    down, so a callback that was publishing at that instant may see an invalid context);
-    2, with one line on stderr, when the node refuses its parameters. ``spin(node)``
-    replaces ``rclpy.spin`` (a node that runs its own loop).
+    0 on a clean stop by any signals (:mod:`ride_vibration.stopping`: the first is a stop
+    request that ends the spin, later ones change nothing, so that ``on_exit``, the node's
+    destruction and the context's shutdown always run to their end); 2, with one line on
+    stderr, when the node refuses its parameters. rclpy installs no signal handler of its
+    own. ``spin(node)`` replaces :func:`spin_until_stopped` (a node that runs its own loop
+    until ``STOP``).
     """
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
-    from rclpy.impl.implementation_singleton import rclpy_implementation
+    from rclpy.signals import SignalHandlerOptions
 
     from ride_vibration.errors import RideVibrationError
 
-    rclpy.init(args=args)
+    STOP.running()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
-        node = make_node()
-        (spin or rclpy.spin)(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        if not STOP:
+            node = make_node()
+        if not STOP:
+            (spin or spin_until_stopped)(node)
+    except ExternalShutdownException:
         pass
-    except rclpy_implementation.RCLError:
-        if rclpy.ok():
-            raise
     except (RideVibrationError, ParameterException) as exc:
         sys.stderr.write(f'{name}: error: {exc}\n')
         code = 2
@@ -51,5 +74,6 @@ def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | N
 
 def print_json_line(data: dict) -> None:
     """Print one JSON line on stdout (for benches and tests reading a process's output)."""
+    from ride_vibration import strict_json
     sys.stdout.write(strict_json.dumps(data, indent=None) + '\n')
     sys.stdout.flush()

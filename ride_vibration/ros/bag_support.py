@@ -1,12 +1,9 @@
-"""What ``record`` and ``replay`` share: message classes, QoS conversions, stop signals."""
+"""What ``record`` and ``replay`` share: message classes and QoS conversions."""
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
-import signal
-import sys
-import time
 from typing import Any
 
 from rclpy.duration import Duration
@@ -70,25 +67,3 @@ def rclpy_qos(recorded: list[QosProfile], depth: int) -> QoSProfile:
             liveliness=('manual_by_topic' if first.liveliness == 'manual_by_topic'
                         else 'automatic'), avoid_ros_namespace_conventions=False)
     return conversions.rclpy_qos(offer)
-
-
-class StopSignals:
-    """Turn SIGINT and SIGTERM into a flag that the main loop polls (no traceback)."""
-
-    def __init__(self) -> None:
-        """Install the handlers."""
-        self.received: int | None = None
-        self.at_ns: int | None = None   # system time of the first signal, ns
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._handle)
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        if self.received is not None and signum == signal.SIGINT:
-            sys.stderr.write('second SIGINT: stopping now\n')
-            raise SystemExit(130)
-        self.received = signum
-        self.at_ns = time.time_ns()
-
-    def __bool__(self) -> bool:
-        """Return whether a stop signal arrived."""
-        return self.received is not None

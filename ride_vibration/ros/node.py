@@ -45,6 +45,7 @@ from ride_vibration.ros import run_node
 from ride_vibration.ros import conversions as conv
 from ride_vibration.ros.descriptors import float_range, int_range, text
 from ride_vibration.ros.diagnostics import comfort_factory, comfort_status
+from ride_vibration.stopping import STOP
 
 NODE_NAME = topics.NODE_NAME
 #: A repeated warning is logged at most once per this many seconds (with a count).
@@ -328,7 +329,7 @@ class RideVibrationNode(Node):
 
     def spin(self) -> None:
         """
-        Tick at ``tick_rate`` until shutdown, serving the node's services between ticks.
+        Tick at ``tick_rate`` until a stop request, serving the node's services between ticks.
 
         The node's own loop, not an rclpy timer: one executor wake-up (a wait set rebuilt
         over every entity) costs more than a tick's work, so the executor runs only at
@@ -344,7 +345,7 @@ class RideVibrationNode(Node):
         every = max(1, round(self._param('tick_rate') / SERVICE_RATE_HZ))
         count = 0
         try:
-            while self.context.ok():
+            while not STOP and self.context.ok():
                 if self._clock.ros_time_is_active or count % every == 0:
                     executor.spin_once(timeout_sec=0.0)
                 self._tick()

@@ -35,7 +35,8 @@ from ride_vibration.bag import open_bag
 from ride_vibration.bag.reader import BagReader
 from ride_vibration.argtypes import non_negative_float, positive_float
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.ros.bag_support import StopSignals, message_class, rclpy_qos
+from ride_vibration.ros.bag_support import message_class, rclpy_qos
+from ride_vibration.stopping import STOP, StopRequest
 
 NODE_NAME = contract.PLAYER_NODE_NAME
 PUBLISHER_DEPTH = 1000
@@ -73,7 +74,7 @@ class Player(Node):
         self.published = 0
         self.clock_published = 0
 
-    def wait_for_subscribers(self, timeout_s: float, stop: StopSignals) -> bool:
+    def wait_for_subscribers(self, timeout_s: float, stop: StopRequest) -> bool:
         """Wait until every publisher has a subscriber (or the timeout); True if all have."""
         end = time.monotonic() + timeout_s
         publishers = list(self.publishers_by_topic.values())
@@ -93,7 +94,7 @@ class Player(Node):
         self.clock_publisher.publish(msg)
         self.clock_published += 1
 
-    def play_once(self, rate: float, start_offset_s: float, stop: StopSignals) -> bool:
+    def play_once(self, rate: float, start_offset_s: float, stop: StopRequest) -> bool:
         """Replay the bag once; return False if a stop signal ended it early."""
         origin = self.bag.start_ns + int(round(start_offset_s * 1e9))
         wall0 = time.monotonic_ns()
@@ -182,12 +183,13 @@ def main(args: Sequence[str] | None = None) -> int:
     """Replay a bag; return the exit code (0 at its end or on SIGINT/SIGTERM)."""
     argv = list(sys.argv if args is None else ['replay', *args])
     options = parse_args(remove_ros_args(argv)[1:])
-    stop = StopSignals()
+    stop = STOP.install()
     try:
         bag = open_bag(options.bag)
     except RideVibrationError as err:
         sys.stderr.write(f'replay: error: {err}\n')
         return 2
+    stop.running()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
@@ -198,8 +200,9 @@ def main(args: Sequence[str] | None = None) -> int:
         end = time.monotonic() + options.delay
         while not stop and time.monotonic() < end:
             time.sleep(min(MAX_SLEEP_S, max(0.0, end - time.monotonic())))
-        while node.play_once(options.rate, options.start_offset, stop) and options.loop:
-            pass
+        while node.play_once(options.rate, options.start_offset, stop) and options.loop \
+                and not stop:
+            pass  # (a bag with nothing to play loops at once: the stop is checked here too)
         if not stop:
             node.wait_for_acks(2.0)
         sys.stderr.write(f'replay: published {node.published} messages'

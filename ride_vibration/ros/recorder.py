@@ -40,7 +40,8 @@ from ride_vibration import topics as contract
 from ride_vibration.bag import BagWriteError, BagWriter, default_bag_name
 from ride_vibration.argtypes import positive_float
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.ros.bag_support import StopSignals, bag_qos, message_class
+from ride_vibration.ros.bag_support import bag_qos, message_class
+from ride_vibration.stopping import STOP
 
 NODE_NAME = contract.RECORDER_NODE_NAME
 #: The node's inputs and outputs, and /clock; relative names follow the recorder's namespace.
@@ -203,7 +204,8 @@ def main(args: Sequence[str] | None = None) -> int:
             sys.stderr.write(f'record: error: --topics {topic!r} is not a topic name '
                              f'({reason})\n')
             return 2
-    stop = StopSignals()
+    stop = STOP.install()
+    stop.running()  # from here on the bag must be closed whatever comes
     try:
         bag = BagWriter(
             options.out or default_bag_name(), compression=options.compression,
