@@ -2,13 +2,14 @@
 How every executable of the project stops: SIGINT and SIGTERM are a stop request, never an
 exception.
 
-rclpy's own handlers (``SignalHandlerOptions.ALL``) shut the context down and then raise
-KeyboardInterrupt wherever the main thread is, again at every further signal: a second
-Ctrl-C (or launch's SIGINT right after the terminal's) lands inside ``destroy_node`` and the
-process dies of it. Here one handler serves the whole life of the process. Before the process
-owns anything (interpreter start, imports, argument checks) a request ends it at once with
-exit 0; from :meth:`StopRequest.running` on it is a flag that the main loop polls, and every
-later signal is only counted, so that destruction runs to its end. No ROS here.
+rclpy's own handlers (``SignalHandlerOptions.ALL``) shut the context down and then hand
+every signal on to Python's (KeyboardInterrupt for SIGINT) wherever the main thread is: a
+second Ctrl-C (or launch's SIGINT right after the terminal's) lands inside ``destroy_node``
+and the process dies of it. Here one handler serves the whole life of the process. Before the
+process owns anything (imports, argument checks) a request ends it at once with exit 0
+(``os._exit``: nothing to clean up); from :meth:`StopRequest.running` on it is a flag that
+the main loop polls, and every later signal is only counted, so that destruction runs to its
+end. No ROS here.
 """
 
 from __future__ import annotations
@@ -64,8 +65,12 @@ class StopRequest:
             self.received = signum
             self.at_ns = time.time_ns()
         if not self._owns_something:
-            _ignore_from_now_on()
-            raise SystemExit(0)
+            # Nothing to clean up, and an exception raised here would land inside an import
+            # (a C extension's initialisation fails on it, with a traceback).
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(0)
 
     def __bool__(self) -> bool:
         """Return whether a stop was requested."""
