@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 
-from ride_vibration.cli.common import add_command, print_json
+from ride_vibration.cli.common import add_command, bounded_int, print_json
 
 #: name -> 'module:function' returning a dict of figures.
 BENCHES = {
@@ -28,7 +28,10 @@ BENCHES = {
 #: Groups run only when named with --only: they take many minutes of real time.
 LONG_BENCHES = {
     'demo-900': 'ride_vibration.cli.demo_bench:bench_demo_long',
+    'stops': 'ride_vibration.ros.bench_stops:bench_stops',
 }
+#: Groups that take ``--cycles``.
+CYCLED = ('stops',)
 
 
 def add_parser(subparsers) -> None:
@@ -38,6 +41,9 @@ def add_parser(subparsers) -> None:
                         metavar='GROUP',
                         help=f'run only these groups ({", ".join(BENCHES)}; and, only when '
                              f'named, {", ".join(LONG_BENCHES)})')
+    parser.add_argument('--cycles', type=bounded_int(1, 100000, 'cycles'), default=3, metavar='N',
+                        help='stops: cycles of each signal pattern for each executable '
+                             '(default 3)')
     parser.add_argument('--json', action='store_true', help='print JSON on stdout')
 
 
@@ -46,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
     figures: dict[str, object] = {}
     for name in args.only or BENCHES:
         module, function = {**BENCHES, **LONG_BENCHES}[name].split(':')
-        figures.update(getattr(importlib.import_module(module), function)())
+        kwargs = {'cycles': args.cycles} if name in CYCLED else {}
+        figures.update(getattr(importlib.import_module(module), function)(**kwargs))
     if args.json:
         print_json(figures)
     else:

@@ -160,6 +160,10 @@ def run_cycle(name: str, pattern: str, env: dict[str, str], where: pathlib.Path,
     took = time.monotonic() - first
     time.sleep(0.05)  # a worker that is about to go has gone by now
     orphan = _group_alive(proc.pid)
+    if orphan:  # say which, in the log kept
+        with open(log, 'a') as handle:
+            subprocess.run(['ps', '-o', 'pid,etimes,args', '-g', str(proc.pid)], stdout=handle,
+                           stderr=subprocess.DEVNULL, check=False)
     with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, signal.SIGKILL)
     if code is None:
