@@ -1,4 +1,4 @@
-"""ament_python package setup: installs the library, config, sample bags and executables."""
+"""ament_python package setup: the library, config, sample bags, launch file, executables."""
 
 import glob
 import os
@@ -27,6 +27,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         *tree('config'),
         *tree('bags'),
+        *tree('launch'),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -81,6 +81,7 @@ def test_colcon_install_resolves_and_runs(workspace, ros_env, ros_context, monke
     params_file = pathlib.Path(get_package_share_directory(PACKAGE)) / 'config' / \
         'ride_vibration.yaml'
     assert params_file.is_file()
+    assert (params_file.parents[1] / 'launch' / 'ride_vibration.launch.py').is_file()
     # The installed code is the one that runs, not the working tree's.
     origin = subprocess.run([sys.executable, '-c', 'import ride_vibration.ros.node as m; '
                              'print(m.__file__)'], env=env, capture_output=True, text=True,

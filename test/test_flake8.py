@@ -24,7 +24,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 @pytest.mark.linter
 def test_flake8():
     main_with_errors = pytest.importorskip('ament_flake8.main').main_with_errors
-    paths = [str(REPO / name) for name in ('ride_vibration', 'test', 'setup.py')]
+    paths = [str(REPO / name) for name in ('ride_vibration', 'test', 'launch', 'setup.py')]
     rc, errors = main_with_errors(argv=['--config', str(REPO / 'setup.cfg'), *paths])
     assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + \
         '\n'.join(errors)

@@ -42,7 +42,7 @@ def test_demo_runs_and_leaves_no_orphans(sig, tmp_path, ros_env):
             line = demo.stdout.readline()
             assert line or demo.poll() is None, demo.stderr.read()
         code, stdout, stderr = stop_process(demo, sig, timeout=30)
-        assert code == 130, stdout + stderr
+        assert code == 0, stdout + stderr  # a stop the user asked for is a clean end
         assert 'interrupted' in stdout
     assert 'Traceback' not in stderr
     summary = json.loads((out / 'summary.json').read_text())

@@ -1,7 +1,7 @@
 """
-SIGINT and SIGTERM stop ride_vibration_node and telemetry_sim cleanly: exit 0, no traceback.
+SIGINT and SIGTERM stop every executable cleanly: exit 0, no traceback, within 2 s.
 
-Both run together until the node publishes accelerations (so each is inside its spin, with
+The first two run ride_vibration_node and telemetry_sim together until the node publishes accelerations (so each is inside its spin, with
 timers and traffic in flight), then the signal goes to each process.
 """
 
@@ -38,3 +38,16 @@ def test_signal_stops_both_cleanly(sig, ros_env, ros_context):
         assert 'Traceback' not in err and 'Error' not in err, err
     sent = json.loads(sim_out.strip().splitlines()[-1])['telemetry_sim_sent']
     assert sent['speed'] > 0 and sent['profile_samples'] > 0
+
+
+def test_every_executable_survives_repeated_and_racing_signals(tmp_path):
+    """One cycle of the patterns that killed processes: in start-up, racing, under launch."""
+    from ride_vibration.ros.bench_stops import bench_stops
+
+    figures = bench_stops(cycles=1, patterns=('startup_twice', 'sigint_sigterm',
+                                              'launch_ctrl_c'), keep=tmp_path)
+    unclean = {k: v for k, v in figures.items()
+               if k.startswith('stops_') and isinstance(v, str) and v != 'clean=1'
+               and k != 'stops_logs'}
+    assert figures['stops_unclean'] == 0 and not unclean, (
+        unclean, {p.name: p.read_text()[-2000:] for p in tmp_path.glob('*-*-*.log')})
