@@ -1,8 +1,9 @@
 """
 SIGINT and SIGTERM stop every executable cleanly: exit 0, no traceback, within 2 s.
 
-The first two run ride_vibration_node and telemetry_sim together until the node publishes accelerations (so each is inside its spin, with
-timers and traffic in flight), then the signal goes to each process.
+The first two run ride_vibration_node and telemetry_sim together until the node publishes
+accelerations (so each is inside its spin, with timers and traffic in flight), then the
+signal goes to each process; the last runs the stops bench's racing patterns once.
 """
 
 from __future__ import annotations
