@@ -1,6 +1,5 @@
 """
-How every executable of the project stops: SIGINT and SIGTERM are a stop request, never an
-exception.
+How every executable stops: SIGINT and SIGTERM are a stop request, never an exception.
 
 rclpy's own handlers (``SignalHandlerOptions.ALL``) shut the context down and then hand
 every signal on to Python's (KeyboardInterrupt for SIGINT) wherever the main thread is: a

@@ -1,6 +1,7 @@
 """
-launch/ride_vibration.launch.py, checked without ``launch`` (not on PyPI): its imports, its
-arguments and the executables and topics it names, read from its source.
+launch/ride_vibration.launch.py, checked without ``launch`` (not on PyPI).
+
+Its imports, its arguments and the executables and topics it names, read from its source.
 """
 
 from __future__ import annotations

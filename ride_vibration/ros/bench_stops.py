@@ -88,7 +88,7 @@ def _command(name: str, where: pathlib.Path, cycle: str) -> list[str]:
 
 
 def _write_survey(path: pathlib.Path) -> None:
-    """A short surveyed line for track_server."""
+    """Write a short surveyed line for track_server."""
     x = np.arange(0.0, 5000.0, 0.25)
     eta = 1e-3 * np.sin(2 * np.pi * x / 40.0)
     np.savetxt(path, np.column_stack((x, 1e3 * eta)), delimiter=',',
@@ -189,7 +189,7 @@ def run_cycle(name: str, pattern: str, env: dict[str, str], where: pathlib.Path,
 
 @contextlib.contextmanager
 def _companions(env: dict[str, str], where: pathlib.Path) -> Iterator[None]:
-    """The node's inputs (speed, profile, IMUs at 200 Hz) and a bag for replay."""
+    """Run the node's inputs (speed, profile, IMUs at 200 Hz); record a bag for replay."""
     _write_survey(where / 'line.csv')
     sim = start_process(python_module(
         'ride_vibration.ros.telemetry_sim', '--ros-args', '-r', f'__ns:={NAMESPACE}',
