@@ -15,7 +15,7 @@ def test_welch_equals_scipy(n, fs):
     f, reference = scipy.signal.welch(a - a.mean(axis=0), fs=fs, window=WINDOW,
                                       nperseg=ours.nperseg, noverlap=ours.noverlap,
                                       detrend=False, scaling='density', axis=0)
-    np.testing.assert_allclose(ours.f_hz, f, rtol=1e-12)
+    np.testing.assert_allclose(ours.f_hz, f, rtol=1e-12)  # k·fs/n both ways: a few eps
     np.testing.assert_allclose(ours.psd, reference.T, rtol=1e-9, atol=1e-15)
     # One-sided density: the integral is the variance of the mean-free record.
     variance = np.sum(ours.psd, axis=1) * ours.resolution_hz

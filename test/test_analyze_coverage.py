@@ -71,14 +71,17 @@ def test_simulate_records_the_samples_predicted_past_the_end_of_the_line(ended):
 def test_a_bag_with_a_gap_analyses_as_its_covered_part_alone(ended):
     bag, alone, coverage, _ = ended
     got, want = analyze_bag(str(bag)), analyze_bag(str(alone))
-    np.testing.assert_allclose(got.welch.psd, want.welch.psd, rtol=1e-12)
+    # Two simulations of different lengths are blocked differently by the block-lifted
+    # recursion and round differently (~1e-15 of the signal per step); a PSD bin 10^5 below
+    # the peak (the centre's geometric-filtering notches) magnifies that up to 10^5 times.
+    np.testing.assert_allclose(got.welch.psd, want.welch.psd, rtol=1e-9)
     s, t = got.summary, want.summary
     for point in POINTS:
         p, q = s['points'][point], t['points'][point]
         for key in ('band_rms_measured_mps2', 'band_rms_db', 'rms_mps2'):
-            assert p[key] == pytest.approx(q[key], rel=1e-12), key
+            assert p[key] == pytest.approx(q[key], rel=1e-9), key
         for key in ('cc_z_max_mps2', 'weighted_rms_mps2', 'n_mv_z_partial', 'sperling_wz'):
-            assert p['comfort'][key] == pytest.approx(q['comfort'][key], rel=1e-12), key
+            assert p['comfort'][key] == pytest.approx(q['comfort'][key], rel=1e-9), key
     assert abs(s['points']['center']['band_rms_db']) < 1.5  # not the -3.98 dB of issue 14
     assert s['coverage']['recorded'] and s['coverage']['analysed_s'] == pytest.approx(
         coverage.stretches[0][1] / FS)
@@ -107,7 +110,8 @@ def test_a_gap_inside_the_run_leaves_two_stretches_each_its_own_welch(tmp_path):
     for lo, hi in stretches:
         alone = comfort_report(outputs.accel[lo:hi, 0], FS)
         mine = (rep.cc_z_t > lo / FS) & (rep.cc_z_t <= hi / FS + 1e-9)
-        np.testing.assert_allclose(rep.cc_z[mine], alone.cc_z, rtol=1e-12)
+        # Running sums over the whole record vs the stretch alone (≤ N·eps, N = 30 000).
+        np.testing.assert_allclose(rep.cc_z[mine], alone.cc_z, rtol=1e-10)
 
 
 def test_too_little_covered_is_refused_with_one_line(tmp_path, capsys):

@@ -37,6 +37,7 @@ def test_response_json_matches_the_library(capsys):
     expected = np.abs(acceleration_response(reference_params().with_damping(zeta_c=0.24),
                                             200 / 3.6, [1.17, 8.2, 15]))
     for point, row in zip(('center', 'front', 'rear'), expected):
+        # The same solve of eqs 41-44 in another call; JSON's repr round-trips floats exactly.
         np.testing.assert_allclose(data['points'][point], row, rtol=1e-12)
 
 
@@ -46,7 +47,7 @@ def test_psd_json_rms_is_the_integral(capsys):
     f = np.asarray(data['frequencies_hz'])
     assert f[0] == pytest.approx(0.5) and f[-1] == pytest.approx(20.0)
     psd = acceleration_psd(reference_params(), 160 / 3.6, f, track_spectrum('ore-poor'))
-    np.testing.assert_allclose(data['points']['rear'], psd[2], rtol=1e-12)
+    np.testing.assert_allclose(data['points']['rear'], psd[2], rtol=1e-12)  # as above
     for point in ('center', 'front', 'rear'):
         values = np.asarray(data['points'][point])
         assert data['rms'][point] == pytest.approx(np.sqrt(np.sum(

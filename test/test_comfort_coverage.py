@@ -35,7 +35,8 @@ def test_after_a_gap_the_indices_are_those_of_the_covered_stretch_alone():
     alone.update(after)
     got, want = monitor.snapshot(), alone.snapshot()
     for field in ('cc_z', 'n_mv_z_partial', 'sperling_wz', 'weighted_rms', 'duration_s'):
-        assert getattr(got, field) == pytest.approx(getattr(want, field), rel=1e-12), field
+        # The same samples summed in blocks of 37 and in one: ≤ N·eps ≈ 3e-12 for N = 26 000.
+        assert getattr(got, field) == pytest.approx(getattr(want, field), rel=1e-10), field
     assert got.covered_fraction == 1.0
     assert got.uncovered_s == pytest.approx(30.0)
 

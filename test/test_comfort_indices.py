@@ -43,12 +43,14 @@ def test_cc_z_and_n_mv_z_equal_a_second_computation_on_random_vibration():
     ends = np.arange(n5, len(a) + 1, int(FS))
     cc = np.array([math.sqrt(np.mean(y[e - n5:e] ** 2)) for e in ends])
     np.testing.assert_allclose(report.cc_z_t, ends / FS)
-    np.testing.assert_allclose(report.cc_z, cc, rtol=1e-12)
+    # Running sums of 140 000 squares, differenced per window, against np.mean per window:
+    # the running sum's rounding is ≤ N·eps ≈ 3e-11 of its total.
+    np.testing.assert_allclose(report.cc_z, cc, rtol=1e-9)
     five_s = np.sqrt(np.mean(y[:len(y) // n5 * n5].reshape(-1, n5) ** 2, axis=1))
     blocks = [6 * np.percentile(five_s[i:i + 60], 95) for i in (0, 60)]
-    np.testing.assert_allclose(report.n_mv_z, blocks, rtol=1e-12)
+    np.testing.assert_allclose(report.n_mv_z, blocks, rtol=1e-9)  # the same sums
     assert report.n_mv_z_partial_windows == 20
-    assert report.n_mv_z_partial == pytest.approx(6 * np.percentile(five_s[120:], 95), rel=1e-12)
+    assert report.n_mv_z_partial == pytest.approx(6 * np.percentile(five_s[120:], 95), rel=1e-9)
     assert report.n_mv_z_warmup == (True, False)
     assert report.class_source == 'n_mv_z'
     assert report.en12299_class == en12299_class(blocks[-1])

@@ -55,6 +55,7 @@ def test_wb_en12299_equals_its_bs6841_form_with_k_0_4():
     h = (0.4 * s ** 2 / (s ** 2 + w1 * s / q + w1 ** 2) * w2 ** 2 / (s ** 2 + w2 * s / q + w2 ** 2)
          * (1 + s / w3) / (1 + s / (0.63 * w4) + (s / w4) ** 2)
          * (1 + s / (0.8 * w5) + (s / w5) ** 2) / (1 + s / (0.8 * w6) + (s / w6) ** 2))
+    # One rational function evaluated two ways: ~40 flops, no cancellation in |H|.
     np.testing.assert_allclose(weighting_response('wb-en12299', f), h, rtol=1e-12)
 
 

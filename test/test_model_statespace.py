@@ -119,7 +119,8 @@ def test_ten_million_forced_steps_stay_bounded_and_stationary():
     radius = np.abs(np.linalg.eigvals(discretise(model, DT).Ad)).max()
     slowest = np.linalg.eigvals(model.A).real.max()
     assert radius < 1.0
-    assert radius == pytest.approx(np.exp(slowest * DT), rel=1e-12)
+    # Eigenvalues of a non-normal matrix: error ≈ cond(eigenvectors)·eps, not eps.
+    assert radius == pytest.approx(np.exp(slowest * DT), rel=1e-9)
     assert radius == pytest.approx(0.999338, abs=1e-6)
 
     h = _impulse_responses(params, 60_000)        # tail below 1e-19 of the peak at 60 s
