@@ -56,6 +56,7 @@ def test_unknown_name_lists_choices():
 
 @pytest.mark.parametrize('name', list(PAPER_ORE))
 def test_ore_is_eq38(name):
+    # Here and below: closed forms against closed forms, a few flops each (1e-12 ≈ 5000 eps).
     spectrum = track_spectrum(name)
     np.testing.assert_allclose(spectrum.S(OMEGA), eq38(OMEGA, PAPER_ORE[name]), rtol=1e-12)
     # S(0) = A/Ω_r² is finite for the ORE form.
