@@ -32,7 +32,9 @@ from ros_testing import python_module, start_process, stop_process
 
 SPEED = 45.0
 ZETA_C_BEFORE, ZETA_C_AFTER = 0.12, 0.5
-N_BEFORE, N_TOTAL = 500, 1100  # output samples (200 Hz)
+# Output samples (200 Hz) before the change is asked for, and after it took effect: however
+# long the change takes on a loaded machine, the comparison spans both.
+N_BEFORE, N_AFTER = 500, 600
 ENVELOPE_MARGIN = 1.1
 
 
@@ -80,7 +82,8 @@ def test_damping_change_is_immediate_and_smooth(ros_env, ros_context):
             value = status[2].get('damping_changed_at_ns', 'never') if status else 'never'
             return None if value == 'never' else int(value)
         probe.spin_until(lambda: changed_at() is not None, 10.0, 'the change in /diagnostics')
-        probe.spin_until(lambda: all(len(probe.accel[p]) >= N_TOTAL for p in POINTS), 30.0,
+        n_total = (changed_at() - probe.accel['center'][0][0]) // 5_000_000 + N_AFTER
+        probe.spin_until(lambda: all(len(probe.accel[p]) >= n_total for p in POINTS), 30.0,
                          'the response after the change')
         zeta_status = probe.status('model and clock')[2]
     finally:
@@ -94,8 +97,8 @@ def test_damping_change_is_immediate_and_smooth(ros_env, ros_context):
     assert np.all(np.diff(t) == 5_000_000)
     t0 = int(t[0])
     k_change = (changed_at() - t0) // 1_000_000  # model step (1 kHz)
-    assert N_BEFORE * 5 <= k_change <= (N_TOTAL - 500) * 5
-    n_steps = (N_TOTAL - 1) * 5 + 1
+    assert N_BEFORE * 5 <= k_change
+    n_steps = (n_total - 1) * 5 + 1
     buffer = ProfileBuffer()
     buffer.add(chainage, eta)
     axle_eta, covered = buffer.axle_inputs(SPEED * np.arange(n_steps) / 1000.0,
@@ -113,7 +116,7 @@ def test_damping_change_is_immediate_and_smooth(ros_env, ros_context):
     envelope = np.maximum(abs(steady_before[:j]).max(axis=0), abs(steady_after[j:]).max(axis=0))
     transition = slice(j, j + 200)  # the second after the change
     for i, point in enumerate(POINTS):
-        _, values = accel_arrays(probe.accel[point][:N_TOTAL])
+        _, values = accel_arrays(probe.accel[point][:n_total])
         # At once: the node switched exactly at the reported step, state kept.
         assert relative_rms(values, switched[:, i]) < 0.01, point
         # Before the change it followed the old damping, after it the new one.

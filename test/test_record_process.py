@@ -18,6 +18,10 @@ from rclpy.duration import Duration  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 TOPIC = 'carbody/accel/center'
+#: Reliable, with a writer history deeper than anything a test publishes: delivery never
+#: overwrites a sample the recorder has not acknowledged yet, however slow the machine makes
+#: it, so every message published reaches the recorder.
+WRITER_QOS = QoSProfile(depth=200_000)
 
 
 def wait_for(predicate, timeout: float, what: str) -> None:
@@ -69,7 +73,7 @@ def test_stop_is_prompt_while_publishers_run(ros_env, ros_context, tmp_path):
             time.sleep(0.002)
 
     try:
-        accel = node.create_publisher(AccelStamped, TOPIC, QoSProfile(depth=1000))
+        accel = node.create_publisher(AccelStamped, TOPIC, WRITER_QOS)
         wait_for(lambda: accel.get_subscription_count() > 0, 20, 'the recorder to subscribe')
         thread = threading.Thread(target=publish_forever, args=(accel,), daemon=True)
         thread.start()
@@ -97,7 +101,7 @@ def test_stop_signal_loses_nothing(ros_env, ros_context, tmp_path, sig):
     proc = start_recorder(ros_env, out, '--topics', TOPIC, 'speed', '--compression', 'zstd')
     node = rclpy.create_node('record_test_publisher', context=ros_context)
     try:
-        accel = node.create_publisher(AccelStamped, TOPIC, QoSProfile(depth=1000))
+        accel = node.create_publisher(AccelStamped, TOPIC, WRITER_QOS)
         wait_for(lambda: accel.get_subscription_count() > 0, 20, 'the recorder to subscribe')
         publish(accel, 0, 1500, 1000.0)
         # A topic that appears while recording, best effort: it is recorded as well.
@@ -130,7 +134,7 @@ def test_sigkill_leaves_a_recoverable_bag(ros_env, ros_context, tmp_path):
     proc = start_recorder(ros_env, out, '--topics', TOPIC)
     node = rclpy.create_node('record_test_publisher', context=ros_context)
     try:
-        accel = node.create_publisher(AccelStamped, TOPIC, QoSProfile(depth=1000))
+        accel = node.create_publisher(AccelStamped, TOPIC, WRITER_QOS)
         wait_for(lambda: accel.get_subscription_count() > 0, 20, 'the recorder to subscribe')
         publish(accel, 0, 2500, 1000.0)  # 2.5 s: chunks reach the disk at least each second
         assert accel.wait_for_all_acked(Duration(seconds=10))
@@ -174,7 +178,7 @@ def test_full_disk_stops_with_a_bag_every_reader_opens(ros_env, ros_context, sma
     proc = start_recorder(ros_env, out, '--topics', TOPIC)
     node = rclpy.create_node('record_full_disk_publisher', context=ros_context)
     try:
-        accel = node.create_publisher(AccelStamped, TOPIC, QoSProfile(depth=1000))
+        accel = node.create_publisher(AccelStamped, TOPIC, WRITER_QOS)
         wait_for(lambda: accel.get_subscription_count() > 0, 20, 'the recorder to subscribe')
         start = 0
         while proc.poll() is None and start < 200_000:  # ~1 MiB free after the reserve
