@@ -10,7 +10,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export ROS_LOG_DIR ?= $(shell mktemp -d /tmp/ride_vibration_roslog.XXXXXX)
 export MPLBACKEND := Agg
 
-.PHONY: venv demo test lint bench clean
+.PHONY: venv demo test test-fast lint bench clean
 venv: $(STAMP)
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
@@ -23,8 +23,16 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: venv
 	$(PY) -m ride_vibration demo --out demo_output
 
-test: venv lint
-	$(PY) -m pytest -q -rxX
+# Two workers: the process tier on one (its tests one after another), the in-process modules
+# on the other (test/conftest.py groups them); the 25 longest tests are listed at the end.
+# The lint runs inside the suite (test_flake8, test_pep257), as under colcon test.
+test: venv
+	$(PY) -m pytest -q -n 2 --dist loadgroup --durations=25
+
+# The development tier: in-process tests only (no ROS processes, no colcon: the `ros` marker,
+# set by test/conftest.py) and none marked `slow`.
+test-fast: venv
+	$(PY) -m pytest -q -n 2 --dist loadgroup -m 'not ros and not slow' --durations=10
 
 lint: venv
 	$(PY) -m flake8 ride_vibration test setup.py

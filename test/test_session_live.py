@@ -46,7 +46,7 @@ from ride_vibration.analysis.session_bag import read_outputs, read_speed
 from ride_vibration.bag import open_bag
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import config_dir
-from ros_testing import python_module, ros_domain, ros_environment, start_process, stop_process
+from ros_testing import python_module, start_process, stop_process
 
 rclpy = pytest.importorskip('rclpy')
 from geometry_msgs.msg import AccelStamped  # noqa: E402
@@ -129,12 +129,12 @@ def _record_session(tmp: pathlib.Path, env: dict[str, str], context) -> dict[str
 
 
 @pytest.fixture(scope='module')
-def session(tmp_path_factory) -> Session:
+def session(tmp_path_factory, ros_module_env) -> Session:
     """Record one live session on a domain of its own and analyse it."""
     tmp = tmp_path_factory.mktemp('live_session')
     started = time.monotonic()
-    with ros_domain() as domain, pytest.MonkeyPatch.context() as patch:
-        env = ros_environment(domain, tmp / 'ros_log')
+    env = ros_module_env
+    with pytest.MonkeyPatch.context() as patch:
         for key in ROS_KEYS:
             patch.setenv(key, env[key])
         context = rclpy.Context()
