@@ -59,10 +59,15 @@ LIVE_SECONDS = Limit('seconds of live run', 86400.0,
 CLOCK_RATE = Limit('clock messages a second', 1000.0,
                    'the node ticks at most 1000 times a second (tick_rate): a faster /clock '
                    'only loads the middleware and every subscriber')
+FOLDER_DEPTH = Limit('folder levels', 100, 'a bag tree is a few levels deep; deeper is a '
+                     'mistake or a trap')
+FOLDERS = Limit('folders searched', 1e5, 'one listing each: seconds on a local disk, '
+                'minutes on a network one')
 
 #: Every limit, in the order README lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
-          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, LIVE_SECONDS, CLOCK_RATE)
+          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, LIVE_SECONDS, CLOCK_RATE, FOLDER_DEPTH,
+          FOLDERS)
 
 #: The type of a subcommand's demand function.
 Demands = Callable[[argparse.Namespace], Iterable[Demand]]

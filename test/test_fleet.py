@@ -30,7 +30,8 @@ import pytest
 from ride_vibration.analysis import line_map
 from ride_vibration.analysis.fleet import run_fleet
 from ride_vibration import topics as tp
-from ride_vibration.analysis.fleet_bag import FleetOptions, analyze_fleet_bag, find_bags
+from ride_vibration.analysis.fleet_bag import FleetOptions, analyze_fleet_bag
+from ride_vibration.analysis.fleet_paths import find_bags
 from ride_vibration.analysis.fleet_report import fleet_report
 from ride_vibration.bag import BagWriter, encode_rows
 from ride_vibration.cli import main

@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from ride_vibration.analysis.fleet_bag import check_bags
+from ride_vibration.analysis.fleet_paths import check_bags
 from ride_vibration.cli import main
 from ride_vibration.errors import RideVibrationError
 

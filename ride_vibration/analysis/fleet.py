@@ -29,9 +29,8 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
+import multiprocessing
 import os
-import signal
-import threading
 import time
 import uuid
 from typing import Callable, Iterator
@@ -40,11 +39,15 @@ import dask
 from distributed import Client, LocalCluster, as_completed
 
 from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions, analyze_fleet_bag
+from ride_vibration.analysis.fleet_scheduler import parse_scheduler, probe_scheduler, scheduler_url
+from ride_vibration.analysis.fleet_signals import Interrupted, StopSignals, signals_to_main_thread
 from ride_vibration.errors import RideVibrationError
 
-#: Seconds to reach a scheduler, and to wait for its workers.
-CONNECT_TIMEOUT_S = 10.0
+#: Seconds to reach a scheduler (``--timeout``), to wait for its workers, to close a client
+#: or the local cluster.
+CONNECT_TIMEOUT_S = 20.0
 WORKERS_TIMEOUT_S = 60.0
+CLOSE_TIMEOUT_S = 10.0
 #: Least seconds between two reads of the retry counts while the run goes on, and the most
 #: finished tasks held (their results on the workers) before one.
 _RETRY_POLL_S = 2.0
@@ -93,61 +96,99 @@ class FleetRun:
 def run_fleet(paths: list[str], options: FleetOptions, scheduler: str | None = None,
               workers: int | None = None,
               progress: Callable[[FleetProgress], None] | None = None,
-              started: Callable[[dict], None] | None = None) -> FleetRun:
+              started: Callable[[dict], None] | None = None,
+              finished: Callable[[FleetRun], None] | None = None,
+              timeout_s: float = CONNECT_TIMEOUT_S, stop: StopSignals | None = None
+              ) -> FleetRun:
     """
-    Analyse every bag as one Dask task; return when all are done or on Ctrl-C.
+    Analyse every bag as one Dask task; return when all are done or on a stop signal.
 
     ``started`` gets the cluster description (scheduler, workers, dashboard) once the
-    workers are up; ``progress`` gets a :class:`FleetProgress` after each bag.
+    workers are up; ``progress`` gets a :class:`FleetProgress` after each bag; ``finished``
+    gets the run before the cluster closes (the report is on disk whatever the close does).
+    ``scheduler`` is a ``tcp://`` address (:mod:`.fleet_scheduler`), reached within
+    ``timeout_s``; ``stop`` the caller's :class:`StopSignals` (else this run's own).
     """
+    with contextlib.nullcontext(stop) if stop else StopSignals() as signals:
+        return _run(paths, options, scheduler, workers, progress, started, finished,
+                    timeout_s, signals)
+
+
+def _run(paths, options, scheduler, workers, progress, started, finished, timeout_s,
+         stop: StopSignals) -> FleetRun:
     begin = time.perf_counter()
-    with _connect(scheduler, workers) as (client, cluster):
-        startup = time.perf_counter() - begin
-        if started:
-            started(cluster)
-        run_id = uuid.uuid4().hex[:12]
-        keys = [f'ride-vibration-fleet-{run_id}-{i}' for i in range(len(paths))]
-        futures = {key: client.submit(analyze_fleet_bag, i, path, options, key=key, pure=False)
-                   for i, (key, path) in enumerate(zip(keys, paths))}
-        index = {key: i for i, key in enumerate(keys)}
-        done: dict[int, BagResult] = {}
-        retries: dict[int, int] = {}
-        finished: list[str] = []
-        interrupted, polled, tasks_start = False, 0.0, time.perf_counter()
-        retry_note: str | None = None
+    try:
+        with _connect(scheduler, workers, timeout_s, stop) as (client, cluster):
+            startup = time.perf_counter() - begin
+            if started:
+                started(cluster)
+            return _tasks(client, paths, options, progress, finished, stop,
+                          lambda results, retries, note: FleetRun(
+                              results, len(paths), stop.signum is not None, retries,
+                              {**cluster, 'retry_note': note}, startup,
+                              time.perf_counter() - begin))
+    except Interrupted:                 # before the workers were up: no bag started
+        run = FleetRun([], len(paths), True, {}, {
+            'scheduler': scheduler or 'local cluster', 'address': None, 'workers': 0,
+            'dashboard': None, 'dashboard_note': 'none (stopped before the workers were up)',
+            'retry_note': None}, time.perf_counter() - begin, time.perf_counter() - begin)
+        if finished:
+            finished(run)
+        return run
 
-        def poll() -> None:
-            """Read the retry counts of the tasks still held, then let the finished go."""
-            nonlocal retry_note
-            if retry_note is None:
-                try:
-                    retries.update(_retries(client, list(futures), index))
-                except RetryCountError as err:
-                    retry_note = f'retries not counted: {err}'
-            for key in finished:        # their results are in; the workers may drop them
-                futures.pop(key, None)
-            finished.clear()
 
-        try:
+def _tasks(client: Client, paths: list[str], options: FleetOptions, progress, finished,
+           stop: StopSignals, fleet_run: Callable[[list, dict, str | None], FleetRun]
+           ) -> FleetRun:
+    """Run one task per bag until all are done or a stop signal; hand the run to finished."""
+    run_id = uuid.uuid4().hex[:12]
+    keys = [f'ride-vibration-fleet-{run_id}-{i}' for i in range(len(paths))]
+    futures = {key: client.submit(analyze_fleet_bag, i, path, options, key=key, pure=False)
+               for i, (key, path) in enumerate(zip(keys, paths))}
+    index = {key: i for i, key in enumerate(keys)}
+    done: dict[int, BagResult] = {}
+    retries: dict[int, int] = {}
+    finished_keys: list[str] = []
+    polled, tasks_start = 0.0, time.perf_counter()
+    retry_note: str | None = None
+
+    def poll() -> None:
+        """Read the retry counts of the tasks still held, then let the finished go."""
+        nonlocal retry_note
+        if retry_note is None:
+            try:
+                retries.update(_retries(client, list(futures), index))
+            except RetryCountError as err:
+                retry_note = f'retries not counted: {err}'
+        for key in finished_keys:       # their results are in; the workers may drop them
+            futures.pop(key, None)
+        finished_keys.clear()
+
+    try:
+        with stop.armed():
             for future in as_completed(list(futures.values())):
                 i = index[future.key]
                 done[i] = _result(future, i, paths[i])
-                finished.append(future.key)
+                finished_keys.append(future.key)
                 now = time.perf_counter()
-                if now - polled >= _RETRY_POLL_S or len(finished) >= _RELEASE_BATCH:
+                if now - polled >= _RETRY_POLL_S or len(finished_keys) >= _RELEASE_BATCH:
                     poll()
                     polled = now
                 if progress:
                     progress(FleetProgress(len(done), len(paths),
                                            sum(1 for r in done.values() if not r.ok),
                                            len(retries), now - tasks_start))
-        except KeyboardInterrupt:
-            interrupted = True
-            client.cancel([f for f in futures.values() if not f.done()])
-        poll()
-        futures.clear()
-    return FleetRun([done[i] for i in sorted(done)], len(paths), interrupted, retries,
-                    {**cluster, 'retry_note': retry_note}, startup, time.perf_counter() - begin)
+    except Interrupted:
+        pass                            # stop.signum says so
+    if stop.signum is not None:
+        _quiet()
+        client.cancel([f for f in futures.values() if not f.done()])
+    poll()
+    futures.clear()
+    run = fleet_run([done[i] for i in sorted(done)], retries, retry_note)
+    if finished:
+        finished(run)
+    return run
 
 
 def _result(future, i: int, path: str) -> BagResult:
@@ -173,50 +214,71 @@ def _retries(client: Client, keys: list[str], index: dict[str, int]) -> dict[int
 
 
 @contextlib.contextmanager
-def _connect(scheduler: str | None, workers: int | None) -> Iterator[tuple[Client, dict]]:
+def _connect(scheduler: str | None, workers: int | None, timeout_s: float,
+             stop: StopSignals) -> Iterator[tuple[Client, dict]]:
     """Yield a client with its workers up and a description of the cluster; close on exit."""
     if scheduler is None:
         n = workers or os.cpu_count() or 1
-        with _sigint_ignored_by_children(), dask.config.set(_LOCAL_WORKER_ENVIRON):
+        others = set(multiprocessing.active_children())     # a library caller's own
+        # The cluster's start is not armed: a stop signal waits until it is up (seconds), as
+        # a cluster interrupted half started could not be closed, having no reference yet.
+        with signals_to_main_thread(), dask.config.set(_LOCAL_WORKER_ENVIRON):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=':0',   # a free port, never 8787's
                                    silence_logs=logging.ERROR)
-        with cluster, Client(cluster) as client:
-            client.wait_for_workers(n, timeout=WORKERS_TIMEOUT_S)
+            client = Client(cluster)
+        try:
+            with stop.armed():
+                client.wait_for_workers(n, timeout=WORKERS_TIMEOUT_S)
             yield client, _describe(client, 'local cluster', n)
+        finally:
+            _close(client, cluster, others)
         return
+    host, port = parse_scheduler(scheduler)
+    with stop.armed():
+        probe_scheduler(host, port, timeout_s)
     try:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        with signals_to_main_thread():
+            client = Client(scheduler_url(host, port), timeout=timeout_s)
     except (OSError, TimeoutError, ValueError) as err:
         raise RideVibrationError(f'cannot reach the Dask scheduler at {scheduler}: '
                                  f'{" ".join(str(err).split())}') from None
-    with client:
+    try:
         try:
-            client.wait_for_workers(workers or 1, timeout=WORKERS_TIMEOUT_S)
+            with stop.armed():
+                client.wait_for_workers(workers or 1, timeout=WORKERS_TIMEOUT_S)
         except TimeoutError:
             raise RideVibrationError(f'the Dask scheduler at {scheduler} has fewer than '
                                      f'{workers or 1} workers after {WORKERS_TIMEOUT_S:g} s'
                                      ) from None
         yield client, _describe(client, scheduler, len(client.scheduler_info()['workers']))
-
-
-@contextlib.contextmanager
-def _sigint_ignored_by_children() -> Iterator[None]:
-    """
-    Start worker processes with SIGINT ignored (inherited through the spawn).
-
-    A terminal's Ctrl-C reaches the whole process group: the client handles it (cancels,
-    writes the report, closes the cluster, which stops the workers); workers that died of it
-    themselves would only print tracebacks. Only the main thread may change a handler.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        _close(client)
+
+
+def _close(client: Client, cluster: LocalCluster | None = None, others: set = frozenset()
+           ) -> None:
+    """
+    Close the client, and the local cluster, within CLOSE_TIMEOUT_S each; kill what is left.
+
+    The workers are asked to stop (this run's tasks are done or cancelled); a worker
+    process still alive after that is killed, so that none outlives the run.
+    """
+    with contextlib.suppress(Exception):
+        client.close(timeout=CLOSE_TIMEOUT_S)
+    if cluster is None:
+        return
+    with contextlib.suppress(Exception):
+        cluster.close(timeout=CLOSE_TIMEOUT_S)
+    for child in set(multiprocessing.active_children()) - others:
+        child.kill()
+        child.join(CLOSE_TIMEOUT_S)
+
+
+def _quiet() -> None:
+    """Keep Dask's own logging off stderr once the run stops: closed comms are expected."""
+    for name in ('distributed', 'tornado', 'asyncio'):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def _describe(client: Client, scheduler: str, workers: int) -> dict:

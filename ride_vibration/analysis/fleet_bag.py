@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import glob
 import os
 import pathlib
 import resource
@@ -111,69 +110,6 @@ def peak_rss_mb() -> float:
     except OSError:
         pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def find_bags(specs: list[str]) -> list[str]:
-    """
-    Return the absolute paths of the bags that BAG, DIR or GLOB arguments name, in order.
-
-    A bag is a directory with ``metadata.yaml`` or ``.mcap`` files, or a ``.mcap`` file; a
-    directory that is not a bag is searched for bags below it (sorted). A named path that
-    holds no bag stays in the list (its row will say why it is not one); a glob that matches
-    nothing, or a path that does not exist, is an error.
-    """
-    found: list[str] = []
-    seen: set[str] = set()
-    for spec in specs:
-        matches = sorted(glob.glob(spec)) if glob.has_magic(spec) else [spec]
-        if not matches:
-            raise RideVibrationError(f'{spec}: no file or folder matches')
-        for match in matches:
-            path = pathlib.Path(match)
-            if not path.exists():
-                raise RideVibrationError(f'{path}: no such file or folder')
-            inside = [] if _is_bag(path) or not path.is_dir() else _bags_below(path)
-            for item in inside or [str(path)]:
-                item = os.path.abspath(item)
-                if item not in seen:
-                    seen.add(item)
-                    found.append(item)
-    return found
-
-
-def check_bags(paths: list[str]) -> None:
-    """
-    Refuse a list of paths none of which can be a bag, before any cluster is started.
-
-    Cheap (names and folder listings, nothing opened): a path that cannot be a bag (a FIFO,
-    a file not named ``.mcap``, a folder with none below it) among bags keeps its row in the
-    report; when every path is such, nothing could be analysed and the run is refused.
-    """
-    if paths and not any(_is_bag(pathlib.Path(path)) for path in paths):
-        more = f' (and {len(paths) - 1} more paths)' if len(paths) > 1 else ''
-        raise RideVibrationError(f'{paths[0]}{more}: not a bag (a folder with metadata.yaml '
-                                 'or .mcap files, or a .mcap file) and no bag below it')
-
-
-def _bags_below(root: pathlib.Path) -> list[str]:
-    """Return the bag directories below ``root`` (not inside a bag; links followed once)."""
-    bags, visited = [], set()
-    for folder, subfolders, _ in os.walk(root, followlinks=True):
-        real = os.path.realpath(folder)
-        if real in visited or _is_bag(pathlib.Path(folder)):
-            if real not in visited:
-                bags.append(folder)
-            subfolders.clear()
-        else:
-            subfolders.sort()
-        visited.add(real)
-    return bags
-
-
-def _is_bag(path: pathlib.Path) -> bool:
-    if path.is_file():
-        return path.suffix == '.mcap'
-    return path.is_dir() and ((path / 'metadata.yaml').is_file() or any(path.glob('*.mcap')))
 
 
 def bag_directory_name(path: str) -> str:

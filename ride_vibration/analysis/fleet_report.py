@@ -12,13 +12,19 @@ Files written into the output folder:
 - ``comfort_map.png``: comfort against chainage, median line and p5-p95 band per point
   (weighted r.m.s. of the section above, Cc_z below), few-run sections marked;
 - ``coaches.png``: the drift statistic per coach and point, the threshold drawn.
+
+Each file is written beside its target and renamed over it: a run stopped while its report
+is written leaves every file whole, old or new, never cut short.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
+import os
 import pathlib
+from typing import Iterator
 
 import numpy as np
 
@@ -83,14 +89,26 @@ def write_fleet_outputs(report: dict, out_dir: str | pathlib.Path) -> dict[str, 
     _write_coaches_csv(report, files['coaches.csv'])
     _plot_map(report, files['comfort_map.png'])
     _plot_coaches(report, files['coaches.png'])
-    with open(files['fleet.json'], 'w', encoding='utf-8') as f:
+    with _atomic(files['fleet.json']) as tmp, open(tmp, 'w', encoding='utf-8') as f:
         json.dump(json_safe(report), f, indent=1)
         f.write('\n')
     return files
 
 
+@contextlib.contextmanager
+def _atomic(path: str) -> Iterator[str]:
+    """Yield a temporary path beside ``path``, renamed over it once written, else removed."""
+    tmp = f'{path}.tmp{os.getpid()}'
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(tmp)
+
+
 def _csv(path: str, header: list[str], rows: list[list]) -> None:
-    with open(path, 'w', newline='', encoding='utf-8') as f:
+    with _atomic(path) as tmp, open(tmp, 'w', newline='', encoding='utf-8') as f:
         writer = csv.writer(f, lineterminator='\n')
         writer.writerow(header)
         for row in rows:
@@ -163,7 +181,8 @@ def _plot_map(report: dict, path: str) -> None:
         ax.grid(True, alpha=0.3)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize='small', ncol=4)
-    fig.savefig(path, dpi=90)
+    with _atomic(path) as tmp:
+        fig.savefig(tmp, dpi=90, format='png')
 
 
 def _plot_coaches(report: dict, path: str) -> None:
@@ -185,4 +204,5 @@ def _plot_coaches(report: dict, path: str) -> None:
     ax.grid(True, axis='y', alpha=0.3)
     if names:
         ax.legend(fontsize='small')
-    fig.savefig(path, dpi=90)
+    with _atomic(path) as tmp:
+        fig.savefig(tmp, dpi=90, format='png')

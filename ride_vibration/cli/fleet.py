@@ -5,8 +5,10 @@ Every bag is one task running the ``analyze`` core (no per-bag plots) on a local
 worker processes, or on a user's scheduler (``--scheduler tcp://host:8786``: the workers read
 the bags at the paths given, so those must be readable there). Progress on stderr; the
 report (see :mod:`ride_vibration.analysis.fleet_report`) is written into ``--out`` even when
-the run is interrupted. Exit 0 when at least one bag was analysed, 2 when none was, 130 after
-Ctrl-C (the report of the bags done is written first).
+the run is stopped. Exit 0 when at least one bag was analysed, 2 when none was, 130 after
+SIGINT (Ctrl-C) and 143 after SIGTERM, whenever they come
+(:mod:`ride_vibration.analysis.fleet_signals`): the report of the bags done is written
+first, then one line says so.
 """
 
 from __future__ import annotations
@@ -15,7 +17,10 @@ import argparse
 import sys
 
 from ride_vibration.analysis.coaches import DRIFT_RATIO
-from ride_vibration.analysis.fleet_bag import COACH_KEY, FleetOptions, check_bags, find_bags
+from ride_vibration.analysis.fleet_bag import COACH_KEY, FleetOptions
+from ride_vibration.analysis.fleet_paths import check_bags, find_bags
+from ride_vibration.analysis.fleet_scheduler import parse_scheduler, scheduler_url
+from ride_vibration.analysis.fleet_signals import Interrupted, StopSignals
 from ride_vibration.analysis.fleet_report import FILES, fleet_report, write_fleet_outputs
 from ride_vibration.analysis.report import AnalysisOptions
 from ride_vibration.analysis.report_files import json_safe
@@ -39,6 +44,10 @@ MAX_MIN_RUNS = 100_000
 MAX_WORKERS = 10_000
 #: The longest --group-by key (a metadata.yaml custom_data key).
 MAX_KEY_LENGTH = 200
+#: The longest --timeout: an hour (a scheduler that takes longer to answer is not there).
+MAX_TIMEOUT_S = 3600.0
+#: --timeout's default (analysis.fleet.CONNECT_TIMEOUT_S, which imports Dask).
+CONNECT_TIMEOUT_S = 20.0
 
 _workers = bounded_int(1, MAX_WORKERS, 'workers')
 _bounded_ratio = bounded_float(1.0, MAX_DRIFT_RATIO, '(ratio)')
@@ -62,10 +71,11 @@ def metadata_key(text: str) -> str:
 
 
 def scheduler_address(text: str) -> str:
-    """Parse a --scheduler address: not empty (an empty one would mean a local cluster)."""
-    if not text.strip():
-        raise argparse.ArgumentTypeError("must name a scheduler, e.g. tcp://host:8786, got ''")
-    return text
+    """Parse a --scheduler address: tcp://host[:port] or host:port (fleet_scheduler.SCHEMES)."""
+    try:
+        return scheduler_url(*parse_scheduler(text))
+    except RideVibrationError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def add_parser(subparsers) -> None:
@@ -84,8 +94,12 @@ def add_parser(subparsers) -> None:
                         help='bag directories or .mcap files, folders holding bags, or globs')
     parser.add_argument('--out', metavar='DIR', required=True, help='output folder')
     parser.add_argument('--scheduler', type=scheduler_address, metavar='ADDRESS',
-                        help='a running Dask scheduler, e.g. tcp://host:8786 (default: a local '
+                        help='a running Dask scheduler, tcp://host[:port] (default: a local '
                              'cluster)')
+    parser.add_argument('--timeout', type=bounded_float(0.1, MAX_TIMEOUT_S, 's'),
+                        default=CONNECT_TIMEOUT_S, metavar='S',
+                        help='seconds to reach the --scheduler and read its handshake '
+                             f'(default {CONNECT_TIMEOUT_S:g})')
     parser.add_argument('--workers', type=_workers, metavar='N',
                         help='local worker processes (default: one per CPU); with --scheduler, '
                              'wait for N workers before starting')
@@ -139,33 +153,53 @@ class _Progress:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the fleet and write the report."""
-    paths = find_bags(args.bags)  # every input checked before a cluster starts (seconds)
-    check_bags(paths)
-    if args.config is not None:
-        load_params(args.config)
-    output_folder(args.out, '--out')
+    """Run the fleet and write the report; on SIGINT or SIGTERM, the report of the bags done."""
+    with StopSignals() as stop:
+        try:
+            with stop.armed():      # every input checked before a cluster starts (seconds)
+                paths = find_bags(args.bags, note=lambda text: print(
+                    f'ride-vibration fleet: note: {text}', file=sys.stderr))
+                check_bags(paths)
+                if args.config is not None:
+                    load_params(args.config)
+                output_folder(args.out, '--out')
+        except Interrupted:
+            print(f'ride-vibration fleet: {stop.name}: stopped before any bag was started; '
+                  'no report', file=sys.stderr)
+            return stop.exit_code
+        return _run(args, paths, stop)
+
+
+def _run(args: argparse.Namespace, paths: list[str], stop: StopSignals) -> int:
     options = FleetOptions(AnalysisOptions(track=args.track, weighting=args.weighting,
                                            config=args.config),
                            section_m=args.section_m, group_by=args.group_by)
     from ride_vibration.analysis.fleet import run_fleet     # Dask: only for this command
 
+    reports: list[dict] = []
+
+    def write(fleet) -> None:
+        """Write the report before the cluster closes: a slow or signalled close keeps it."""
+        info = {**fleet.cluster, 'bags_total': fleet.total, 'interrupted': fleet.interrupted,
+                'startup_s': fleet.startup_s, 'wall_s': fleet.wall_s,
+                'bags_per_s': len(fleet.results) / fleet.wall_s if fleet.wall_s else None}
+        reports.append(fleet_report(fleet.results, info, fleet.retries, options,
+                                    args.min_runs, args.worst, args.drift_ratio))
+        write_fleet_outputs(reports[-1], args.out)
+
     progress = _Progress()
-    fleet = run_fleet(paths, options, args.scheduler, args.workers, progress, progress.started)
-    info = {**fleet.cluster, 'bags_total': fleet.total, 'interrupted': fleet.interrupted,
-            'startup_s': fleet.startup_s, 'wall_s': fleet.wall_s,
-            'bags_per_s': len(fleet.results) / fleet.wall_s if fleet.wall_s else None}
-    report = fleet_report(fleet.results, info, fleet.retries, options, args.min_runs,
-                          args.worst, args.drift_ratio)
-    write_fleet_outputs(report, args.out)
+    fleet = run_fleet(paths, options, args.scheduler, args.workers, progress, progress.started,
+                      write, args.timeout, stop)
+    report = reports[-1]
     if args.json:
         print_json(json_safe(report))
     else:
         _print_report(report, args.out)
-    if fleet.interrupted:
-        print(f'fleet: interrupted: the report of the {len(fleet.results)} bags done is in '
-              f'{args.out}/', file=sys.stderr)
-        return 130
+    if stop.signum is not None:
+        print(f'ride-vibration fleet: {stop.name}: stopped; the report of the '
+              f'{len(fleet.results)} bags done (of {fleet.total}) is in {args.out}/',
+              file=sys.stderr)
+        return stop.exit_code
     if not report['run']['bags_ok']:
         raise RideVibrationError(f'none of the {fleet.total} bags could be analysed (see '
                                  f'{args.out}/bags.csv)')
