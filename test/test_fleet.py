@@ -3,7 +3,7 @@
 
 The same report on 1 and 2 workers and on a real scheduler (a killed worker included),
 failed bags as rows, the bad stretch of a surveyed line found where it is, the odd coach
-named, Ctrl-C leaving the report of the bags done and no worker behind.
+named (stop signals: test_fleet_signals.py).
 
 The line is a survey CSV (ORE high-quality profile, 0-4000 m) whose irregularity is three
 times larger over 2000-2500 m; bags are written by ``simulate --track-file`` at two speeds
@@ -16,7 +16,6 @@ import json
 import math
 import os
 import pathlib
-import shutil
 import signal
 import socket
 import subprocess
@@ -24,7 +23,6 @@ import sys
 import time
 
 import numpy as np
-import psutil
 import pytest
 
 from ride_vibration.analysis import line_map
@@ -65,6 +63,8 @@ def line(tmp_path_factory) -> pathlib.Path:
     corrupt = root / 'bags' / 'coachB' / 'corrupt'
     corrupt.mkdir()
     (corrupt / 'corrupt_0.mcap').write_bytes(b'\x89MCAP0\r\n' + os.urandom(4000))
+    # A stray file beside the coach folders: a bag of its own, which hides none of them.
+    (root / 'bags' / 'stray.mcap').write_bytes(b'\x89MCAP0\r\n' + os.urandom(100))
     return root
 
 
@@ -172,12 +172,14 @@ def test_only_the_fleet_module_imports_dask():
     assert proc.returncode == 0, proc.stderr
 
 
-def test_corrupt_bag_is_one_failed_row(one_worker):
+def test_corrupt_bag_and_stray_mcap_are_one_failed_row_each(one_worker):
     bags = one_worker['bags']
-    failed = [b for b in bags if not b['ok']]
-    assert len(bags) == 7 and len(failed) == 1
+    failed = sorted((b for b in bags if not b['ok']), key=lambda b: b['path'])
+    assert len(bags) == 8 and len(failed) == 2
     assert failed[0]['path'].endswith('corrupt') and 'corrupt_0.mcap' in failed[0]['error']
-    assert '\n' not in failed[0]['error']
+    assert failed[1]['path'].endswith('stray.mcap') and 'stray.mcap' in failed[1]['error']
+    assert all('\n' not in b['error'] for b in failed)
+    assert sum(b['ok'] for b in bags) == 3 * len(SPEEDS_KMH)   # every run of the 3 coaches
 
 
 def test_bad_stretch_is_the_worst_sections(one_worker):
@@ -256,7 +258,7 @@ def test_a_real_scheduler_gives_the_local_report(line, cluster, tmp_path, one_wo
     assert code == 0, err
     remote = json.loads(out)
     assert remote['run']['scheduler'] == cluster and remote['run']['workers'] == 2
-    assert 'dashboard: none' in err and '7/7 bags' in err
+    assert 'dashboard: none' in err and '8/8 bags' in err
     assert _content(remote) == _content(one_worker)
     assert json.loads((tmp_path / 'remote' / 'fleet.json').read_text()) == remote
     for name in ('bags.csv', 'sections.csv', 'coaches.csv', 'comfort_map.png', 'coaches.png'):
@@ -284,41 +286,9 @@ def test_a_worker_killed_mid_run_is_retried(line, cluster, tmp_path, one_worker)
     out, err = proc.communicate(timeout=120)
     assert killed is not None and proc.returncode == 0, err
     report = json.loads((tmp_path / 'out' / 'fleet.json').read_text())
-    assert report['run']['retried_tasks'] >= 1 and report['run']['bags_done'] == 7
+    assert report['run']['retried_tasks'] >= 1 and report['run']['bags_done'] == 8
     assert any(b['retried'] for b in report['bags'])
     assert _content(report) == _content(one_worker)
-
-
-@pytest.mark.slow  # Dask clusters started and stopped: ~10-40 s on 2 busy cores
-def test_ctrl_c_keeps_what_was_done_and_leaves_no_worker(line, tmp_path):
-    """SIGINT to the process group (a terminal's Ctrl-C) after the first bag."""
-    many = tmp_path / 'many'
-    many.mkdir()
-    good = [p for p in find_bags([str(line / 'bags')]) if not p.endswith('corrupt')]
-    for i in range(16):
-        shutil.copytree(good[i % len(good)], many / f'run{i:02d}')
-    proc = start_process(python_module('ride_vibration', 'fleet', str(many), '--out',
-                                       str(tmp_path / 'out'), '--workers', '2'),
-                         dict(os.environ))
-    children: set[int] = set()
-    line_seen = ''
-    while proc.poll() is None and '1/16 bags' not in line_seen:
-        children |= {c.pid for c in psutil.Process(proc.pid).children(recursive=True)}
-        line_seen = proc.stderr.readline()
-    os.killpg(proc.pid, signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    report = json.loads((tmp_path / 'out' / 'fleet.json').read_text())
-    assert report['run']['interrupted'] is True
-    assert 1 <= report['run']['bags_done'] < 16
-    assert len(children) >= 2
-    deadline = time.monotonic() + 10
-    while any(psutil.pid_exists(pid) and psutil.Process(pid).status() != 'zombie'
-              for pid in children) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    left = [pid for pid in children if psutil.pid_exists(pid)
-            and psutil.Process(pid).status() != 'zombie']
-    assert not left, left
 
 
 def test_every_bag_failed_is_exit_2(tmp_path, capsys):
