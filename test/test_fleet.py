@@ -291,11 +291,12 @@ def test_a_worker_killed_mid_run_is_retried(line, cluster, tmp_path, one_worker)
     assert _content(report) == _content(one_worker)
 
 
-def test_every_bag_failed_is_exit_2(tmp_path, capsys):
+@pytest.mark.slow  # the scheduler's cluster, started once for the module
+def test_every_bag_failed_is_exit_2(tmp_path, capsys, cluster):
     bad = tmp_path / 'empty_bag'
     bad.mkdir()
     (bad / 'empty_0.mcap').write_bytes(b'')
-    code = main(['fleet', str(bad), '--out', str(tmp_path / 'out'), '--workers', '1'])
+    code = main(['fleet', str(bad), '--out', str(tmp_path / 'out'), '--scheduler', cluster])
     err = capsys.readouterr().err
     assert code == 2 and 'none of the 1 bags' in err and 'Traceback' not in err
     rows = (tmp_path / 'out' / 'bags.csv').read_text().splitlines()
@@ -305,13 +306,13 @@ def test_every_bag_failed_is_exit_2(tmp_path, capsys):
 
 
 @pytest.mark.slow  # Dask clusters started and stopped: ~10-40 s on 2 busy cores
-def test_measured_coach_with_a_worn_damper_is_named(tmp_path):
+def test_measured_coach_with_a_worn_damper_is_named(tmp_path, cluster):
     """Measured accelerations of a coach whose true ζ_c is half the others': identified, named."""
     for coach, seed, true_zeta_c in (('A', 1, '0.12'), ('B', 2, '0.12'), ('C', 3, '0.06')):
         assert main(['simulate', '--speed-kmh', '120', '--duration', '90', '--seed', str(seed),
                      '--measured', '--true-zeta-c', true_zeta_c,
                      '--out', str(tmp_path / f'coach{coach}' / 'run')]) == 0
-    report = _report(find_bags([str(tmp_path)]), workers=1)
+    report = _report(find_bags([str(tmp_path)]), scheduler=cluster)
     coaches = report['coaches']
     assert coaches['measured'].startswith('3 of 3 bags')
     named = coaches['damping_stand_out']
