@@ -9,10 +9,14 @@ returns a small result (summary row and section table).
 
 - Without a scheduler address: a ``LocalCluster`` of worker processes (one thread each, so
   one bag per process at a time: the analysis is numpy/scipy code that holds the GIL in
-  places), ``os.cpu_count()`` of them unless told; closed, workers and all, on the way out,
-  Ctrl-C included.
+  places), ``os.cpu_count()`` of them unless told; closed, workers and all, on the way out
+  (a worker still alive after the close is killed).
 - With ``tcp://host:8786``: that cluster's workers (waiting for ``workers`` of them when
-  asked); only this run's tasks are cancelled on Ctrl-C, the user's workers stay.
+  asked), once :func:`~.fleet_scheduler.probe_scheduler` has read its handshake; only
+  this run's tasks are cancelled on a stop signal, the user's workers stay.
+- SIGINT or SIGTERM (:mod:`.fleet_signals`): the tasks left are cancelled, ``finished``
+  gets the run of the bags done before the cluster closes, and Dask's logging is silenced
+  (the closed comms it would report are expected).
 - A worker that dies mid-task: the scheduler re-runs its tasks elsewhere (up to
   ``distributed.scheduler.allowed-failures`` deaths per task, then the task fails with
   KilledWorker, one failed row). The report counts the tasks that were re-run from the

@@ -61,7 +61,7 @@ class StopSignals:
 
     @property
     def name(self) -> str:
-        """Return the first signal's name ('' without one)."""
+        """Return what the first signal is called ('' without one)."""
         return '' if self.signum is None else STOP_SIGNALS[self.signum]
 
     @contextlib.contextmanager
