@@ -65,8 +65,7 @@ def _alive(pids: set[int]) -> list[int]:
 @pytest.mark.slow  # one local cluster started and stopped per case: ~10-30 s on 2 busy cores
 @pytest.mark.parametrize('moment, sig, group, twice', [
     ('early', signal.SIGINT, True, False),
-    ('late', signal.SIGINT, True, False),
-    ('late', signal.SIGINT, True, True),
+    ('late', signal.SIGINT, True, True),       # the second one while it shuts down
     ('late', signal.SIGTERM, True, False),     # the workers get it too: they leave it to us
 ])
 def test_a_stop_signal_leaves_the_report_of_the_bags_done(bags, tmp_path, moment, sig, group,

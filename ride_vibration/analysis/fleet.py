@@ -126,11 +126,13 @@ def _run(paths, options, scheduler, workers, progress, started, finished, timeou
             startup = time.perf_counter() - begin
             if started:
                 started(cluster)
-            return _tasks(client, paths, options, progress, finished, stop,
-                          lambda results, retries, note: FleetRun(
-                              results, len(paths), stop.signum is not None, retries,
-                              {**cluster, 'retry_note': note}, startup,
-                              time.perf_counter() - begin))
+            results, retries, note = _tasks(client, paths, options, progress, stop)
+            run = FleetRun(results, len(paths), stop.signum is not None, retries,
+                           {**cluster, 'retry_note': note}, startup,
+                           time.perf_counter() - begin)
+            if finished:
+                finished(run)   # while the cluster is still up: the close comes after
+            return run
     except Interrupted:                 # before the workers were up: no bag started
         run = FleetRun([], len(paths), True, {}, {
             'scheduler': scheduler or 'local cluster', 'address': None, 'workers': 0,
@@ -141,10 +143,9 @@ def _run(paths, options, scheduler, workers, progress, started, finished, timeou
         return run
 
 
-def _tasks(client: Client, paths: list[str], options: FleetOptions, progress, finished,
-           stop: StopSignals, fleet_run: Callable[[list, dict, str | None], FleetRun]
-           ) -> FleetRun:
-    """Run one task per bag until all are done or a stop signal; hand the run to finished."""
+def _tasks(client: Client, paths: list[str], options: FleetOptions, progress,
+           stop: StopSignals) -> tuple[list[BagResult], dict[int, int], str | None]:
+    """Run one task per bag until all are done or a stop signal; return what came back."""
     run_id = uuid.uuid4().hex[:12]
     keys = [f'ride-vibration-fleet-{run_id}-{i}' for i in range(len(paths))]
     futures = {key: client.submit(analyze_fleet_bag, i, path, options, key=key, pure=False)
@@ -189,10 +190,7 @@ def _tasks(client: Client, paths: list[str], options: FleetOptions, progress, fi
         client.cancel([f for f in futures.values() if not f.done()])
     poll()
     futures.clear()
-    run = fleet_run([done[i] for i in sorted(done)], retries, retry_note)
-    if finished:
-        finished(run)
-    return run
+    return [done[i] for i in sorted(done)], retries, retry_note
 
 
 def _result(future, i: int, path: str) -> BagResult:
