@@ -3,8 +3,10 @@
 
 Each case runs the command as a child in its own process group on one shared set of small
 bags (one simulated 20-s run, copied), a local cluster of one worker, and sends the signal
-to the process group (a terminal's Ctrl-C, a service manager's stop) early (while the
-cluster starts: a worker process exists) or late (after the first bag), once or twice.
+to the process group (a terminal's Ctrl-C, a service manager's stop) or to the process
+alone (``kill PID``), early (while the cluster starts: a worker process exists) or late
+(after the first bag), once or twice. The
+cases run at once (the cluster starts are most of their cost), each watched by one loop.
 Every case: exit 130 (SIGINT) or 143 (SIGTERM), a whole report of fewer bags than asked
 (``interrupted: true``), progress lines then the one stop line on stderr and nothing else
 (no traceback, no Dask log), and no worker process left.
@@ -13,24 +15,58 @@ Every case: exit 130 (SIGINT) or 143 (SIGTERM), a whole report of fewer bags tha
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import pathlib
-import select
 import shutil
 import signal
+import subprocess
 import time
 
 import psutil
 import pytest
 
 from ride_vibration.cli import main
-from ride_vibration.processes import python_module, start_process
+from ride_vibration.processes import python_module
 
 #: Bags of the shared set: enough left after the first for a late signal to find work.
 BAGS = 6
-#: Seconds a stopped run may take to end (report, cluster closed), on 2 loaded cores.
-STOP_WITHIN_S = 90.0
+#: Seconds all cases together may take to end (started, stopped, report, cluster closed).
+ALL_WITHIN_S = 180.0
+#: Seconds between the two signals of a case sent twice: the first one's shutdown is on.
+SECOND_AFTER_S = 0.2
+
+
+@dataclasses.dataclass
+class Case:
+    """One stopped run: when and how it is signalled, and what it left."""
+
+    moment: str                  # 'early': a worker process exists; 'late': a bag is done
+    sig: int
+    twice: bool = False
+    group: bool = True           # to the process group, else to the fleet process alone
+    proc: subprocess.Popen | None = None
+    out: pathlib.Path | None = None
+    stderr: bytes = b''
+    children: set[int] = dataclasses.field(default_factory=set)
+    sent_at: float | None = None
+    sent: int = 0
+
+    def due(self, now: float) -> bool:
+        """Return whether a signal is due now."""
+        if self.sent_at is None:
+            return bool(self.children) if self.moment == 'early' else \
+                f'1/{BAGS} bags'.encode() in self.stderr
+        return self.twice and self.sent == 1 and now - self.sent_at >= SECOND_AFTER_S
+
+
+CASES = {
+    'early SIGINT': Case('early', signal.SIGINT),
+    'late SIGINT twice': Case('late', signal.SIGINT, twice=True),   # the second: shutting down
+    'late SIGTERM': Case('late', signal.SIGTERM),   # the workers get it too: they leave it to us
+    'late SIGTERM to the process': Case('late', signal.SIGTERM, group=False),
+}
 
 
 @pytest.fixture(scope='module')
@@ -42,6 +78,49 @@ def bags(tmp_path_factory) -> pathlib.Path:
     for i in range(1, BAGS):
         shutil.copytree(root / 'run0', root / f'run{i}')
     return root
+
+
+@pytest.fixture(scope='module')
+def stopped(bags, tmp_path_factory) -> dict[str, Case]:
+    """Start every case at once, signal each at its moment, return them once all ended."""
+    for name, case in CASES.items():
+        case.out = tmp_path_factory.mktemp('out') / name.replace(' ', '_')
+        case.proc = subprocess.Popen(
+            python_module('ride_vibration', 'fleet', str(bags), '--out', str(case.out),
+                          '--workers', '1'),
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+        os.set_blocking(case.proc.stderr.fileno(), False)
+    deadline = time.monotonic() + ALL_WITHIN_S
+    running = list(CASES.values())
+    while running and time.monotonic() < deadline:
+        for case in running:
+            case.children |= _descendants(case.proc.pid)
+            case.stderr += _read(case.proc.stderr)
+            if case.proc.poll() is None and case.due(time.monotonic()):
+                (os.killpg if case.group else os.kill)(case.proc.pid, case.sig)
+                case.sent_at, case.sent = time.monotonic(), case.sent + 1
+        running = [case for case in running if case.proc.poll() is None]
+        time.sleep(0.02)
+    for case in CASES.values():
+        if case.proc.poll() is None:          # a hung run: the test says so, nothing stays
+            os.killpg(case.proc.pid, signal.SIGKILL)
+        case.proc.wait()
+        case.stderr += _read(case.proc.stderr)
+        case.proc.stderr.close()
+    return CASES
+
+
+def _read(pipe) -> bytes:
+    """Return what a non-blocking pipe holds now."""
+    data = b''
+    while True:
+        try:
+            chunk = os.read(pipe.fileno(), 65536)
+        except BlockingIOError:
+            return data
+        if not chunk:
+            return data
+        data += chunk
 
 
 def _descendants(pid: int) -> set[int]:
@@ -62,53 +141,29 @@ def _alive(pids: set[int]) -> list[int]:
     return alive
 
 
-@pytest.mark.slow  # one local cluster started and stopped per case: ~10-30 s on 2 busy cores
-@pytest.mark.parametrize('moment, sig, group, twice', [
-    ('early', signal.SIGINT, True, False),
-    ('late', signal.SIGINT, True, True),       # the second one while it shuts down
-    ('late', signal.SIGTERM, True, False),     # the workers get it too: they leave it to us
-])
-def test_a_stop_signal_leaves_the_report_of_the_bags_done(bags, tmp_path, moment, sig, group,
-                                                          twice):
-    out = tmp_path / 'out'
-    proc = start_process(python_module('ride_vibration', 'fleet', str(bags), '--out', str(out),
-                                       '--workers', '1'), dict(os.environ))
-    children: set[int] = set()
-    seen = b''                     # stderr so far, read raw: communicate() reads the rest
-    deadline = time.monotonic() + STOP_WITHIN_S
-    while proc.poll() is None and time.monotonic() < deadline:
-        children |= _descendants(proc.pid)
-        if moment == 'early' and children:
-            break
-        if select.select([proc.stderr], [], [], 0.02)[0]:
-            seen += os.read(proc.stderr.fileno(), 65536)
-        if moment == 'late' and f'1/{BAGS} bags'.encode() in seen:
-            break
-    assert proc.poll() is None, proc.communicate()      # still running: the signal can land
-    send = os.killpg if group else os.kill
-    send(proc.pid, sig)
-    if twice:
-        time.sleep(0.2)                                  # into the shutdown
-        children |= _descendants(proc.pid)
-        send(proc.pid, sig)
-    _, err = proc.communicate(timeout=STOP_WITHIN_S)
-    lines = [line for line in (seen.decode() + err).splitlines() if line]
-    name = 'SIGINT' if sig == signal.SIGINT else 'SIGTERM'
-    assert proc.returncode == 128 + sig, err
-    assert lines and lines[-1].startswith(f'ride-vibration fleet: {name}: stopped; the report '
-                                          'of the '), lines
+@pytest.mark.slow  # four local clusters started and stopped at once: ~30-50 s on 2 busy cores
+@pytest.mark.parametrize('name', CASES)
+def test_a_stop_signal_leaves_the_report_of_the_bags_done(stopped, name):
+    case = stopped[name]
+    err = case.stderr.decode()
+    assert case.sent == (2 if case.twice else 1), (case.sent, err)
+    lines = [line for line in err.splitlines() if line]
+    signame = signal.Signals(case.sig).name
+    assert case.proc.returncode == 128 + case.sig, err
+    assert lines and lines[-1].startswith(f'ride-vibration fleet: {signame}: stopped; the '
+                                          'report of the '), lines
     assert all(line.startswith('fleet: ') for line in lines[:-1]), lines
-    report = json.loads((out / 'fleet.json').read_text())
+    report = json.loads((case.out / 'fleet.json').read_text())
     done = report['run']['bags_done']
     assert report['run']['interrupted'] is True and report['run']['bags_total'] == BAGS
-    assert done < BAGS and (done >= 1 if moment == 'late' else True), done
+    assert done < BAGS and (done >= 1 if case.moment == 'late' else True), done
     assert f'{done} bags done (of {BAGS})' in lines[-1], lines[-1]
-    with open(out / 'bags.csv', newline='') as f:
+    with open(case.out / 'bags.csv', newline='') as f:
         assert len(list(csv.reader(f))) == done + 1
-    assert (out / 'comfort_map.png').stat().st_size > 100
-    assert not [p for p in out.iterdir() if '.tmp' in p.name]
-    assert children, 'no worker process was seen'
+    assert (case.out / 'comfort_map.png').stat().st_size > 100
+    assert not [p for p in case.out.iterdir() if '.tmp' in p.name]
+    assert case.children, 'no worker process was seen'
     end = time.monotonic() + 10
-    while _alive(children) and time.monotonic() < end:
+    while _alive(case.children) and time.monotonic() < end:
         time.sleep(0.1)
-    assert not _alive(children), _alive(children)
+    assert not _alive(case.children), _alive(case.children)
