@@ -16,9 +16,11 @@ import io
 import os
 import pathlib
 import resource
+import shutil
 import socket
 import struct
 import subprocess
+import sys
 import threading
 import time
 
@@ -34,6 +36,8 @@ from ride_vibration.processes import python_module
 
 #: Seconds a refused fleet run may take: well below the start of a one-worker cluster.
 REFUSED_WITHIN_S = 1.5
+#: Folder levels of the deepest tree: past Python's recursion limit (1000), as reported.
+DEEP = 1100
 
 
 @pytest.fixture(scope='module', autouse=True)
@@ -120,7 +124,8 @@ def deep_tree():
     Return a maker of ``root/d/d/.../d/bag`` (``depth`` d's), removed again without recursion.
 
     Through dir_fd, so that no path grows long; removed here, since pytest's own clean-up of
-    old temporary folders (shutil.rmtree, recursive) fails on a tree 1 100 deep.
+    old temporary folders (shutil.rmtree, recursive) fails on a tree 1 100 deep, for every
+    later pytest run on the machine.
     """
     made: list[pathlib.Path] = []
 
@@ -141,32 +146,16 @@ def deep_tree():
         return root
 
     yield make
-    for root in made:
-        _remove_flat(root)
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(limit + 4 * DEEP)     # rmtree recurses once a level
+    try:
+        for root in made:
+            shutil.rmtree(root)
+    finally:
+        sys.setrecursionlimit(limit)
 
 
-def _remove_flat(top: pathlib.Path) -> None:
-    """Remove a folder tree depth first with a stack of folder descriptors (no recursion)."""
-    fds, names = [os.open(top, os.O_RDONLY)], []
-    while fds:
-        sub = None
-        with os.scandir(fds[-1]) as entries:
-            for entry in entries:
-                if entry.is_dir(follow_symlinks=False):
-                    sub = entry.name
-                    break
-                os.unlink(entry.name, dir_fd=fds[-1])
-        if sub is None:
-            os.close(fds.pop())
-            if names:
-                os.rmdir(names.pop(), dir_fd=fds[-1])
-        else:
-            fds.append(os.open(sub, os.O_RDONLY, dir_fd=fds[-1]))
-            names.append(sub)
-    os.rmdir(top)
-
-
-@pytest.mark.parametrize('depth', [FOLDER_DEPTH.maximum, 1100])
+@pytest.mark.parametrize('depth', [FOLDER_DEPTH.maximum, DEEP])
 def test_a_tree_deeper_than_the_limit_is_refused_in_one_line(tmp_path, deep_tree, depth):
     """The bag sits one level below ``depth`` folders: past the limit either way."""
     root = deep_tree(tmp_path / 'deep', int(depth))
