@@ -121,7 +121,7 @@ def test_a_path_that_is_no_bag_beside_a_bag_keeps_its_row(paths):
 @pytest.fixture()
 def deep_tree():
     """
-    Return a maker of ``root/d/d/.../d/bag`` (``depth`` d's), removed again without recursion.
+    Return a maker of ``root/d/d/.../d/bag`` (``depth`` d's), each removed afterwards.
 
     Through dir_fd, so that no path grows long; removed here, since pytest's own clean-up of
     old temporary folders (shutil.rmtree, recursive) fails on a tree 1 100 deep, for every
