@@ -137,4 +137,5 @@ def _decode(body: bytes, sock: socket.socket, deadline: float):
     except (_NotDask, TimeoutError):
         raise
     except Exception as err:  # noqa: BLE001 (any decoding failure means: not Dask)
-        raise _NotDask(f'its first message does not decode ({type(err).__name__})') from None
+        why = ' '.join(f'{type(err).__name__}: {err}'.split())[:100]
+        raise _NotDask(f'its first message does not decode ({why})') from None
