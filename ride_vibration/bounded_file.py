@@ -6,7 +6,10 @@ refused afterwards costs the memory the limit is there to save. ``open_bounded``
 without blocking (``O_NONBLOCK``), refuses anything but a regular file, checks the size of
 the opened file (``os.fstat``: no race with a rename between a check and the open) against
 the limit, and returns a reader that never reads more than limit + 1 bytes, so that a file
-that grows after the check is refused too. Errors are one line naming the file.
+that grows after the check is refused too. A text file may also bound its lines
+(``max_line``): a line longer than that is refused as soon as its bytes are read, before a
+reader holds it whole (a 500 MB header line would cost gigabytes as a Python string). Errors
+are one line naming the file.
 """
 
 from __future__ import annotations
@@ -16,10 +19,15 @@ import os
 import stat
 from typing import BinaryIO, Callable
 
+import numpy as np
+
 from ride_vibration.errors import RideVibrationError
 
 #: What a caller's ``too_large(size)`` returns: the error to raise for a file of ``size`` bytes.
 TooLarge = Callable[[int], Exception]
+#: What a caller's ``too_long(line, length)`` returns: the error for line number ``line``
+#: (1-based) found longer than ``length`` bytes.
+TooLong = Callable[[int, int], Exception]
 
 
 class _Capped(io.RawIOBase):
@@ -59,6 +67,37 @@ class _Capped(io.RawIOBase):
         super().close()
 
 
+class _LineCapped(_Capped):
+    """A capped reader that also refuses a line of more than ``max_line`` bytes."""
+
+    def __init__(self, raw: io.FileIO, max_bytes: int, too_large: TooLarge, max_line: int,
+                 too_long: TooLong) -> None:
+        super().__init__(raw, max_bytes, too_large)
+        self._max_line, self._too_long = max_line, too_long
+        self._line, self._length = 1, 0   # the current line's number and bytes so far
+
+    def readinto(self, buffer) -> int:
+        count = super().readinto(buffer)
+        chunk = bytes(memoryview(buffer)[:count])
+        first = chunk.find(b'\n')
+        if first < 0:
+            self._length += count
+        elif count > self._max_line:  # a long chunk may hold a whole long line: every one
+            ends = np.flatnonzero(np.frombuffer(chunk, np.uint8) == 10)
+            lengths = np.diff(ends, prepend=-1 - self._length) - 1
+            long = np.flatnonzero(lengths > self._max_line)
+            if long.size:
+                raise self._too_long(self._line + int(long[0]), int(lengths[long[0]]))
+        elif self._length + first > self._max_line:  # else only the first can be too long
+            raise self._too_long(self._line, self._length + first)
+        if first >= 0:
+            self._line += chunk.count(b'\n')
+            self._length = count - 1 - chunk.rfind(b'\n')
+        if self._length > self._max_line:
+            raise self._too_long(self._line, self._length)
+        return count
+
+
 def open_regular(path: str | os.PathLike) -> tuple[int, int]:
     """
     Open a regular file for reading without blocking; return its descriptor and size.
@@ -80,13 +119,16 @@ def open_regular(path: str | os.PathLike) -> tuple[int, int]:
 
 
 def open_bounded(path: str | os.PathLike, max_bytes: int,
-                 too_large: TooLarge | None = None) -> BinaryIO:
+                 too_large: TooLarge | None = None, max_line: int | None = None,
+                 too_long: TooLong | None = None) -> BinaryIO:
     """
     Open the regular file ``path`` for reading at most ``max_bytes`` bytes (buffered).
 
     ``too_large(size)`` makes the error for a larger file (default: a RideVibrationError
     naming the limit); it is raised before anything is read when the size is known, or by
-    the read that passes the limit.
+    the read that passes the limit. With ``max_line``, a line (up to a newline) longer than
+    that many bytes raises ``too_long(line, length)`` (default: a RideVibrationError naming
+    the line) from the read that passes it.
     """
     def default(size: int) -> Exception:
         return RideVibrationError(f'{path}: larger than {max_bytes / 2 ** 20:.4g} MiB, not read')
@@ -99,7 +141,12 @@ def open_bounded(path: str | os.PathLike, max_bytes: int,
     if size > max_bytes:
         os.close(fd)
         raise too_large(size)
-    return io.BufferedReader(_Capped(io.FileIO(fd, 'rb', closefd=True), max_bytes, too_large))
+    raw = io.FileIO(fd, 'rb', closefd=True)
+    if max_line is None:
+        return io.BufferedReader(_Capped(raw, max_bytes, too_large))
+    too_long = too_long or (lambda line, length: RideVibrationError(
+        f'{path}:{line}: a line of more than {max_line} bytes, not read'))
+    return io.BufferedReader(_LineCapped(raw, max_bytes, too_large, max_line, too_long))
 
 
 def read_bounded(path: str | os.PathLike, max_bytes: int,
@@ -113,7 +160,9 @@ def read_bounded(path: str | os.PathLike, max_bytes: int,
 
 
 def open_bounded_text(path: str | os.PathLike, max_bytes: int, too_large: TooLarge | None = None,
-                      encoding: str = 'utf-8', newline: str | None = None) -> io.TextIOWrapper:
-    """Open the regular file ``path`` as text, refused above ``max_bytes`` bytes."""
-    return io.TextIOWrapper(open_bounded(path, max_bytes, too_large), encoding=encoding,
-                            newline=newline)
+                      encoding: str = 'utf-8', newline: str | None = None,
+                      max_line: int | None = None,
+                      too_long: TooLong | None = None) -> io.TextIOWrapper:
+    """Open the regular file ``path`` as text, refused above ``max_bytes`` bytes (or a line)."""
+    return io.TextIOWrapper(open_bounded(path, max_bytes, too_large, max_line, too_long),
+                            encoding=encoding, newline=newline)

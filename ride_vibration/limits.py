@@ -56,10 +56,18 @@ INPUT_BYTES = Limit('bytes of input', 1e9,
                     'read whole into memory: about 5e7 samples, several GB while parsed')
 LIVE_SECONDS = Limit('seconds of live run', 86400.0,
                      'one day: the recorded bag grows by about 5 MB a minute')
+INPUT_LINE_BYTES = Limit('bytes in one line of input', 1e6,
+                         'a survey or record row holds under 100 bytes, a header a few '
+                         'names: a longer line is no such file, and costs its size many '
+                         'times over once read whole')
+SURVEY_GRID_SAMPLES = Limit('survey grid samples', 2e7,
+                            'a survey resampled at its median spacing for its spectrum: 5000 '
+                            'km at 0.25 m; about 50 bytes each while estimated: 1 GB')
 
 #: Every limit, in the order README lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
-          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, LIVE_SECONDS)
+          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, INPUT_LINE_BYTES, LIVE_SECONDS,
+          SURVEY_GRID_SAMPLES)
 
 #: The type of a subcommand's demand function.
 Demands = Callable[[argparse.Namespace], Iterable[Demand]]
@@ -80,6 +88,11 @@ def require(limit: Limit, amount: float, options: str) -> None:
 def too_large(limit: Limit, options: str) -> Callable[[float], LimitError]:
     """Return the maker of ``limit``'s error for ``options`` (a file's size, say) above it."""
     return lambda amount: LimitError(limit_message(limit, amount, options))
+
+
+def too_long(limit: Limit, source: str) -> Callable[[int, int], LimitError]:
+    """Return the maker of ``limit``'s error for line ``line`` of ``source`` above it."""
+    return lambda line, length: LimitError(limit_message(limit, length, f'{source}:{line}'))
 
 
 def check_demands(args: argparse.Namespace) -> None:

@@ -43,14 +43,12 @@ import scipy.signal
 from ride_vibration import topics as tp
 from ride_vibration.analysis.health import (NOISE_BAND, STATUS_NAME, HealthConfig,
                                             SuspensionHealth)
-from ride_vibration.analysis.measured import IMU_RATE_RANGE
+from ride_vibration.analysis.measured import IMU_RATE_RANGE, SATURATION  # noqa: F401 (node)
 from ride_vibration.events import IMU_REJECTIONS, Event
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import VehicleParams
 from ride_vibration.pipeline import NS, Block, Health, PipelineConfig
 
-#: Default range of the sensor: ±16 g, the largest range of common MEMS accelerometers, m/s².
-SATURATION = 16.0 * tp.GRAVITY
 #: Intervals that set a sensor's rate (their median).
 RATE_SAMPLES = 32
 #: Anti-alias low-pass: order and corner as a fraction of the output rate.

@@ -23,6 +23,12 @@ the threshold *and* z ≥ ``z_min``, held for ``hold_s`` of observation; it clea
 accepted segments (warming up); a segment is not accepted below ``min_speed_mps`` or when
 the profile did not reach every axle (zero excitation predicted over a gap).
 
+A sensor that measures nothing is a fault, never health: a segment whose readings at a point
+are not finite or saturated, or an accepted segment (the model predicts motion) in which they
+are frozen (:func:`~ride_vibration.analysis.measured.sensor_fault`), makes the status ERROR
+naming the sensor, from the first segment on (warming up or not), until an accepted segment
+shows it measuring again.
+
 The effective damping is estimated from the same ratios: with the track input seen through the
 nominal model, S_η = S_pred/|H_nom|², a candidate vehicle's band energy is
 ∫ |H_cand|² S_η df, so ζ_c front and rear (from the bounce band at all points) and ζ_b (from
@@ -41,7 +47,8 @@ import scipy.optimize
 
 from ride_vibration import topics as tp
 from ride_vibration.analysis.identify import resample
-from ride_vibration.analysis.measured import read_measured
+from ride_vibration.analysis.measured import (SATURATION, fault_message, read_measured,
+                                              sensor_fault)
 from ride_vibration.analysis.session_bag import read_coverage, read_outputs, read_speed
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
@@ -122,6 +129,9 @@ class SuspensionHealth:
         self._since = {(b, p): 0.0 for b in BANDS for p in self.points}
         self._estimate: dict[str, float] = {}
         self._estimated_at = -math.inf
+        #: point -> why its sensor measures nothing (see the module docstring).
+        self.faults: dict[str, str] = {}
+        self._lasting: dict[str, str] = {}
 
     def update(self, predicted: np.ndarray, measured: np.ndarray, speed_mps: np.ndarray,
                covered: np.ndarray) -> None:
@@ -142,11 +152,35 @@ class SuspensionHealth:
             start += self._hop
         self._buffers, self._held = [data[start:]], len(data) - start
 
+    def fault(self, point: str, why: str) -> None:
+        """Report ``point``'s sensor as faulty for good (found by the caller's input checks)."""
+        if point not in POINTS:
+            raise RideVibrationError(f'suspension health: no point {point!r}')
+        self._lasting[point] = why
+        self.faults[point] = why
+
+    def _check_sensors(self, seg: np.ndarray, accepted: bool) -> None:
+        """Set or clear each point's fault from a segment; zero a saturated point's readings."""
+        k = len(self.points)
+        for j, point in enumerate(self.points):
+            column = seg[:, k + j]
+            # Frozen only where the model predicts motion: at rest a noiseless reading is one.
+            why = sensor_fault(column, SATURATION, frozen=accepted)
+            if why is not None:
+                self.faults[point] = why
+            elif accepted and point not in self._lasting:
+                self.faults.pop(point, None)
+            with np.errstate(invalid='ignore'):
+                column[~(np.abs(column) < SATURATION)] = 0.0
+
     def _segment(self, seg: np.ndarray) -> None:
         k = len(self.points)
         cfg = self.config
         self._time_s += self._hop / cfg.rate_hz
         speed, covered = seg[:, 2 * k], seg[:, 2 * k + 1]
+        seg = seg.copy()
+        accepted = covered.min() >= 1 and speed.min() >= cfg.min_speed_mps
+        self._check_sensors(seg, accepted)
         if covered.min() < 1:
             self.rejected['profile gap'] += 1
             return
@@ -298,6 +332,11 @@ class SuspensionHealth:
             self._estimate = self.effective_damping()
             self._estimated_at = self.observed_s
         values.update(self._estimate)
+        for point in POINTS:
+            if point in self.points or point in self.faults:
+                values[f'{point}_sensor_fault'] = self.faults.get(point, '')
+        if self.faults:
+            return tp.ERROR, fault_message(self.faults), values
         level = max(self._levels.values())
         if warming:
             return tp.OK, (f'warming up: {self.observed_s:.0f} of {cfg.min_observation_s:g} s '
@@ -341,12 +380,21 @@ def health_timeline(reader: BagReader, params: VehicleParams,
     Replay the monitor over a recorded session, in 1-s blocks.
 
     The node's predicted ``carbody/accel/*`` against the measured ``carbody/imu/*``
-    (resampled onto the output grid), with the speed and the profile coverage.
+    (resampled onto the output grid), with the speed and the profile coverage. A sensor that
+    measured nothing over the whole record is a fault of every status; with no other sensor
+    there is nothing to replay and the final status is that fault.
     """
     measured = read_measured(reader)
     outputs = read_outputs(reader)
     config = config or HealthConfig(rate_hz=outputs.rate_hz)
     points = tuple(p for p in POINTS if p in measured.accel)
+    notes = list(measured.notes) + list(outputs.notes)
+    if not points:
+        faults = {p: measured.faults[p] for p in POINTS if p in measured.faults}
+        return HealthTimeline(np.zeros(0), np.zeros(0, int), [], {
+            'level': tp.ERROR, 'message': fault_message(faults),
+            'values': {f'{p}_sensor_fault': why for p, why in faults.items()}},
+            tuple(faults), notes)
     stamps = outputs.stamps_ns
     t0 = max(int(stamps[0]), *(int(measured.stamps_ns[p][0]) for p in points))
     t1 = min(int(stamps[-1]), *(int(measured.stamps_ns[p][-1]) for p in points))
@@ -364,8 +412,9 @@ def health_timeline(reader: BagReader, params: VehicleParams,
     index = np.clip(np.searchsorted(speed_ns, stamps[keep][:n], 'right') - 1, 0, None)
     speed_at = speed[index] if speed.size else np.zeros(n)
     covered = read_coverage(reader, outputs).covered[keep][:n]
-    notes = list(measured.notes) + list(outputs.notes)
     monitor = SuspensionHealth(params, points, config)
+    for point, why in measured.faults.items():
+        monitor.fault(point, why)
     step = int(round(config.rate_hz))
     t, levels, messages = [], [], []
     for start in range(0, n - step + 1, step):

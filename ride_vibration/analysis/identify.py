@@ -40,7 +40,7 @@ import scipy.optimize
 import scipy.signal
 import scipy.stats
 
-from ride_vibration.analysis.measured import MeasuredSignals, read_measured
+from ride_vibration.analysis.measured import MeasuredSignals, fault_message, read_measured
 from ride_vibration.analysis.session import NS, step_chainage, step_times
 from ride_vibration.analysis.session_bag import read_profile, read_speed, simulated_settings
 from ride_vibration.bag import BagReader
@@ -60,6 +60,9 @@ LEVELS = ('zeta_c', 'zeta_b')
 ZETA_LOG_RANGE = (math.log(1e-4), math.log(5.0))
 #: A point whose median band power is below this share of the loudest point's is not read.
 DEAD_SENSOR = 1e-12
+#: Frequencies of the Welch grid the band must hold: a log-PSD fit of up to four ratios, a
+#: level and a noise floor per point needs more values than unknowns at every point.
+MIN_BAND_BINS = 8
 SIDES = ('front', 'rear')
 METHOD = ('log-PSD fit of the measured accelerations to the coupled model driven by the '
           'recorded axle inputs (jointly estimated track level and sensor noise), '
@@ -84,6 +87,11 @@ class IdentifyOptions:
             raise RideVibrationError(f'the band must satisfy 0 < fmin < fmax < '
                                      f'{self.analysis_rate / 2.5:g} Hz, got {self.fmin:g}..'
                                      f'{self.fmax:g}')
+        if (self.fmax - self.fmin) * self.segment_s < MIN_BAND_BINS:
+            raise RideVibrationError(
+                f'the band {self.fmin:g}-{self.fmax:g} Hz is narrower than {MIN_BAND_BINS} '
+                f'steps of the {1 / self.segment_s:.3g} Hz resolution of {self.segment_s:g}-s '
+                f'segments: widen it to at least {MIN_BAND_BINS / self.segment_s:.3g} Hz')
         if self.segment_s * self.fmin < 4:
             raise RideVibrationError(f'segments of {self.segment_s:g} s resolve too few '
                                      f'periods of {self.fmin:g} Hz (need >= 4)')
@@ -208,6 +216,12 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
     measured = measured or read_measured(reader)
     points = tuple(p for p in POINTS if p in measured.accel)
     notes = list(measured.notes)
+    if measured.faults:
+        if not points:
+            raise RideVibrationError(f'{reader.path}: {fault_message(measured.faults)}: no '
+                                     'measured acceleration to identify from')
+        notes.append(f'{", ".join(measured.faults)} left out: '
+                     f'{fault_message(measured.faults)}')
     t0 = max(int(measured.stamps_ns[p][0]) for p in points)
     t1 = min(int(measured.stamps_ns[p][-1]) for p in points)
     fa = options.analysis_rate
@@ -236,6 +250,10 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
     U, _ = _segment_ffts(u, nper, window)
     f = np.fft.rfftfreq(nper, 1.0 / fa)
     band = (f >= options.fmin) & (f <= options.fmax)
+    if band.sum() < MIN_BAND_BINS:  # the segment rounded to whole samples
+        raise RideVibrationError(f'{options.fmin:g}-{options.fmax:g} Hz holds {band.sum()} '
+                                 f'frequencies of {nper / fa:g}-s segments; the fit needs '
+                                 f'{MIN_BAND_BINS}: widen the band')
     cov = covered[:len(covered) - len(covered) % step].reshape(-1, step).all(axis=1)[:n]
     whole = np.array([cov[a:a + nper].all() for a in starts])
     if not whole.all():

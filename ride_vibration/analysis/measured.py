@@ -35,6 +35,11 @@ IMU_NOISE = 0.02
 IMU_BIAS = 0.05
 #: Rates the node accepts for a measured input (issue 10), Hz.
 IMU_RATE_RANGE = (100.0, 2000.0)
+#: Default range of the sensor: ±16 g, the largest range of common MEMS accelerometers, m/s².
+SATURATION = 16.0 * tp.GRAVITY
+#: A reading that varies by less than this r.m.s. (m/s²) measures nothing: a carbody in motion
+#: moves by 0.01-1 m/s² and the quietest MEMS accelerometer's noise is above 1e-4 m/s².
+FROZEN_RMS = 1e-6
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,14 +129,50 @@ def measure(session: Session, true_params: VehicleParams, options: ImuOptions) -
     return MeasuredImu(options, true_params, run.stamps_ns, accel, bias)
 
 
+def sensor_fault(z: np.ndarray, saturation: float = SATURATION,
+                 frozen: bool = True) -> str | None:
+    """
+    Return why the readings ``z`` (m/s²) measure nothing, or None when they may.
+
+    Not finite or at or beyond ``saturation`` throughout: saturated (a clipped or broken
+    reading); varying by less than ``FROZEN_RMS`` r.m.s. (checked when ``frozen``): frozen
+    (a stuck sensor or a dead channel repeating one value). Either is a sensor fault, not a
+    quiet ride.
+    """
+    z = np.asarray(z, dtype=float)
+    if z.size == 0:
+        return None
+    with np.errstate(invalid='ignore'):
+        usable = np.isfinite(z) & (np.abs(z) < saturation)
+    if not usable.any():
+        return (f'saturated: all {z.size} readings not finite or at or beyond '
+                f'{saturation:g} m/s² (first {z[0]:g})')
+    values = z[usable]
+    if frozen and float(values.std()) < FROZEN_RMS:
+        return (f'frozen at {values[0]:.6g} m/s² ({values.size} readings vary by less than '
+                f'{FROZEN_RMS:g} m/s² r.m.s.)')
+    return None
+
+
+def fault_message(faults: dict[str, str]) -> str:
+    """Return the one line that names each faulty sensor and its fault."""
+    return 'sensor fault: ' + '; '.join(f'{point} IMU {why}' for point, why in faults.items())
+
+
 @dataclasses.dataclass
 class MeasuredSignals:
-    """Vertical dynamic accelerations per measured point: stamps (ns), values (m/s²)."""
+    """
+    Vertical dynamic accelerations per measured point: stamps (ns), values (m/s²).
+
+    ``faults`` names the points whose sensor measured nothing (:func:`sensor_fault`): they
+    have no stamps or values.
+    """
 
     stamps_ns: dict[str, np.ndarray]
     accel: dict[str, np.ndarray]
     rate_hz: dict[str, float]
     notes: list[str]
+    faults: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 def read_measured(reader: BagReader) -> MeasuredSignals:
@@ -140,11 +181,13 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
 
     Removing each signal's mean removes gravity (REP 145: included) and the bias alike, so a
     sensor that already removes gravity needs no option here. Samples are ordered by header
-    stamp; non-finite ones and repeated stamps are dropped and counted in ``notes``. The
+    stamp; non-finite ones, saturated ones (at or beyond ``SATURATION``, as the node rejects
+    them) and repeated stamps are dropped and counted in ``notes``. The
     samples are interpolated (linearly) onto a uniform grid at the median rate rounded to a
     whole Hz from the first stamp: jitter and the odd lost sample cost nothing below 20 Hz;
     gaps longer than two intervals are counted in ``notes``. A point without a topic is
-    absent; none at all is an error.
+    absent; none at all is an error. A sensor that measured nothing (:func:`sensor_fault`)
+    is named in ``faults`` and has no signal.
     """
     topics = {name: info.msgtype for name, info in reader.topics.items()}
     found = {point: tp.find_topic(topics, tp.IMU[point]) for point in POINTS}
@@ -154,16 +197,22 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
                                  f'{tp.IMU_TYPE})')
     data = reader.read_arrays_many({name: ['header.stamp', 'linear_acceleration.z']
                                     for name in found.values()})
-    stamps, accel, rates, notes = {}, {}, {}, []
+    stamps, accel, rates, notes, faults = {}, {}, {}, [], {}
     for point, name in found.items():
         t = data[name]['header.stamp'].astype(np.int64)
         z = data[name]['linear_acceleration.z'].astype(float)
+        fault = sensor_fault(z)
+        if fault is not None:
+            faults[point] = fault
+            continue
         order = np.argsort(t, kind='stable')
         t, z = t[order], z[order]
-        keep = np.isfinite(z) & np.concatenate(([True], np.diff(t) > 0))
+        with np.errstate(invalid='ignore'):
+            keep = (np.isfinite(z) & (np.abs(z) < SATURATION)
+                    & np.concatenate(([True], np.diff(t) > 0)))
         if not keep.all():
-            notes.append(f'{point}: {int((~keep).sum())} samples dropped (not finite or '
-                         'repeated stamps)')
+            notes.append(f'{point}: {int((~keep).sum())} samples dropped (not finite, '
+                         'saturated or repeated stamps)')
         t, z = t[keep], z[keep]
         if t.size < 2:
             raise RideVibrationError(f'{reader.path}: {name} has fewer than two samples')
@@ -183,4 +232,4 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
         z = np.interp(offsets.astype(float), (t - t[0]).astype(float), z)
         stamps[point] = t[0] + offsets
         accel[point], rates[point] = z - z.mean(), rate
-    return MeasuredSignals(stamps, accel, rates, notes)
+    return MeasuredSignals(stamps, accel, rates, notes, faults)

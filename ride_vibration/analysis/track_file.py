@@ -143,7 +143,7 @@ def traversed_stretch(survey: Survey, lo_m: float, hi_m: float, chainage_source:
     whole = survey_fit(survey, max_gap_m)
     band = (whole.band.shortest_m, whole.band.longest_m)
     segment = min(SEGMENT_M, (x[-1] - x[0]) / MIN_SEGMENTS)
-    fit = fit_track(spatial_psd(x, z, max_gap_m, segment), band)
+    fit = fit_track(spatial_psd(x, z, max_gap_m, segment, source=survey.source), band)
     fit = dataclasses.replace(fit, band=whole.band)
     return Stretch(float(lo_m), float(hi_m), fit,
                    MeasuredSpectrum.from_fit(fit, f'{survey.source} {lo_m:.0f}-{hi_m:.0f} m'),

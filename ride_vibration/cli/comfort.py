@@ -5,13 +5,14 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
+import warnings
 
 import numpy as np
 
 from ride_vibration.cli.common import (add_command, add_output_arguments, bounded_float,
                                        plot_path, print_csv, print_json, sample_rate_hz)
 from ride_vibration.bounded_file import open_bounded_text
-from ride_vibration.limits import INPUT_BYTES, too_large
+from ride_vibration.limits import INPUT_BYTES, INPUT_LINE_BYTES, too_large, too_long
 from ride_vibration.comfort.classes import EN12299_SCALE
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.comfort.report import ComfortReport, comfort_report
@@ -73,12 +74,15 @@ def read_acceleration_csv(path: str, fs: float | None) -> tuple[float, float, np
     """Return (t0, fs, a) from a CSV with a header and columns t, a (or a with ``fs``)."""
     try:  # a regular file (a FIFO would block, a device never end) within the byte limit
         with open_bounded_text(path, int(INPUT_BYTES.maximum), too_large(INPUT_BYTES, path),
-                               newline='') as stream:
+                               newline='', max_line=int(INPUT_LINE_BYTES.maximum),
+                               too_long=too_long(INPUT_LINE_BYTES, path)) as stream:
             header = [name.strip() for name in next(csv.reader(stream), [])]
             if 'a' not in header:
                 raise RideVibrationError(f'{path}: no column "a" in the header row {header}')
             columns = [header.index('a')] + ([header.index('t')] if 't' in header else [])
-            data = np.loadtxt(stream, delimiter=',', usecols=columns, ndmin=2)
+            with warnings.catch_warnings():  # no rows: said below as too few samples
+                warnings.filterwarnings('ignore', 'loadtxt: input contained no data')
+                data = np.loadtxt(stream, delimiter=',', usecols=columns, ndmin=2)
     except OSError as exc:
         raise RideVibrationError(f'cannot read {path}: {exc.strerror or exc}') from None
     except RideVibrationError:

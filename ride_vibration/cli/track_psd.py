@@ -89,7 +89,7 @@ def _sections(survey, whole: TrackFit, args: argparse.Namespace) -> list[dict]:
         x, z = survey.window(lo, hi)
         row = {'start_m': lo, 'end_m': hi}
         try:
-            fit = fit_track(spatial_psd(x, z, args.max_gap, segment), band)
+            fit = fit_track(spatial_psd(x, z, args.max_gap, segment, source=args.file), band)
         except RideVibrationError as err:
             row['error'] = str(err)
         else:

@@ -33,6 +33,7 @@ import numpy as np
 import scipy.signal
 
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.limits import SURVEY_GRID_SAMPLES, require
 from ride_vibration.track.spectra import TRACK_NAMES, TrackSpectrum, track_spectrum
 from ride_vibration.track.survey import EN13848_BANDS_M, Survey
 
@@ -75,16 +76,25 @@ class SpatialPSD:
 
 
 def spatial_psd(x_m: np.ndarray, eta_m: np.ndarray, max_gap_m: float = 1.0,
-                segment_m: float = SEGMENT_M, spacing_m: float | None = None) -> SpatialPSD:
-    """Return the Welch PSD of a profile with gaps excluded (see the module docstring)."""
+                segment_m: float = SEGMENT_M, spacing_m: float | None = None,
+                source: str = 'the profile') -> SpatialPSD:
+    """
+    Return the Welch PSD of a profile with gaps excluded (see the module docstring).
+
+    The uniform grids are counted before they are made: more samples than
+    ``SURVEY_GRID_SAMPLES`` (a spacing far under the survey's resolution) is refused naming
+    ``source``, the spacing and the limit.
+    """
     x, z = np.asarray(x_m, dtype=float), np.asarray(eta_m, dtype=float)
     step = float(spacing_m) if spacing_m else float(np.median(np.diff(x)))
+    breaks = np.flatnonzero(np.diff(x) > max_gap_m)
+    starts, stops = np.r_[0, breaks + 1], np.r_[breaks + 1, x.size]
+    require(SURVEY_GRID_SAMPLES, float(np.sum((x[stops - 1] - x[starts]) / step + 1.0)),
+            f'{source}: resampling at its median spacing {step:.3g} m')
     nperseg = int(round(segment_m / step))
     if nperseg < 16:
         raise RideVibrationError(f'Welch segment {segment_m:g} m is under 16 samples of '
                                  f'{step:g} m')
-    breaks = np.flatnonzero(np.diff(x) > max_gap_m)
-    starts, stops = np.r_[0, breaks + 1], np.r_[breaks + 1, x.size]
     total, count, used = None, 0, 0.0
     for i0, i1 in zip(starts.tolist(), stops.tolist()):
         n = int(math.floor((x[i1 - 1] - x[i0]) / step)) + 1
@@ -246,7 +256,7 @@ def survey_fit(survey: Survey, max_gap_m: float = 1.0,
                segment_m: float = SEGMENT_M) -> TrackFit:
     """Return the fit of a whole survey (its declared band, if any, is used)."""
     psd = spatial_psd(survey.chainage_m, survey.eta_m, max_gap_m,
-                      min(segment_m, _longest_run(survey, max_gap_m)))
+                      min(segment_m, _longest_run(survey, max_gap_m)), source=survey.source)
     return fit_track(psd, survey.declared_band_m)
 
 

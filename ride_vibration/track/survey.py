@@ -33,12 +33,13 @@ import math
 import os
 import pathlib
 import re
+import warnings
 
 import numpy as np
 
 from ride_vibration.bounded_file import open_bounded_text
 from ride_vibration.errors import LimitError, RideVibrationError
-from ride_vibration.limits import INPUT_BYTES, too_large
+from ride_vibration.limits import INPUT_BYTES, INPUT_LINE_BYTES, too_large, too_long
 
 #: Column name -> factor to metres, for the chainage.
 CHAINAGE_COLUMNS = {'chainage_m': 1.0, 'chainage_km': 1000.0}
@@ -50,6 +51,9 @@ EN13848_BANDS_M = {'D1': (3.0, 25.0), 'D2': (25.0, 70.0), 'D3': (70.0, 150.0)}
 MAX_ABS_ETA_M = 0.5
 #: Two chainages of a bag source closer than this (1 µm) are one sample (ProfileBuffer's rule).
 SAME_CHAINAGE_M = 1.0e-6
+#: A chainage beyond ± this (m; a million km) is no line's: a unit or file error (the node and
+#: track_server take chainage origins within it).
+MAX_ABS_CHAINAGE_M = 1.0e9
 _CHUNK_BYTES = 1 << 24
 _EMPTY_CELL = re.compile(r'(?m)(?<=,)[ \t]*(?=,|\r?$)|^[ \t]*(?=,)')
 _BAND_DIRECTIVE = re.compile(r'^#\s*wavelength_band_m\s*[:=]\s*(.*)$', re.IGNORECASE)
@@ -159,9 +163,11 @@ class _Layout:
 
 
 def _open(path: pathlib.Path) -> io.TextIOWrapper:
-    """Open a survey CSV: a regular file within the input-bytes limit (1000 km: ~100 MB)."""
+    """Open a survey CSV: a regular file within the input limits (1000 km: ~100 MB)."""
     return open_bounded_text(path, int(INPUT_BYTES.maximum), too_large(INPUT_BYTES, str(path)),
-                             encoding='utf-8-sig', newline='')  # -sig: Excel's BOM
+                             encoding='utf-8-sig', newline='',  # -sig: Excel's BOM
+                             max_line=int(INPUT_LINE_BYTES.maximum),
+                             too_long=too_long(INPUT_LINE_BYTES, str(path)))
 
 
 def _read_csv(path: pathlib.Path) -> Survey:
@@ -178,7 +184,8 @@ def _read_csv(path: pathlib.Path) -> Survey:
                                  f'(line {header_line})')
     x = np.ascontiguousarray(data[:, 0])
     if layout.chainage_scale != 1.0:
-        x *= layout.chainage_scale
+        with np.errstate(over='ignore'):  # beyond the float range: refused as absurd below
+            x *= layout.chainage_scale
     if len(layout.levels) == 1:
         eta = data[:, 1] * layout.level_scales[0]
     else:
@@ -205,8 +212,7 @@ def _read_rows(f: io.TextIOBase, path: pathlib.Path, header_line: int,
     """
     try:
         with _open(path) as whole:
-            return np.loadtxt(whole, delimiter=',', comments='#', skiprows=header_line,
-                              usecols=columns, ndmin=2, dtype=float)
+            return _loadtxt(whole, skiprows=header_line, usecols=columns)
     except LimitError:
         raise  # the file grew past the limit while read
     except ValueError:
@@ -218,6 +224,14 @@ def _read_rows(f: io.TextIOBase, path: pathlib.Path, header_line: int,
             break
         chunks.append(_parse_chunk(''.join(lines), columns, path))
     return np.concatenate(chunks) if chunks else np.zeros((0, len(columns)))
+
+
+def _loadtxt(source: io.TextIOBase, **options) -> np.ndarray:
+    """Return ``np.loadtxt`` of comma-separated rows (n, columns); no rows is (0, columns)."""
+    with warnings.catch_warnings():
+        # No data rows is no warning: the caller says so, in its words.
+        warnings.filterwarnings('ignore', 'loadtxt: input contained no data')
+        return np.loadtxt(source, delimiter=',', comments='#', ndmin=2, dtype=float, **options)
 
 
 def _header(f: io.TextIOBase, path: pathlib.Path) -> tuple[int, list[str], tuple | None]:
@@ -283,8 +297,7 @@ def _parse_chunk(text: str, columns: list[int], path: pathlib.Path) -> np.ndarra
         if attempt is None:
             attempt = _EMPTY_CELL.sub('nan', text)
         try:
-            return np.loadtxt(io.StringIO(attempt), delimiter=',', comments='#',
-                              usecols=columns, ndmin=2, dtype=float)
+            return _loadtxt(io.StringIO(attempt), usecols=columns)
         except ValueError:
             continue
     raise _locate_bad_cell(path, columns)
@@ -315,7 +328,9 @@ def _locate_bad_cell(path: pathlib.Path, columns: list[int]) -> RideVibrationErr
             cell = cells[index]
             if cell == '':
                 continue
-            try:
+            try:  # numpy reads plain ASCII numbers: no '1_000', no other scripts' digits
+                if not cell.isascii() or '_' in cell:
+                    raise ValueError(cell)
                 float(cell)
             except ValueError:
                 return RideVibrationError(f'{path}:{number}: not a number in column '
@@ -332,11 +347,14 @@ def _line_of_row(path: pathlib.Path, row: int) -> int:
 
 
 def _check_values(path: pathlib.Path, x: np.ndarray, eta: np.ndarray, layout: _Layout) -> None:
-    """Refuse missing or non-increasing chainage, infinite or absurd levels, naming the line."""
-    bad = np.flatnonzero(~np.isfinite(x))
+    """Refuse missing, absurd or non-increasing chainage, absurd levels, naming the line."""
+    with np.errstate(invalid='ignore'):
+        bad = np.flatnonzero(~(np.abs(x) <= MAX_ABS_CHAINAGE_M))  # NaN too
     if bad.size:
-        raise RideVibrationError(f'{path}:{_line_of_row(path, int(bad[0]))}: chainage missing '
-                                 'or not finite')
+        i = int(bad[0])
+        what = ('missing' if np.isnan(x[i]) else f'{x[i]:.6g} m is absurd (beyond '
+                f'±{MAX_ABS_CHAINAGE_M:g} m): wrong unit?')
+        raise RideVibrationError(f'{path}:{_line_of_row(path, i)}: chainage {what}')
     step = np.diff(x)
     bad = np.flatnonzero(step <= 0)
     if bad.size:
