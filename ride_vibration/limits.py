@@ -64,6 +64,14 @@ SURVEY_GRID_SAMPLES = Limit('survey grid samples', 2e7,
                             'a survey resampled at its median spacing for its spectrum: 5000 '
                             'km at 0.25 m; about 50 bytes each while estimated: 1 GB')
 
+#: Physical ranges of measured values: not costs, but where a value stops being a measurement
+#: and its arithmetic over- or underflows. A vehicle's modes on its track lie within
+#: 0.01-1000 Hz (carbody bounce near 1 Hz, the model's highest track mode under 600 Hz).
+MODAL_FREQUENCY_HZ = (0.01, 1000.0)
+#: 1-σ uncertainty of a measured modal frequency, relative: a modal test resolves no better
+#: than 1 ppm, and an uncertainty above the frequency itself says nothing.
+MODAL_UNCERTAINTY = (1e-6, 1.0)
+
 #: Every limit, in the order README lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
           SECTIONS, LOCAL_WORKERS, INPUT_BYTES, INPUT_LINE_BYTES, LIVE_SECONDS,

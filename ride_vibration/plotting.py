@@ -6,6 +6,8 @@ from typing import Mapping
 
 import numpy as np
 
+from ride_vibration.output_file import atomic_output
+
 
 def figure(**kwargs):
     """Return a new matplotlib figure drawn with the Agg backend."""
@@ -13,6 +15,12 @@ def figure(**kwargs):
     matplotlib.use('Agg')
     from matplotlib.figure import Figure
     return Figure(**kwargs)
+
+
+def save_figure(fig, path: str, dpi: int) -> None:
+    """Write ``fig`` as a PNG to ``path``, atomically (:mod:`ride_vibration.output_file`)."""
+    with atomic_output(path, '--plot') as tmp:
+        fig.savefig(tmp, dpi=dpi)
 
 
 def plot_curves(path: str, x: np.ndarray, curves: Mapping[str, np.ndarray], xlabel: str,
@@ -27,4 +35,4 @@ def plot_curves(path: str, x: np.ndarray, curves: Mapping[str, np.ndarray], xlab
     ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
     ax.grid(True, which='both', alpha=0.3)
     ax.legend()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)

@@ -28,6 +28,7 @@ import scipy.optimize
 
 from ride_vibration import safe_yaml
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.limits import MODAL_FREQUENCY_HZ, MODAL_UNCERTAINTY
 from ride_vibration.model.modes import natural_modes
 from ride_vibration.params import VehicleParams
 
@@ -128,9 +129,18 @@ def read_modes(path: str) -> list[MeasuredMode]:
             raise RideVibrationError(f'{where}: mode {key} given twice')
         seen.add(key)
         f = _positive(entry['frequency_hz'], f'{where}: frequency_hz')
+        lo, hi = MODAL_FREQUENCY_HZ
+        if not lo <= f <= hi:
+            raise RideVibrationError(f'{where}: frequency_hz {f:g} is outside {lo:g}-{hi:g} Hz, '
+                                     "where a vehicle's modes lie")
         sigma = entry.get('uncertainty_hz')
-        out.append(MeasuredMode(key, f, None if sigma is None else
-                                _positive(sigma, f'{where}: uncertainty_hz')))
+        if sigma is not None:
+            sigma = _positive(sigma, f'{where}: uncertainty_hz')
+            lo, hi = MODAL_UNCERTAINTY
+            if not lo * f <= sigma <= hi * f:
+                raise RideVibrationError(f'{where}: uncertainty_hz {sigma:g} is outside '
+                                         f'{lo:g}-{hi:g} times the frequency ({f:g} Hz)')
+        out.append(MeasuredMode(key, f, sigma))
     if not out:
         raise RideVibrationError(f'{path}: no modes')
     return out

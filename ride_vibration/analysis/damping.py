@@ -46,7 +46,7 @@ from ride_vibration.model.points import (POINTS, harmonic_system_inputs, point_p
                                          point_weights)
 from ride_vibration.model.response import band_rms, system_transfer
 from ride_vibration.params import VehicleParams, reference_params
-from ride_vibration.plotting import figure
+from ride_vibration.plotting import figure, save_figure
 from ride_vibration.track.spectra import track_spectrum
 
 #: Objectives, their units, and the point choices ('all': the largest of the three points).
@@ -323,7 +323,7 @@ def plot_damping_map(study: DampingStudy, path: str) -> None:
     ax.set(xlabel='V (km/h)', ylabel='ζ_c',
            title=f'{objective.kind}, {objective.track}, {low:g}–{high:g} Hz, {held}')
     ax.legend(loc='upper right', fontsize=8)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
 
 
 def bench_damping() -> dict:

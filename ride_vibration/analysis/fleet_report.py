@@ -27,7 +27,8 @@ from ride_vibration.analysis.coaches import compare_coaches
 from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions
 from ride_vibration.analysis.report_files import json_safe, output_dir
 from ride_vibration.model.points import POINTS
-from ride_vibration.plotting import figure
+from ride_vibration.output_file import open_output
+from ride_vibration.plotting import figure, save_figure
 
 FILES = ('fleet.json', 'bags.csv', 'sections.csv', 'coaches.csv', 'comfort_map.png',
          'coaches.png')
@@ -83,14 +84,14 @@ def write_fleet_outputs(report: dict, out_dir: str | pathlib.Path) -> dict[str, 
     _write_coaches_csv(report, files['coaches.csv'])
     _plot_map(report, files['comfort_map.png'])
     _plot_coaches(report, files['coaches.png'])
-    with open(files['fleet.json'], 'w', encoding='utf-8') as f:
+    with open_output(files['fleet.json']) as f:
         json.dump(json_safe(report), f, indent=1)
         f.write('\n')
     return files
 
 
 def _csv(path: str, header: list[str], rows: list[list]) -> None:
-    with open(path, 'w', newline='', encoding='utf-8') as f:
+    with open_output(path, newline='') as f:
         writer = csv.writer(f, lineterminator='\n')
         writer.writerow(header)
         for row in rows:
@@ -163,7 +164,7 @@ def _plot_map(report: dict, path: str) -> None:
         ax.grid(True, alpha=0.3)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize='small', ncol=4)
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
 
 
 def _plot_coaches(report: dict, path: str) -> None:
@@ -185,4 +186,4 @@ def _plot_coaches(report: dict, path: str) -> None:
     ax.grid(True, axis='y', alpha=0.3)
     if names:
         ax.legend(fontsize='small')
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)

@@ -48,7 +48,7 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.model import coupled
 from ride_vibration.model.points import POINTS, point_positions
 from ride_vibration.params import REAR_SECTION, VehicleParams
-from ride_vibration.plotting import figure
+from ride_vibration.plotting import figure, save_figure
 from ride_vibration.pipeline import PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
 
@@ -501,4 +501,4 @@ def plot_identification(result: Identification, path: str, title: str) -> None:
         ax.legend(fontsize=8)
     axes[-1].set_xlabel('frequency, Hz')
     fig.suptitle(title, fontsize=10)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)

@@ -33,8 +33,9 @@ from ride_vibration.model.modes import natural_modes
 from ride_vibration.model.points import POINTS, point_positions, point_weights
 from ride_vibration.model.response import (acceleration_psd, acceleration_response, band_rms,
                                            displacement_response)
+from ride_vibration.output_file import write_output_text
 from ride_vibration.params import VehicleParams
-from ride_vibration.plotting import figure
+from ride_vibration.plotting import figure, save_figure
 from ride_vibration.track.spectra import track_spectrum
 
 REFERENCE = (0.22, 0.12)            #: (ζ_b, ζ_c)
@@ -314,7 +315,7 @@ _FREQUENCY = 'frequency (Hz)'
 
 def _save(fig, path: pathlib.Path) -> str:
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return str(path)
 
 
@@ -467,6 +468,6 @@ def write_paper(params: VehicleParams, out_dir: str | pathlib.Path) -> dict:
     rows = findings(params, sweep)
     table = frequency_table(params)
     page = out / 'findings.md'
-    page.write_text(findings_markdown(rows, table, figures))
+    write_output_text(page, findings_markdown(rows, table, figures))
     return {'figures': figures, 'page': str(page),
             'findings': [dataclasses.asdict(row) for row in rows], 'frequencies': table}

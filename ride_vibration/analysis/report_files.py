@@ -24,7 +24,8 @@ from ride_vibration import strict_json
 from ride_vibration.analysis.report import Analysis
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
-from ride_vibration.plotting import figure
+from ride_vibration.output_file import open_output
+from ride_vibration.plotting import figure, save_figure
 from ride_vibration.strict_json import json_safe  # noqa: F401 (callers import it here)
 
 PLOT_FMAX_HZ = 30.0
@@ -56,14 +57,14 @@ def write_outputs(analysis: Analysis, out_dir: str | pathlib.Path) -> dict[str, 
     for i, point in enumerate(POINTS):
         _plot_psd(analysis, i, point, files[f'psd_{point}.png'])
     _plot_comfort(analysis, files['comfort.png'])
-    with open(files['summary.json'], 'w', encoding='utf-8') as f:
+    with open_output(files['summary.json']) as f:
         f.write(strict_json.dumps(analysis.summary))
         f.write('\n')
     return files
 
 
 def _rows(path: str, header: list[str], columns: list[np.ndarray]) -> None:
-    with open(path, 'w', newline='', encoding='utf-8') as f:
+    with open_output(path, newline='') as f:
         writer = csv.writer(f, lineterminator='\n')
         writer.writerow(header)
         for row in zip(*columns):
@@ -145,7 +146,7 @@ def _plot_psd(analysis: Analysis, i: int, point: str, path: str) -> None:
                  f'({summary["psd"]["resolution_hz"]:.3g} Hz), {summary["psd"]["window"]}')
     ax.grid(True, alpha=0.3)
     ax.legend()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
 
 
 def _plot_comfort(analysis: Analysis, path: str) -> None:
@@ -172,4 +173,4 @@ def _plot_comfort(analysis: Analysis, path: str) -> None:
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0]:  # nothing to label before a full window
             ax.legend(fontsize='small')
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)

@@ -19,6 +19,7 @@ import yaml
 
 from ride_vibration import safe_yaml
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.output_file import atomic_output
 from ride_vibration.params import (OPTIONAL, REAR_OPTIONAL, REAR_SECTION, SCHEMA, VehicleParams,
                                    config_dir, load_params)
 
@@ -73,15 +74,8 @@ def with_entries(data: Mapping[str, Any], entries: Mapping[tuple[str, str], tupl
 def write_vehicle(data: Mapping[str, Any], path: str | os.PathLike,
                   header: str = '') -> VehicleParams:
     """Write ``data`` as YAML to ``path`` (comment ``header`` on top); return it loaded back."""
-    path = pathlib.Path(path)
     text = ''.join(f'# {line}\n' for line in header.splitlines())
     text += yaml.safe_dump(dict(data), sort_keys=False, allow_unicode=True, width=100)
-    tmp = path.with_name(path.name + '.tmp')
-    tmp.write_text(text, encoding='utf-8')
-    try:
-        params = load_params(tmp)
-    except RideVibrationError:
-        tmp.unlink()
-        raise
-    tmp.replace(path)
-    return params
+    with atomic_output(path, '--write-config') as tmp:
+        pathlib.Path(tmp).write_text(text, encoding='utf-8')
+        return load_params(tmp)

@@ -5,7 +5,9 @@ Each subcommand module defines ``add_parser(subparsers)`` (which sets ``func`` o
 and a ``run(args) -> int``; its parser may declare ``demands``
 (:mod:`ride_vibration.limits`), checked before ``run``. Errors meant for the user
 (:class:`RideVibrationError`, bad arguments, a limit) become one line on stderr and exit
-code 2, never a traceback; warnings are one line;
+code 2, never a traceback; warnings are one line each, printed when the command ends well:
+a command refused ends with its one error line alone (a numpy overflow on the way to a
+refused value is a symptom of what the error says, not a second message);
 anything else is a bug: one line and exit code 1 (the traceback with ``TRACEBACK_ENV`` set).
 """
 
@@ -78,13 +80,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     prefix = f'ride-vibration {args.command}'
+    held: list[str] = []
     with warnings.catch_warnings():
         # A warning is one line on stderr, never the source line Python shows with it.
-        warnings.showwarning = lambda message, category, *_: sys.stderr.write(
+        warnings.showwarning = lambda message, category, *_: held.append(
             f'{prefix}: warning: {one_line(message)}\n')
         try:
             check_demands(args)
-            return int(args.func(args) or 0)
+            code = int(args.func(args) or 0)
+            sys.stderr.writelines(held)
+            return code
         except RideVibrationError as exc:
             sys.stderr.write(f'{prefix}: error: {one_line(exc)}\n')
             return 2

@@ -8,7 +8,7 @@ import pathlib
 from ride_vibration.analysis.calibrate import (DEFAULT_FIT, FITTABLE, MODE_KEYS, calibrate,
                                                read_modes)
 from ride_vibration.analysis.vehicle_file import nominal_mapping, with_entries, write_vehicle
-from ride_vibration.cli.common import add_command, print_json
+from ride_vibration.cli.common import add_command, print_json, write_config_path
 from ride_vibration.params import load_params
 
 
@@ -46,6 +46,7 @@ def add_parser(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate and report."""
+    write_config_path(args.write_config)
     nominal = load_params(args.config)
     result = calibrate(nominal, read_modes(args.modes), args.fit)
     source = pathlib.Path(args.modes).resolve()

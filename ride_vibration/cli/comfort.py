@@ -18,7 +18,7 @@ from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.comfort.report import ComfortReport, comfort_report
 from ride_vibration.comfort.sperling import SPERLING_METHODS
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.plotting import figure
+from ride_vibration.plotting import figure, save_figure
 
 #: Largest spread of the sample steps accepted, relative to the mean step.
 MAX_JITTER = 0.01
@@ -168,4 +168,4 @@ def _plot(path: str, report: ComfortReport, t0: float) -> None:
     bottom.set(xlabel='t (s)', ylabel='N_MV,z', ylim=(0, None))
     bottom.grid(True, alpha=0.3)
     bottom.legend(loc='upper right')
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)

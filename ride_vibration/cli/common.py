@@ -17,6 +17,7 @@ from ride_vibration.argtypes import finite_float, non_negative_float, positive_f
 from ride_vibration.limits import FREQUENCIES, Demand, Demands, require
 from ride_vibration.comfort.digital import MAX_FS_HZ, MIN_FS_HZ
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.output_file import output_path
 
 #: Frequencies accepted (Hz): the model's modes (≤ 600 Hz), the weightings (ISO 8041 up to
 #: 400 Hz) and the digital filters (up to 100 kHz) lie well inside; outside, ω⁴ and the track
@@ -158,12 +159,17 @@ def output_folder(path: str, option: str) -> str:
 
 
 def plot_path(path: str | None) -> str | None:
-    """Check that a ``--plot`` path is a PNG file name in a folder, before any computing."""
+    """Check that a ``--plot`` path is a PNG file one may write, before any computing."""
     if path is None:
         return None
     if not path.lower().endswith('.png'):
         raise RideVibrationError(f'--plot must name a .png file, got {path!r}')
-    folder = os.path.dirname(path) or '.'
-    if not os.path.isdir(folder):
-        raise RideVibrationError(f'--plot {path}: {folder} is not a folder')
+    output_path(path, '--plot')
+    return path
+
+
+def write_config_path(path: str | None) -> str | None:
+    """Check that a ``--write-config`` path is a file one may write, before any computing."""
+    if path is not None:
+        output_path(path, '--write-config')
     return path

@@ -37,6 +37,7 @@ from ride_vibration import strict_json, topics
 from ride_vibration.cli.common import add_command, bounded_float
 from ride_vibration.limits import LIVE_SECONDS, Demand
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.output_file import open_output, write_output_text
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
                                       ros_environment, start_process, stop_process)
 
@@ -399,7 +400,7 @@ def _signed_db(value: float | None) -> str:
 def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
            pids: dict[str, int], duration: float, bag: pathlib.Path,
            analysis: dict[str, str] | None, health: dict | None = None) -> None:
-    with open(out / 'comfort.csv', 'w', newline='') as handle:
+    with open_output(out / 'comfort.csv', newline='') as handle:
         writer = csv.DictWriter(handle, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
@@ -410,4 +411,4 @@ def _write(out: pathlib.Path, rows: list[dict[str, str]], codes: dict[str, int],
                'comfort_updates': len(rows) // 3, 'final': final, 'exit_codes': codes,
                'pids': pids, 'session_bag': str(bag), 'analysis': analysis,
                'suspension_health': health}
-    (out / 'summary.json').write_text(strict_json.dumps(summary) + '\n')
+    write_output_text(out / 'summary.json', strict_json.dumps(summary) + '\n')

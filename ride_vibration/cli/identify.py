@@ -16,7 +16,8 @@ from ride_vibration.analysis.identify import (IdentifyOptions, identify, plot_id
                                               vehicle_entries)
 from ride_vibration.analysis.vehicle_file import nominal_mapping, with_entries, write_vehicle
 from ride_vibration.bag import open_bag
-from ride_vibration.cli.common import add_command, plot_path, positive_float, print_json
+from ride_vibration.cli.common import (add_command, plot_path, positive_float, print_json,
+                                       write_config_path)
 from ride_vibration.params import load_params
 
 
@@ -54,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
     """Identify and report."""
     start = time.perf_counter()
     plot_path(args.plot)
+    write_config_path(args.write_config)
     nominal = load_params(args.config)
     options = IdentifyOptions(fmin=args.fmin, fmax=args.fmax, segment_s=args.segment,
                               per_bogie=args.per_bogie)

@@ -16,7 +16,7 @@ import numpy as np
 from ride_vibration.cli.common import add_command, plot_path, positive_float, print_json
 from ride_vibration.limits import SECTIONS, require
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.plotting import figure
+from ride_vibration.plotting import figure, save_figure
 from ride_vibration.track.spatial_psd import (FRA_NAMES, ORE_GOOD, ORE_POOR, SEGMENT_M,
                                               TrackFit, band_note, fit_track, spatial_psd,
                                               survey_fit)
@@ -148,4 +148,4 @@ def _plot(path: str, fit: TrackFit, name: str) -> None:
                  f'{fit.band.longest_m:.3g} m ({fit.band.how}), FRA {fit.fra_class[4:]}')
     ax.grid(True, which='both', alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)

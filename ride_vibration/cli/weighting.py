@@ -10,7 +10,7 @@ import numpy as np
 from ride_vibration.cli.common import (add_command, add_output_arguments, float_list,
                                        plot_path, print_csv, print_json, sample_rate_hz)
 from ride_vibration.comfort.weighting import WEIGHTINGS, weighting_design, weighting_response
-from ride_vibration.plotting import figure
+from ride_vibration.plotting import figure, save_figure
 
 #: Nominal one-third-octave centres 0.5-80 Hz (IEC 61260), the rows of ISO 2631-1 Table 3.
 NOMINAL_THIRD_OCTAVES_HZ = (0.5, 0.63, 0.8, 1.0, 1.25, 1.6, 2.0, 2.5, 3.15, 4.0, 5.0, 6.3,
@@ -112,4 +112,4 @@ def _plot(path: str, name: str, f: np.ndarray, magnitude: np.ndarray, design) ->
     ax.set(ylabel='|W|', title=f'Frequency weighting {name}')
     ax.grid(True, which='both', alpha=0.3)
     ax.legend()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
