@@ -99,8 +99,14 @@ def too_large(limit: Limit, options: str) -> Callable[[float], LimitError]:
 
 
 def too_long(limit: Limit, source: str) -> Callable[[int, int], LimitError]:
-    """Return the maker of ``limit``'s error for line ``line`` of ``source`` above it."""
-    return lambda line, length: LimitError(limit_message(limit, length, f'{source}:{line}'))
+    """
+    Return the maker of ``limit``'s error for line ``line`` of ``source`` above it.
+
+    The line's length is known only to be above the limit (it is not read to its end).
+    """
+    return lambda line, length: LimitError(
+        f'{source}:{line}: more than {limit.maximum:.3g} {limit.name}; the limit is '
+        f'{limit.maximum:.3g} ({limit.cost})')
 
 
 def check_demands(args: argparse.Namespace) -> None:

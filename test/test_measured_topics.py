@@ -145,6 +145,7 @@ def test_read_measured_takes_jitter_and_drops_bad_samples(tmp_path):
 
 def test_read_measured_refuses_a_rate_outside_100_to_2000_hz(tmp_path):
     t = (np.arange(200) * 20e6).astype(np.int64) + 10 ** 18      # 50 Hz
-    with open_bag(_imu_bag(tmp_path / 'slow', t, np.full(200, tp.GRAVITY))) as reader:
+    z = tp.GRAVITY + 0.1 * np.sin(np.arange(200) / 7.0)           # measuring (not frozen)
+    with open_bag(_imu_bag(tmp_path / 'slow', t, z)) as reader:
         with pytest.raises(RideVibrationError, match='100..2000 Hz'):
             read_measured(reader)
