@@ -40,8 +40,10 @@ NUMBER = ('abc', '', 'nan', 'inf', '-inf', '1e400', '1e300', '-1e300', '1e-300')
 INTEGER = ('abc', '1.5', '-1', '1e400', '9' * 5000)
 CHOICE = ('no-such-choice',)
 #: Input paths: placeholders filled in by the ``files`` fixture.
-INPUT = ('{missing}', '{directory}', '{fifo}', '{binary}', '{empty}')
-OUTPUT = ('{under_a_file}',)
+INPUT = ('{missing}', '{directory}', '{fifo}', '{binary}', '{empty}', '{fine_survey}',
+         '{long_line}', '{header_only}', '{absurd_modes}')
+#: Output paths: in no folder, or an existing device (a link to one) or FIFO.
+OUTPUT = ('{under_a_file}', '/dev/full', '{device}', '{fifo}')
 BY_TYPE = {
     'speed_range': ('80:1e9:1', '80:70:1', '80:100:0', '1e300', 'nan', ':', '80,abc'),
     'ratio_range': ('0:20', '1:0', 'nan:1', 'abc', '0:inf'),
@@ -50,7 +52,7 @@ BY_TYPE = {
     'metadata_key': ('', ' ', 'a\nb', 'k' * 300),
     'scheduler_address': ('', ' '),
 }
-BY_METAVAR = {'FILE.png': ('{under_a_file}.png', 'plot.jpg'),
+BY_METAVAR = {'FILE.png': ('{under_a_file}.png', 'plot.jpg', '{device}.png', '{fifo}.png'),
               'LO,HI|D1': ('D9', '5,1', 'nan,1', 'abc')}
 #: (command, option, value) pairs that are valid, with the reason.
 ACCEPTED: dict[tuple[str, str, str], str] = {
@@ -185,6 +187,19 @@ def files(tmp_path_factory):
     modes = root / 'modes.yaml'
     modes.write_text('modes:\n  - {name: first_bending, frequency_hz: 8.2, '
                      'uncertainty_hz: 0.1}\n')
+    # Surveys and modes whose values are the trouble: a nanometre chainage step (a grid of
+    # 1e11 samples), a 2 MB line, no data rows, a mode at 1e-300 Hz.
+    fine = root / 'fine.csv'
+    fine_x = np.r_[np.arange(1000) * 1e-9, 1e-3 + np.arange(1, 401) * 0.25]
+    np.savetxt(fine, np.c_[fine_x, np.zeros_like(fine_x)], delimiter=',',
+               header='chainage_m,eta_m', comments='', fmt='%.12g')
+    (root / 'long_line').write_text('chainage_m,eta_m,' + 'x' * 2_000_000 + '\n0,0\n1,0\n')
+    (root / 'header_only').write_text('chainage_m,eta_m\n')
+    (root / 'absurd_modes').write_text('modes:\n  - {name: first_bending, frequency_hz: '
+                                       '1.0e-300}\n')
+    for name in ('device', 'device.png'):
+        os.symlink('/dev/full', root / name)
+    os.mkfifo(root / 'a_fifo.png')
     bag = root / 'bag'
     with contextlib.redirect_stdout(io.StringIO()):
         assert main(['simulate', '--speed-kmh', '160', '--duration', '40', '--out',
@@ -193,6 +208,9 @@ def files(tmp_path_factory):
             'fifo': str(root / 'a_fifo'), 'binary': str(root / 'binary'),
             'empty': str(root / 'empty'), 'under_a_file': str(root / 'empty' / 'x'),
             'record': str(record), 'survey': str(survey), 'modes': str(modes),
+            'fine_survey': str(fine), 'long_line': str(root / 'long_line'),
+            'header_only': str(root / 'header_only'),
+            'absurd_modes': str(root / 'absurd_modes'), 'device': str(root / 'device'),
             'bag': str(bag), 'root': root}
 
 

@@ -68,7 +68,7 @@ SURVEYS = {
 
 @pytest.fixture(scope='module')
 def files(tmp_path_factory):
-    """The surveys, a small measured bag, a modes file and odd output targets."""
+    """Write the surveys and a small measured bag; make odd output targets."""
     root = tmp_path_factory.mktemp('hostile')
     surveys = {}
     for n, (name, (text, _)) in enumerate(SURVEYS.items()):
@@ -247,4 +247,3 @@ def test_the_line_limit_is_exact_whatever_the_reads(tmp_path, chunk):
                        ('a\n' + 'b' * 51, 2)):
         with pytest.raises(LimitError, match=f'^f:{line}: more than 50 bytes'):
             _lines_read(tmp_path / 'long', text, 50, chunk)
-

@@ -36,7 +36,7 @@ SATURATED = (1e308, -1e308, np.inf, np.nan)
 
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):
-    """A 30-s measured session at 160 km/h, written with dead sensors of each kind."""
+    """Write a 30-s measured session at 160 km/h with dead sensors of each kind."""
     root = tmp_path_factory.mktemp('dead')
     nominal = reference_params()
     session = generate_session(nominal, SessionOptions(duration_s=30.0,
