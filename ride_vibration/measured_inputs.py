@@ -24,7 +24,10 @@ Per measured point the same comfort monitor as the predicted one gives Cc_z, N_M
 (``ride_comfort``, status ``ride comfort measured: <frame>``); predicted and measured samples
 of the same stamps feed :class:`~ride_vibration.analysis.health.SuspensionHealth`. A sensor
 that stays silent for ``SILENT_S`` is left out of the health monitor (which then restarts on
-the sensors that remain); one that never sent anything is absent from every output.
+the sensors that remain); one that never sent anything is absent from every output. A sensor
+whose last message held no reading in range (all saturated or not finite, each rejected) is a
+fault: it leaves the health monitor as a silent one does, and ``suspension_health`` is ERROR
+naming it until it measures again (a frozen one the monitor finds itself).
 """
 
 from __future__ import annotations
@@ -43,7 +46,8 @@ import scipy.signal
 from ride_vibration import topics as tp
 from ride_vibration.analysis.health import (NOISE_BAND, STATUS_NAME, HealthConfig,
                                             SuspensionHealth)
-from ride_vibration.analysis.measured import IMU_RATE_RANGE, SATURATION  # noqa: F401 (node)
+from ride_vibration.analysis.measured import (IMU_RATE_RANGE, SATURATION,  # noqa: F401 (node)
+                                              fault_message, sensor_fault)
 from ride_vibration.events import IMU_REJECTIONS, Event
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import VehicleParams
@@ -135,6 +139,8 @@ class _Sensor:
         self.counts.update({e.reason: 0 for e in IMU_REJECTIONS})
         self.last_stamp: int | None = None
         self.last_arrival: int | None = None
+        #: Why the last message measured nothing (no reading in range), or None.
+        self.fault: str | None = None
         self.restart()
 
     def restart(self) -> None:
@@ -215,6 +221,7 @@ class MeasuredInputs:
             bad[Event.IMU_SATURATED] = ~bad[Event.IMU_NON_FINITE] & (
                 np.abs(z) >= self.measured.saturation)
         ok = ~(bad[Event.IMU_NON_FINITE] | bad[Event.IMU_SATURATED])
+        sensor.fault = None if ok.any() else sensor_fault(z, self.measured.saturation)
         # Stamps must increase: each must be later than every accepted one before it (the
         # running maximum of the valid stamps: a refused one never exceeds it).
         low = np.iinfo(np.int64).min
@@ -305,6 +312,7 @@ class MeasuredInputs:
         return tuple(p for p in POINTS if p in self.sensors
                      and self.sensors[p].resampler is not None
                      and self.sensors[p].last_arrival is not None
+                     and self.sensors[p].fault is None
                      and now_ns - self.sensors[p].last_arrival < SILENT_S * NS)
 
     def _pair(self, now_ns: int) -> None:
@@ -417,6 +425,15 @@ class MeasuredInputs:
         return statuses
 
     def _health_status(self) -> Health:
+        faults = {p: s.fault for p, s in self.sensors.items() if s.fault is not None}
+        status = self._monitor_status()
+        if not faults:
+            return status
+        message = fault_message(faults) + (f'; {status.message}' if status.level else '')
+        values = {**status.values, **{f'{p}_sensor_fault': why for p, why in faults.items()}}
+        return Health(STATUS_NAME, tp.ERROR, message, values)
+
+    def _monitor_status(self) -> Health:
         if self.health_config is None:
             return Health(STATUS_NAME, tp.OK, f'off: output_rate {self.config.output_rate} Hz '
                           f'is at or below {2 * NOISE_BAND[1]:g} Hz (the noise band)',

@@ -7,7 +7,8 @@ Frozen (every reading the same: 0, 9.80665 as at rest, any constant) and saturat
 ``identify`` must refuse all-dead sensors in one line, exit 2; both run in a child under a
 2 GiB memory cap. The monitor itself (``SuspensionHealth``, the code the node runs) says
 the fault from its first segment, and the node's ``suspension_health`` status (through
-``MeasuredInputs``, ROS-free) says it too.
+``MeasuredInputs``, ROS-free, where saturated readings are rejected before the monitor)
+says it too.
 """
 
 from __future__ import annotations
@@ -142,8 +143,8 @@ def test_a_frozen_reading_at_rest_is_not_called_a_fault():
     assert monitor.status()[0] == tp.OK and not monitor.faults
 
 
-@pytest.mark.parametrize('reading', [tp.GRAVITY, 0.0])
-def test_the_nodes_suspension_health_says_a_frozen_sensor(reading):
+@pytest.mark.parametrize('reading', [tp.GRAVITY, 0.0, 1e308, -np.inf, np.nan])
+def test_the_nodes_suspension_health_says_a_dead_sensor(reading):
     inputs = MeasuredInputs(reference_params(), PipelineConfig(), MeasuredConfig(),
                             lambda *args: None)
     try:
@@ -162,6 +163,10 @@ def test_the_nodes_suspension_health_says_a_frozen_sensor(reading):
         status = {s.name: s for s in inputs.statuses(int(stamps[-1]))}['suspension_health']
     finally:
         inputs.close()
+    kind = 'frozen' if reading in FROZEN else 'saturated'
     assert status.level == tp.ERROR, status.message
-    assert status.message.startswith('sensor fault: rear IMU frozen'), status.message
+    assert status.message.startswith(f'sensor fault: rear IMU {kind}'), status.message
     assert status.values['rear_sensor_fault'] and not status.values['front_sensor_fault']
+    # A saturated sensor's readings are rejected: the monitor goes on with the others.
+    expected = 'center,front,rear' if kind == 'frozen' else 'center,front'
+    assert status.values['points'] == expected
