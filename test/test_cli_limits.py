@@ -23,7 +23,7 @@ from ride_vibration import strict_json
 from ride_vibration.cli import TRACEBACK_ENV, build_parser, main
 from ride_vibration.cli import modes as modes_command
 from ride_vibration.cli.simulate import demands as simulate_demands
-from ride_vibration.errors import LimitError
+from ride_vibration.errors import LimitError, RideVibrationError
 from ride_vibration.limits import (BAG_MESSAGES, DAMPING_MAP, FREQUENCIES, INPUT_BYTES, LIMITS,
                                    LIVE_SECONDS, LOCAL_WORKERS, MODEL_STEPS, PROFILE_SAMPLES,
                                    SECTIONS, SPEEDS, require)
@@ -178,6 +178,17 @@ def test_a_warning_is_one_line(capsys, monkeypatch):
     assert len(lines) == 2 and all(line.startswith('ride-vibration modes: warning: ')
                                    for line in lines), lines
     assert 'divide by zero' in lines[0] and lines[1].endswith('second | line')
+
+
+def test_a_refused_command_ends_with_its_error_line_alone(capsys, monkeypatch):
+    # An overflow on the way to a value the command then refuses is that error's symptom.
+    def run(args):
+        with np.errstate(over='warn'):
+            np.float64(1e308) * 10.0
+        raise RideVibrationError('refused')
+    monkeypatch.setattr(modes_command, 'run', run)
+    assert main(['modes']) == 2
+    assert capsys.readouterr().err == 'ride-vibration modes: error: refused\n'
 
 
 def test_an_internal_error_is_one_line_exit_1(capsys, monkeypatch):
