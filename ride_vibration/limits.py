@@ -60,6 +60,9 @@ INPUT_LINE_BYTES = Limit('bytes in one line of input', 1e6,
                          'a survey or record row holds under 100 bytes, a header a few '
                          'names: a longer line is no such file, and costs its size many '
                          'times over once read whole')
+CLOCK_RATE = Limit('clock messages a second', 1000.0,
+                   'the node ticks at most 1000 times a second (tick_rate): a faster /clock '
+                   'only loads the middleware and every subscriber')
 SURVEY_GRID_SAMPLES = Limit('survey grid samples', 2e7,
                             'a survey resampled at its median spacing for its spectrum: 5000 '
                             'km at 0.25 m; about 50 bytes each while estimated: 1 GB')
@@ -74,7 +77,7 @@ MODAL_UNCERTAINTY = (1e-6, 1.0)
 
 #: Every limit, in the order README lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
-          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, INPUT_LINE_BYTES, LIVE_SECONDS,
+          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, INPUT_LINE_BYTES, LIVE_SECONDS, CLOCK_RATE,
           SURVEY_GRID_SAMPLES)
 
 #: The type of a subcommand's demand function.

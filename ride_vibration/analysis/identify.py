@@ -40,7 +40,7 @@ import scipy.optimize
 import scipy.signal
 import scipy.stats
 
-from ride_vibration.analysis.measured import MeasuredSignals, fault_message, read_measured
+from ride_vibration.analysis.measured import MeasuredSignals, read_measured, working_points
 from ride_vibration.analysis.session import NS, step_chainage, step_times
 from ride_vibration.analysis.session_bag import read_profile, read_speed, simulated_settings
 from ride_vibration.bag import BagReader
@@ -214,14 +214,8 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
             measured: MeasuredSignals | None = None) -> Spectra:
     """Return the per-segment measured and input spectra of a bag in the band."""
     measured = measured or read_measured(reader)
-    points = tuple(p for p in POINTS if p in measured.accel)
+    points = working_points(measured, reader.path, 'identify from')
     notes = list(measured.notes)
-    if measured.faults:
-        if not points:
-            raise RideVibrationError(f'{reader.path}: {fault_message(measured.faults)}: no '
-                                     'measured acceleration to identify from')
-        notes.append(f'{", ".join(measured.faults)} left out: '
-                     f'{fault_message(measured.faults)}')
     t0 = max(int(measured.stamps_ns[p][0]) for p in points)
     t1 = min(int(measured.stamps_ns[p][-1]) for p in points)
     fa = options.analysis_rate

@@ -172,6 +172,9 @@ class MeasuredSignals:
     accel: dict[str, np.ndarray]
     rate_hz: dict[str, float]
     notes: list[str]
+    #: Per point: the bridged gaps (longer than two intervals) as (last before, first after)
+    #: stamps, ns, shape (n, 2).
+    gaps_ns: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     faults: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
@@ -187,7 +190,7 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
     whole Hz from the first stamp: jitter and the odd lost sample cost nothing below 20 Hz;
     gaps longer than two intervals are counted in ``notes``. A point without a topic is
     absent; none at all is an error. A sensor that measured nothing (:func:`sensor_fault`)
-    is named in ``faults`` and has no signal.
+    is named in ``faults`` and ``notes`` and has no signal.
     """
     topics = {name: info.msgtype for name, info in reader.topics.items()}
     found = {point: tp.find_topic(topics, tp.IMU[point]) for point in POINTS}
@@ -197,7 +200,7 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
                                  f'{tp.IMU_TYPE})')
     data = reader.read_arrays_many({name: ['header.stamp', 'linear_acceleration.z']
                                     for name in found.values()})
-    stamps, accel, rates, notes, faults = {}, {}, {}, [], {}
+    stamps, accel, rates, notes, gaps_ns, faults = {}, {}, {}, [], {}, {}
     for point, name in found.items():
         t = data[name]['header.stamp'].astype(np.int64)
         z = data[name]['linear_acceleration.z'].astype(float)
@@ -222,7 +225,9 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
         if not lo <= rate <= hi:
             raise RideVibrationError(f'{reader.path}: {name} at {rate:g} Hz; measured '
                                      f'accelerations must be sampled at {lo:g}..{hi:g} Hz')
-        gaps = int(np.count_nonzero(np.diff(t) > 2 * step))
+        wide = np.flatnonzero(np.diff(t) > 2 * step)
+        gaps_ns[point] = np.column_stack((t[wide], t[wide + 1]))
+        gaps = int(wide.size)
         if gaps:
             notes.append(f'{point}: {gaps} gaps longer than two sample intervals, bridged by '
                          'interpolation')
@@ -232,4 +237,15 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
         z = np.interp(offsets.astype(float), (t - t[0]).astype(float), z)
         stamps[point] = t[0] + offsets
         accel[point], rates[point] = z - z.mean(), rate
-    return MeasuredSignals(stamps, accel, rates, notes, faults)
+    if faults:
+        notes.append(f'{", ".join(faults)} left out: {fault_message(faults)}')
+    return MeasuredSignals(stamps, accel, rates, notes, gaps_ns, faults)
+
+
+def working_points(measured: MeasuredSignals, path: object, purpose: str) -> tuple[str, ...]:
+    """Return the points whose sensor measured; with none, one line naming every fault."""
+    points = tuple(p for p in POINTS if p in measured.accel)
+    if not points:
+        raise RideVibrationError(f'{path}: {fault_message(measured.faults)}: no measured '
+                                 f'acceleration to {purpose}')
+    return points
