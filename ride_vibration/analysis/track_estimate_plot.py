@@ -14,7 +14,7 @@ import numpy as np
 
 from ride_vibration.analysis.track_estimate import TrackEstimate
 from ride_vibration.analysis.track_inverse import band_pass
-from ride_vibration.plotting import figure
+from ride_vibration.plotting import figure, save_figure
 
 #: Illustrative upper limits (mm) of classes A-D per band (E beyond), EN 13848-6 style.
 QUALITY_LIMITS_MM = {'D1': (0.6, 1.0, 1.5, 2.2), 'D2': (1.0, 1.6, 2.4, 3.5)}
@@ -92,7 +92,7 @@ def plot_track_estimate(result: TrackEstimate, path: str, title: str) -> None:
                       fontsize=8)
     axes[-1].set_xlabel('line chainage, m')
     fig.suptitle(title, fontsize=10)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
 
 
 def _recorded_sections(ax, result: TrackEstimate, grid: np.ndarray, band: str) -> None:

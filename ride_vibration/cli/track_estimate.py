@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import os
 import pathlib
 import time
 
@@ -24,6 +23,7 @@ from ride_vibration.analysis.track_estimate_plot import plot_track_estimate
 from ride_vibration.analysis.track_inverse import BANDS
 from ride_vibration.bag import open_bag
 from ride_vibration.cli.common import add_command, bounded_float, plot_path, print_json
+from ride_vibration.output_file import write_output_text
 from ride_vibration.params import load_params
 
 #: An argparse type: a section length, m (10 m to 100 km).
@@ -57,12 +57,6 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--json', action='store_true', help='print the result as JSON')
 
 
-def _write_atomic(path: pathlib.Path, text: str) -> None:
-    tmp = path.with_name(path.name + '.tmp')
-    tmp.write_text(text, encoding='utf-8')
-    os.replace(tmp, path)
-
-
 def _sections_csv(sections: list[dict]) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator='\n')
@@ -85,14 +79,14 @@ def run(args: argparse.Namespace) -> int:
                                 else 'the nominal reference vehicle (no --config)', options)
     profile = out / 'profile.csv'
     write_profile(result, profile, str(args.bag))
-    _write_atomic(out / 'sections.csv', _sections_csv(result.sections))
+    write_output_text(out / 'sections.csv', _sections_csv(result.sections))
     if args.plot:
         plot_track_estimate(result, args.plot, f'track-estimate {pathlib.Path(args.bag).name}')
     summary = {'bag': str(args.bag), **result.summary(str(profile)),
                'files': {'profile': str(profile), 'sections': str(out / 'sections.csv'),
                          'summary': str(out / 'summary.json')},
                'plot': args.plot, 'elapsed_s': time.perf_counter() - start}
-    _write_atomic(out / 'summary.json', strict_json.dumps(summary) + '\n')
+    write_output_text(out / 'summary.json', strict_json.dumps(summary) + '\n')
     if args.json:
         print_json(summary)
         return 0

@@ -39,6 +39,7 @@ import numpy as np
 
 from ride_vibration.bounded_file import open_bounded_text
 from ride_vibration.errors import LimitError, RideVibrationError
+from ride_vibration.output_file import open_output
 from ride_vibration.limits import INPUT_BYTES, INPUT_LINE_BYTES, too_large, too_long
 
 #: Column name -> factor to metres, for the chainage.
@@ -401,17 +402,10 @@ def write_survey_csv(path: os.PathLike | str, chainage_m: np.ndarray, eta_m: np.
     ``comments`` become ``#`` lines on top, followed by the ``wavelength_band_m`` directive
     when ``band_m`` is given; the file appears complete or not at all.
     """
-    path = pathlib.Path(path)
     head = ''.join(f'# {line}\n' for line in comments)
     if band_m is not None:
         head += f'# wavelength_band_m: {band_m[0]:g}, {band_m[1]:g}\n'
-    tmp = path.with_name(path.name + '.tmp')
-    try:
-        with open(tmp, 'w', encoding='utf-8', newline='') as f:
-            f.write(head + 'chainage_m,eta_mm\n')
-            np.savetxt(f, np.column_stack((chainage_m, 1e3 * np.asarray(eta_m))),
-                       delimiter=',', fmt=('%.3f', '%.5f'))
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with open_output(path, newline='') as f:
+        f.write(head + 'chainage_m,eta_mm\n')
+        np.savetxt(f, np.column_stack((chainage_m, 1e3 * np.asarray(eta_m))),
+                   delimiter=',', fmt=('%.3f', '%.5f'))
