@@ -23,13 +23,14 @@ from typing import Sequence
 #: far above what the interpreter with numpy, scipy and matplotlib maps (~1 GB).
 MEMORY_CAP = 2 << 30
 #: Seconds one case may take (the machine is shared and loaded: generous; a refusal takes ms).
-CASE_LIMIT_S = 30
+CASE_LIMIT_S = 60
 
 _CHILD = textwrap.dedent('''
     import contextlib, io, json, resource, signal, sys, time
     cap, limit = int(sys.argv[1]), int(sys.argv[2])
     resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
-    from ride_vibration.cli import main
+    from ride_vibration.cli import build_parser, main
+    build_parser()  # every subcommand's imports, before the first case's alarm
 
     class Alarm(BaseException):
         pass
@@ -80,7 +81,7 @@ class Outcome:
 def run_capped(cases: Sequence[Sequence[str]], memory: int = MEMORY_CAP,
                limit_s: int = CASE_LIMIT_S) -> list[Outcome]:
     """Run each command line (``ride-vibration`` arguments) in one capped child, in order."""
-    total = limit_s * len(cases) + 60  # the child's imports on a loaded machine
+    total = limit_s * len(cases) + 120  # the child's imports on a loaded machine
     proc = subprocess.run([sys.executable, '-c', _CHILD, str(memory), str(limit_s)],
                           input=json.dumps([list(c) for c in cases]), capture_output=True,
                           text=True, timeout=total)

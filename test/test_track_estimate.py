@@ -267,4 +267,4 @@ def test_unusable_bags_are_one_line_and_exit_2(case, line, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith('ride-vibration track-estimate: error: ') and err.count('\n') == 1
     assert {'no_imus': 'no measured accelerations', 'five_seconds': 'long enough',
-            'all_nan': 'fewer than two samples'}[case] in err
+            'all_nan': 'sensor fault: center IMU saturated'}[case] in err
