@@ -56,6 +56,10 @@ INPUT_BYTES = Limit('bytes of input', 1e9,
                     'read whole into memory: about 5e7 samples, several GB while parsed')
 LIVE_SECONDS = Limit('seconds of live run', 86400.0,
                      'one day: the recorded bag grows by about 5 MB a minute')
+INPUT_LINE_BYTES = Limit('bytes in one line of input', 1e6,
+                         'a survey or record row holds under 100 bytes, a header a few '
+                         'names: a longer line is no such file, and costs its size many '
+                         'times over once read whole')
 CLOCK_RATE = Limit('clock messages a second', 1000.0,
                    'the node ticks at most 1000 times a second (tick_rate): a faster /clock '
                    'only loads the middleware and every subscriber')
@@ -64,10 +68,22 @@ FOLDER_DEPTH = Limit('folder levels', 100, 'a bag tree is a few levels deep; dee
 FOLDERS = Limit('folders searched', 1e5, 'one listing each: seconds on a local disk, '
                 'minutes on a network one')
 
+SURVEY_GRID_SAMPLES = Limit('survey grid samples', 2e7,
+                            'a survey resampled at its median spacing for its spectrum: 5000 '
+                            'km at 0.25 m; about 50 bytes each while estimated: 1 GB')
+
+#: Physical ranges of measured values: not costs, but where a value stops being a measurement
+#: and its arithmetic over- or underflows. A vehicle's modes on its track lie within
+#: 0.01-1000 Hz (carbody bounce near 1 Hz, the model's highest track mode under 600 Hz).
+MODAL_FREQUENCY_HZ = (0.01, 1000.0)
+#: 1-σ uncertainty of a measured modal frequency, relative: a modal test resolves no better
+#: than 1 ppm, and an uncertainty above the frequency itself says nothing.
+MODAL_UNCERTAINTY = (1e-6, 1.0)
+
 #: Every limit, in the order README lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
-          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, LIVE_SECONDS, CLOCK_RATE, FOLDER_DEPTH,
-          FOLDERS)
+          SECTIONS, LOCAL_WORKERS, INPUT_BYTES, INPUT_LINE_BYTES, LIVE_SECONDS, CLOCK_RATE,
+          FOLDER_DEPTH, FOLDERS, SURVEY_GRID_SAMPLES)
 
 #: The type of a subcommand's demand function.
 Demands = Callable[[argparse.Namespace], Iterable[Demand]]
@@ -88,6 +104,17 @@ def require(limit: Limit, amount: float, options: str) -> None:
 def too_large(limit: Limit, options: str) -> Callable[[float], LimitError]:
     """Return the maker of ``limit``'s error for ``options`` (a file's size, say) above it."""
     return lambda amount: LimitError(limit_message(limit, amount, options))
+
+
+def too_long(limit: Limit, source: str) -> Callable[[int, int], LimitError]:
+    """
+    Return the maker of ``limit``'s error for line ``line`` of ``source`` above it.
+
+    The line's length is known only to be above the limit (it is not read to its end).
+    """
+    return lambda line, length: LimitError(
+        f'{source}:{line}: more than {limit.maximum:.3g} {limit.name}; the limit is '
+        f'{limit.maximum:.3g} ({limit.cost})')
 
 
 def check_demands(args: argparse.Namespace) -> None:

@@ -19,12 +19,9 @@ is written leaves every file whole, old or new, never cut short.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
-import os
 import pathlib
-from typing import Iterator
 
 import numpy as np
 
@@ -33,7 +30,8 @@ from ride_vibration.analysis.coaches import compare_coaches
 from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions
 from ride_vibration.analysis.report_files import json_safe, output_dir
 from ride_vibration.model.points import POINTS
-from ride_vibration.plotting import figure
+from ride_vibration.output_file import open_output
+from ride_vibration.plotting import figure, save_figure
 
 FILES = ('fleet.json', 'bags.csv', 'sections.csv', 'coaches.csv', 'comfort_map.png',
          'coaches.png')
@@ -89,26 +87,14 @@ def write_fleet_outputs(report: dict, out_dir: str | pathlib.Path) -> dict[str, 
     _write_coaches_csv(report, files['coaches.csv'])
     _plot_map(report, files['comfort_map.png'])
     _plot_coaches(report, files['coaches.png'])
-    with _atomic(files['fleet.json']) as tmp, open(tmp, 'w', encoding='utf-8') as f:
+    with open_output(files['fleet.json']) as f:
         json.dump(json_safe(report), f, indent=1)
         f.write('\n')
     return files
 
 
-@contextlib.contextmanager
-def _atomic(path: str) -> Iterator[str]:
-    """Yield a temporary path beside ``path``, renamed over it once written, else removed."""
-    tmp = f'{path}.tmp{os.getpid()}'
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
-
-
 def _csv(path: str, header: list[str], rows: list[list]) -> None:
-    with _atomic(path) as tmp, open(tmp, 'w', newline='', encoding='utf-8') as f:
+    with open_output(path, newline='') as f:
         writer = csv.writer(f, lineterminator='\n')
         writer.writerow(header)
         for row in rows:
@@ -181,8 +167,7 @@ def _plot_map(report: dict, path: str) -> None:
         ax.grid(True, alpha=0.3)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize='small', ncol=4)
-    with _atomic(path) as tmp:
-        fig.savefig(tmp, dpi=90, format='png')
+    save_figure(fig, path, dpi=90)
 
 
 def _plot_coaches(report: dict, path: str) -> None:
@@ -204,5 +189,4 @@ def _plot_coaches(report: dict, path: str) -> None:
     ax.grid(True, axis='y', alpha=0.3)
     if names:
         ax.legend(fontsize='small')
-    with _atomic(path) as tmp:
-        fig.savefig(tmp, dpi=90, format='png')
+    save_figure(fig, path, dpi=90)

@@ -30,7 +30,7 @@ import pathlib
 import numpy as np
 import scipy.signal
 
-from ride_vibration.analysis.measured import read_measured
+from ride_vibration.analysis.measured import read_measured, working_points
 from ride_vibration.analysis.session_bag import covered_stretches, read_profile, read_speed, \
     simulated_settings
 from ride_vibration.analysis.track_file import session_step_chainage
@@ -96,7 +96,7 @@ class TrackInputs:
 def read_inputs(reader: BagReader) -> TrackInputs:
     """Read the IMUs, speed and chainage of a bag onto the IMU time grid."""
     measured = read_measured(reader)
-    points = tuple(p for p in POINTS if p in measured.accel)
+    points = working_points(measured, reader.path, 'estimate the track from')
     ref = max(points, key=lambda p: measured.rate_hz[p])
     t0 = max(int(measured.stamps_ns[p][0]) for p in points)
     t1 = min(int(measured.stamps_ns[p][-1]) for p in points)
