@@ -7,7 +7,8 @@ that ``--duration 1e300`` is an infinite demand, never an overflow or an allocat
 :func:`check_demands` runs before the subcommand does (``cli.main``) and refuses a request
 above a :class:`Limit` with one line that names the options, the amount and the limit.
 Subcommands whose demands depend on their input (a CSV's length) call :func:`require`
-once they know it, before the work. The limits are in this one table (README "Limits").
+once they know it, before the work. The limits are in this one table (docs/command-line.md,
+"Limits").
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ MODAL_FREQUENCY_HZ = (0.01, 1000.0)
 #: than 1 ppm, and an uncertainty above the frequency itself says nothing.
 MODAL_UNCERTAINTY = (1e-6, 1.0)
 
-#: Every limit, in the order README lists them.
+#: Every limit, in the order docs/command-line.md lists them.
 LIMITS = (MODEL_STEPS, PROFILE_SAMPLES, BAG_MESSAGES, FREQUENCIES, SPEEDS, DAMPING_MAP,
           SECTIONS, LOCAL_WORKERS, INPUT_BYTES, INPUT_LINE_BYTES, LIVE_SECONDS, CLOCK_RATE,
           FOLDER_DEPTH, FOLDERS, SURVEY_GRID_SAMPLES)

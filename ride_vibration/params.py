@@ -93,7 +93,7 @@ def config_dir() -> pathlib.Path:
 @dataclasses.dataclass(frozen=True)
 class VehicleParams:
     """
-    The model's parameters in SI units (names as in the paper and ``model-notes.md``).
+    The model's parameters in SI units (names as in the paper and ``docs/model-notes.md``).
 
     Stiffness and damping values follow the paper's "per" convention: ``2*k_zc`` per bogie,
     ``2*k_zb`` per wheelset, ``2*k_zs`` and ``2*k_H`` per wheelset on the track side.

@@ -59,7 +59,7 @@ def requested_domain() -> int | None:
 def ros_environment(domain: int, log_dir: str | os.PathLike) -> dict[str, str]:
     """Return os.environ for a child ROS process on ``domain``, logging to ``log_dir``."""
     env = dict(os.environ)
-    # A child re-runs the ROS wheels' bootstrap itself (ros-notes.md).
+    # A child re-runs the ROS wheels' bootstrap itself.
     env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
     env.pop('LD_LIBRARY_PATH', None)
     env.pop('ROS_LOCALHOST_ONLY', None)

@@ -2,9 +2,9 @@
 The node's contract, ROS-free: topic names, types, QoS, node names, frames, comfort keys.
 
 One source for what ``telemetry_sim`` and ``ride_vibration_node`` publish and subscribe
-(DESIGN.md, "The node's contract"), what ``record`` records by default, and what the offline
-tools read and write without rclpy: ``simulate`` writes these and ``analyze`` reads them, from
-a simulated bag and a live recording alike; the ROS shell (``ros/conversions.py``,
+(docs/node.md, "Topics of ride_vibration_node"), what ``record`` records by default, and what
+the offline tools read and write without rclpy: ``simulate`` writes these and ``analyze``
+reads them, from a simulated bag and a live recording alike; the ROS shell (``ros/conversions.py``,
 ``ros/diagnostics.py``) builds its messages and QoS profiles from the same tables (one
 conversion, ``conversions.rclpy_qos``). Names here are as ``ros2 bag record`` stores them
 (absolute); a node creates them relative (:func:`ros_name`), so that remapping and a namespace

@@ -83,9 +83,9 @@ class Probe:
         """
         Publish ``cloud`` until the node's /diagnostics count it stored.
 
-        The node's inputs are best effort (DESIGN.md): a message sent while the node has not
-        yet matched this publisher is lost, so a one-off segment is re-sent (the profile
-        buffer replaces identical samples).
+        The node's inputs are best effort (topics.SUBSCRIPTION_QOS): a message sent while the
+        node has not yet matched this publisher is lost, so a one-off segment is re-sent (the
+        profile buffer replaces identical samples).
         """
         def stored() -> bool:
             status = self.status('track profile input')

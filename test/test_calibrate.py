@@ -20,7 +20,7 @@ from ride_vibration.analysis.vehicle_file import nominal_mapping, with_entries, 
 from ride_vibration.cli import main
 from ride_vibration.params import config_dir, load_params, reference_params
 
-#: model-notes.md, "Parameter set": the fitted values (as written in the reference file).
+#: docs/model-notes.md, "Parameter set": the fitted values (as written in the reference file).
 FITTED = {'EI': 3.20e9, 'k_zc': 0.60e6, 'k_xc': 1.90e6, 'k_zb': 1.10e6, 'i_b': 0.81}
 SECTIONS = {'EI': 'carbody', 'k_zc': 'secondary_suspension', 'k_xc': 'secondary_suspension',
             'k_zb': 'primary_suspension', 'i_b': 'bogie'}

@@ -5,7 +5,7 @@ Each limit of ``limits.py`` is hit by a request that would need far more than th
 machine has; the refusal must come in one line that names the options, the amount and the
 limit, and must come before the work: the memory Python allocates during the call is
 measured (tracemalloc) and must stay small. Also: strict JSON on stdout, warnings and
-internal errors in one line, and the README's table of limits matching the code's.
+internal errors in one line, and the table of limits in docs/command-line.md matching the code's.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from ride_vibration.limits import (BAG_MESSAGES, DAMPING_MAP, FREQUENCIES, INPUT
                                    LIVE_SECONDS, LOCAL_WORKERS, MODEL_STEPS, PROFILE_SAMPLES,
                                    SECTIONS, SPEEDS, require)
 
-README = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
+LIMITS_DOC = pathlib.Path(__file__).resolve().parents[1] / 'docs' / 'command-line.md'
 #: Bytes Python may allocate while refusing a request (the parser and its modules are built
 #: once before the measurement; a refused request allocates next to nothing).
 REFUSAL_BYTES = 5e6
@@ -130,9 +130,9 @@ def test_simulate_demands_count_what_the_session_holds(tmp_path, capsys):
     assert messages <= amounts[BAG_MESSAGES.name] <= 1.1 * messages
 
 
-def test_readme_lists_every_limit():
+def test_the_docs_list_every_limit():
     rows = {line.split('|')[1].strip(): line.split('|')[2].strip()
-            for line in README.read_text().splitlines() if line.count('|') >= 5}
+            for line in LIMITS_DOC.read_text().splitlines() if line.count('|') >= 5}
     for limit in LIMITS:
         expected = '2 × CPUs' if limit is LOCAL_WORKERS else f'{limit.maximum:.3g}'
         assert rows.get(limit.name) == expected, limit.name

@@ -13,7 +13,7 @@ from ride_vibration.errors import RideVibrationError
 # ISO 2631-1:1997 Table 3, principal weightings, factors at the *nominal* one-third-octave
 # centres (typed from the standard's table; the same values appear in ISO 8041 and in many
 # public transcriptions). Wd(10 Hz): the widely copied 0.212 is a misprint; the formula and
-# ISO 8041-1 give 0.2017, so 0.202 is used (see comfort-notes.md).
+# ISO 8041-1 give 0.2017, so 0.202 is used (see docs/comfort-notes.md).
 NOMINAL_HZ = [0.5, 0.63, 0.8, 1.0, 1.25, 1.6, 2.0, 2.5, 3.15, 4.0, 5.0, 6.3, 8.0, 10.0, 12.5,
               16.0, 20.0, 25.0, 31.5, 40.0, 50.0, 63.0, 80.0]
 ISO2631_WK = [0.418, 0.459, 0.477, 0.482, 0.484, 0.494, 0.531, 0.631, 0.804, 0.967, 1.039,

@@ -43,7 +43,7 @@ def test_map_values_match_a_fine_uniform_grid():
     psd = np.array([acceleration_psd(PARAMS.with_damping(zeta_c=z), speed, fine,
                                      track_spectrum('ore-good'))[0] for z in zeta_c])
     wb2 = np.abs(weighting_response('wb-en12299', fine)) ** 2
-    # Sperling's B(f)², written out from comfort-notes.md.
+    # Sperling's B(f)², written out from docs/comfort-notes.md.
     b2 = 0.588 ** 2 * (1.911 * fine ** 2 + (0.25 * fine ** 2) ** 2) / (
         (1 - 0.277 * fine ** 2) ** 2 + (1.563 * fine - 0.0368 * fine ** 3) ** 2)
     expected = {'rms': np.sqrt(np.trapezoid(psd, fine)),

@@ -42,7 +42,7 @@ def test_imports_only_launch_launch_ros_and_the_standard_library():
 def test_declares_exactly_the_documented_arguments():
     arguments = _constant(_tree(LAUNCH), 'ARGUMENTS')
     assert set(arguments) == DOCUMENTED
-    readme = (REPO / 'README.md').read_text()
+    readme = (REPO / 'docs' / 'node.md').read_text()
     section = readme[readme.index('ride_vibration.launch.py'):][:3000]
     assert all(f'`{name}' in section for name in DOCUMENTED), section
 

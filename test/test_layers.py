@@ -1,5 +1,5 @@
 """
-Layers import down only (DESIGN.md), checked on the source: no rclpy needed to run this.
+Layers import down only (docs/architecture.md), checked on the source: no rclpy needed to run this.
 
 The core (model, track, comfort, analysis, bag and the package's top-level modules) knows
 nothing of ROS and nothing of the command line; ``ros/`` may use the core, never the command

@@ -1,5 +1,5 @@
 """
-The paper's findings (model-notes.md, last section), each as a number the model must show.
+The paper's findings (docs/model-notes.md, last section), each as a number the model must show.
 
 Definitions used here (the paper states the findings in words):
 - "the response" is the acceleration response factor |ω²H̄_c| in (m/s²)/m (Fig. 3);

@@ -26,7 +26,7 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from ride_vibration.ros import conversions as conv  # noqa: E402
 from ride_vibration.ros.diagnostics import comfort_status  # noqa: E402
 
-README = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
+NODE_DOC = pathlib.Path(__file__).resolve().parents[1] / 'docs' / 'node.md'
 
 
 def _type_name(cls: type) -> str:
@@ -89,7 +89,7 @@ def test_node_qos_comes_from_the_contract(built_nodes):
 
 
 def test_documented_ride_comfort_keys_are_the_published_ones():
-    row = next(line for line in README.read_text().splitlines()
+    row = next(line for line in NODE_DOC.read_text().splitlines()
                if line.startswith('| `ride_comfort` | out'))
     documented = set(re.findall(r'`(\w+)`', row.split('keys', 1)[1]))
     monitor = ComfortMonitor(200.0)

@@ -2,7 +2,7 @@
 Calibrate a coach's stiffnesses to its measured modal frequencies, as the reference was fitted.
 
 The reference vehicle's EI, k_zc, k_xc, k_zb and i_b were fitted to the paper's ten undamped
-frequencies (model-notes.md, "Parameter set"); masses and dimensions were known. ``calibrate``
+frequencies (docs/model-notes.md, "Parameter set"); masses and dimensions were known. ``calibrate``
 does the same for another coach: from a small YAML of measured modes (name, frequency, optional
 uncertainty) and the known masses and dimensions of ``--config``, it fits the chosen
 parameters by weighted least squares on log frequency (relative errors; weights
@@ -37,7 +37,7 @@ from ride_vibration.params import VehicleParams
 FITTABLE = {'EI': 'carbody', 'k_zc': 'secondary_suspension', 'k_xc': 'secondary_suspension',
             'k_thc': 'secondary_suspension', 'k_zb': 'primary_suspension',
             'k_xb': 'primary_suspension', 'i_b': 'bogie', 'k_zs': 'track', 'k_H': 'track'}
-#: What the reference vehicle was fitted with (model-notes.md).
+#: What the reference vehicle was fitted with (docs/model-notes.md).
 DEFAULT_FIT = ('EI', 'k_zc', 'k_xc', 'k_zb', 'i_b')
 #: Also reported when not fitted: values that move the frequencies (chosen in model-notes).
 OTHERS = ('k_thc', 'k_xb', 'k_zs', 'k_H', 'h_c', 'h_b1', 'h_b2')

@@ -8,7 +8,7 @@ cannot be analysed (corrupt, foreign, empty, too short) is a result with its one
 never an exception, so one bad bag cannot stop a fleet.
 
 Chainage per sample: the recorded ``chainage`` topic (``geometry_msgs/PointStamped``,
-``point.x`` = carbody-centre chainage in m, DESIGN.md "Round 2"), interpolated linearly at
+``point.x`` = carbody-centre chainage in m, docs/node.md), interpolated linearly at
 the acceleration stamps (none outside its span); a bag without it gets the chainage
 integrated from its speed (held between messages, as the node does) from the simulated
 session's origin or 0, and is flagged ``chainage_source: integrated from speed``.

@@ -7,7 +7,7 @@ The node predicts the carbody accelerations from the recorded profile; the IMUs 
 Both see the same track, so their ratio in a frequency band does not depend on the track
 spectrum (it cancels), and because band energies are compared over a window of segments, not
 samples, an approximately known chainage is enough. The bands come from the model's modes and
-sensitivities (README, "Suspension health"):
+sensitivities (docs/measured.md, "Suspension health"):
 
 - ``bounce`` 0.8-2.0 Hz: the carbody bounce (1.17 Hz) and pitch (1.46 Hz) on the secondary
   suspension. A halved ζ_c raises it 1.3-2× (per point and speed), a ζ_c 10 % high lowers it

@@ -69,7 +69,7 @@ _SWEEP_F = np.geomspace(0.3, 25.0, 1200)
 class Finding:
     """One finding of the paper and what this implementation gives for it."""
 
-    claim: str          #: the paper's statement (model-notes.md)
+    claim: str          #: the paper's statement (docs/model-notes.md)
     measure: str        #: how it is measured here
     value: str          #: the number(s)
     reproduced: bool
@@ -252,7 +252,7 @@ def _finding_doubled(params: VehicleParams) -> Finding:
                    'doubled/reference |ω²H̄|: 0.5-2 Hz peak (3 points), geometric mean over '
                    '15-25 Hz (3 points), centre 7-9.5 Hz peak', '; '.join(parts), ok,
                    'the parameters the ten frequencies leave free (lever arms, k_θc, c_xc) were '
-                   'chosen so that these Fig. 3 findings hold (model-notes.md): a check of '
+                   'chosen so that these Fig. 3 findings hold (docs/model-notes.md): a check of '
                    'that choice, not an independent reproduction')
 
 
@@ -286,7 +286,7 @@ def _finding_rear_dip(sweep: dict[str, np.ndarray]) -> Finding:
 
 
 def findings(params: VehicleParams, sweep: dict[str, np.ndarray] | None = None) -> list[Finding]:
-    """Measure every finding of the paper (model-notes.md) on ``params`` (reference damping)."""
+    """Measure every finding of the paper (docs/model-notes.md) on ``params`` (its damping)."""
     sweep = speed_sweep(params) if sweep is None else sweep
     return [_finding_centre_symmetric(params), _finding_front_rear(params),
             _finding_crossover(params), *_finding_fig4(params), _finding_doubled(params),
@@ -448,8 +448,9 @@ def findings_markdown(rows: list[Finding], table: list[dict], figures: list[str]
               '| system | mode | paper (Hz) | model (Hz) | error (%) |', '|---|---|---|---|---|']
     lines += [f'| {r["system"]} | {r["mode"]} | {r["paper_hz"]:.2f} | {r["model_hz"]:.3f} | '
               f'{r["error_percent"]:+.2f} |' for r in table]
-    lines += ['', 'The parameter set is fitted to these ten frequencies (model-notes.md): their '
-              'agreement is a check of the fit, not an independent confirmation.', '',
+    lines += ['', 'The parameter set is fitted to these ten frequencies '
+              '(docs/model-notes.md): their agreement is a check of the fit, not an '
+              'independent confirmation.', '',
               '## Figures', '']
     lines += [f'![{pathlib.Path(p).stem}]({pathlib.Path(p).name})' for p in figures]
     return '\n'.join(lines) + '\n'

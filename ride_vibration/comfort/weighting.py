@@ -11,7 +11,7 @@ BS 6841 drop the (ω5/ω6)² and use K = 0.4 instead of 1.024: the same filter).
 The two Wb rows differ: 'wb-en12299' (Q4 = 0.63, Q5 = Q6 = 0.80) is this project's default
 for rail vertical comfort, 'wb-iso' is the ISO 2631-4 / ISO 8041-1 row (Q4 = 0.55,
 Q5 = 0.90, Q6 = 0.95). The EN 12299 row is unverified against the standard's own Annex A
-(see comfort-notes.md); both stay selectable.
+(see docs/comfort-notes.md); both stay selectable.
 """
 
 from __future__ import annotations

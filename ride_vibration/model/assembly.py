@@ -4,7 +4,7 @@ Mass, damping, stiffness and input matrices of the paper's equations of motion.
 The 22 equations split into a symmetric and an antisymmetric 10-DOF system (eqs 14-23 and
 24-33, coordinates p₁±…p₁₀± defined before eq 14) and the decoupled longitudinal wheelset
 motion of eq 34. Each row below is the printed equation, transcribed term by term; the
-readings of model-notes.md apply: "c_0c", "k_0c" of eqs 24-27 are c_θc, k_θc, and the
+readings of docs/model-notes.md apply: "c_0c", "k_0c" of eqs 24-27 are c_θc, k_θc, and the
 symmetric system is driven by η₁⁺, η₂⁺ (eqs 36-37 swap the labels).
 
 The printed rows are scaled differently (carbody rows in full, bogie rows halved, wheelset and
@@ -34,7 +34,7 @@ ANTISYMMETRIC_DOFS = ('θ_c', 'T_3', '(z_b1−z_b2)/2', '(θ_b1+θ_b2)/2', '(x_b
                       '(z_o1+z_o2−z_o3−z_o4)/4', '(z_o1−z_o2+z_o3−z_o4)/4',
                       '(x_o1+x_o2+x_o3+x_o4)/4', '(z_s1+z_s2−z_s3−z_s4)/4',
                       '(z_s1−z_s2+z_s3−z_s4)/4')
-#: S with S·K symmetric (model-notes.md): undoes the paper's row scaling.
+#: S with S·K symmetric (docs/model-notes.md): undoes the paper's row scaling.
 ROW_SCALE = np.array([1, 1, 2, 2, 2, 4, 4, 4, 4, 4], dtype=float)
 
 

@@ -3,7 +3,7 @@ Carbody bending: free-free Euler-Bernoulli beam modes (paper eqs 3-6 and 35).
 
 The carbody coordinate x runs from the front end (x = 0) to the rear (x = L). Mode shapes are
 eq 5 exactly, not normalised; physical results do not depend on the normalisation, but the
-modal masses and the coupling coefficients ε±, λ± of eqs 14-33 do (model-notes.md).
+modal masses and the coupling coefficients ε±, λ± of eqs 14-33 do (docs/model-notes.md).
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ class CarbodyModes:
     The two bending modes kept by the paper and their coupling at the bogies.
 
     ε⁺ = X₂(l1) = X₂(l2), λ⁺ = −X₂′(l1) = X₂′(l2), ε⁻ = X₃(l1) = −X₃(l2),
-    λ⁻ = −X₃′(l1) = −X₃′(l2) (model-notes.md; l1 = L/2 − a_c, l2 = L/2 + a_c).
+    λ⁻ = −X₃′(l1) = −X₃′(l2) (docs/model-notes.md; l1 = L/2 − a_c, l2 = L/2 + a_c).
     """
 
     symmetric: BendingMode

@@ -12,8 +12,8 @@ energy ½q̇ᵀMq̇, Lagrange's equations give M q̈ + C q̇ + K q = F η with
 n being the number of identical elements in parallel (the paper's "per": 2k_zc per bogie is
 one k_zc on each side, 2k_zb per wheelset one k_zb on each axle box, and so on).
 
-Geometry (model-notes.md): carbody x runs from the front (x = 0) to the rear; the deflection is
-w(x) = z_c + (L/2 − x)θ_c + X₂(x)T₂ + X₃(x)T₃ (eq 41); θ is positive nose-up and x_b, x_o
+Geometry (docs/model-notes.md): carbody x runs from the front (x = 0) to the rear; the deflection
+is w(x) = z_c + (L/2 − x)θ_c + X₂(x)T₂ + X₃(x)T₃ (eq 41); θ is positive nose-up and x_b, x_o
 positive towards the rear. A small nose-up rotation φ moves a point at height z above the
 reference by φ·z towards the rear, and the carbody section at x rotates nose-up by
 φ(x) = −∂w/∂x. Bogie i sits at l_i = L/2 ∓ a_c, its front axle at z_b + a_b·θ_b (eq 8). The

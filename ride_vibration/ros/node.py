@@ -221,7 +221,7 @@ def user_type_description_setting(args: Sequence[str] | None) -> bool | None:
 
 
 class RideVibrationNode(Node):
-    """The node of DESIGN.md's contract: converts messages and calls the pipeline."""
+    """The node of the contract of docs/node.md: converts messages and calls the pipeline."""
 
     def __init__(self, type_description: bool | None = None, **options) -> None:
         """

@@ -98,7 +98,7 @@ def synthesize_profile(spectrum: TrackSpectrum, length_m: float, spacing_m: floa
     """
     Return (chainage, η) in m: a seeded random profile whose one-sided PSD is S in a band.
 
-    Harmonic superposition with random phases (comfort-notes.md), summed by one inverse real
+    Harmonic superposition with random phases (docs/comfort-notes.md), summed by one inverse real
     FFT: 10 km at 0.05 m takes a few tens of ms. Chainage runs from start_m in steps of
     spacing_m up to start_m + length_m. The band is either wavelength_band_m = (λ_min, λ_max)
     in m or wavenumber_band = (Ω_min, Ω_max) in rad/m, never both; by default wavelengths
@@ -166,7 +166,7 @@ class ProfileBuffer:
 
     - η between two samples is linearly interpolated, if they are at most max_gap_m apart.
     - A point outside the stored span, or inside a wider gap, gets η = 0 and covered = False:
-      zero excitation, flagged (DESIGN.md). A query exactly at a stored sample is covered.
+      zero excitation, flagged. A query exactly at a stored sample is covered.
     - Re-sent overlapping segments: a sample within SAME_CHAINAGE_M (1 µm) of a stored one
       replaces its value (the newer wins; counted as replaced). Within one block, of samples
       that close the last in the array wins; the others count as duplicate. A re-sent

@@ -6,13 +6,13 @@ Both families are one rational form,
     S(Ω) = A·Ω_c² / ((Ω² + Ω_r²)(Ω² + Ω_c²))          [m²/(rad/m)],
 
 with Ω_r = 0 for the FRA classes. Every PSD here is **one-sided**: S is defined for Ω ≥ 0 and
-the variance of the irregularity η is ∫₀^∞ S dΩ (model-notes.md). At speed V the temporal PSD
+the variance of the irregularity η is ∫₀^∞ S dΩ (docs/model-notes.md). At speed V the temporal PSD
 is G(ω) = S(ω/V)/V (eq 39; eq 40 for the ORE form), one-sided in ω ≥ 0 with ∫G dω the same
 variance, and per hertz G_f(f) = 2π·G(2πf), with ∫G_f df the same variance again.
 
 Sources: the paper (dumitriu-vertical-suspension.md, eqs 38-40; ORE C 116 [7]) for the ORE form
 and its two A values, which are also the German high-speed low/high-interference spectra;
-comfort-notes.md ("Track irregularity spectra") for the FRA classes 1-6.
+docs/comfort-notes.md ("Track irregularity spectra") for the FRA classes 1-6.
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ def _fra(track_class: int, A_v_cm2: float) -> TrackSpectrum:
         description=(f'US FRA class {track_class} vertical profile, A_v = {A_v_cm2:g} cm²·rad/m '
                      '(diverges as Ω → 0: needs a lower wavenumber cut-off)'),
         A=0.25 * A_v_cm2 * _CM2_TO_M2, Omega_c=0.8245, Omega_r=0.0,
-        source='FRA track classes, as in comfort-notes.md')
+        source='FRA track classes, as in docs/comfort-notes.md')
 
 
 _FRA_A_V_CM2 = (1.2107, 1.0181, 0.6816, 0.5376, 0.2095, 0.0339)
