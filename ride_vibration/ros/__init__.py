@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import re
 import sys
+import tempfile
 from typing import Callable, Sequence
 
 from ride_vibration.stopping import STOP, install_if_executable
@@ -29,6 +32,57 @@ def spin_until_stopped(node) -> None:
         executor.shutdown(timeout_sec=0.0)
 
 
+def _rcl_call(call: Callable[[], object], prefix: str):
+    """
+    Return ``call()``; an RCLError from it is a RideVibrationError with rcl's reason.
+
+    rcl logs its own ``[ERROR] ... Failed to parse global arguments`` on file descriptor 2
+    before rclpy raises: what the call writes there is held, dropped where the error becomes
+    one line, and written out unchanged otherwise.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    from ride_vibration.errors import RideVibrationError
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            result = call()
+        except rclpy_implementation.RCLError as exc:
+            reason = re.sub(r', at \S+:\d+', '', ' '.join(str(exc).split())).strip()
+            raise RideVibrationError(reason.removeprefix(prefix)) from None
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+        held.seek(0)
+        sys.stderr.write(held.read(1 << 16).decode(errors='replace'))
+    return result
+
+
+def init_rclpy(args: Sequence[str] | None) -> None:
+    """
+    ``rclpy.init`` with no signal handlers of its own; a bad ROS argument is one line.
+
+    rcl refuses an unreadable or malformed ``--params-file`` or an empty ``-p name:=`` with an
+    RCLError naming the argument: raised as a RideVibrationError with that reason.
+    """
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    _rcl_call(lambda: rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO),
+              'failed to initialize rcl: ')
+
+
+def without_ros_args(argv: Sequence[str]) -> list[str]:
+    """``rclpy.utilities.remove_ros_args``; a malformed ROS argument is a RideVibrationError."""
+    from rclpy.utilities import remove_ros_args
+
+    return _rcl_call(lambda: remove_ros_args(argv), 'Failed to parse ROS arguments: ')
+
+
 def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | None = None,
              on_exit: Callable[[object], None] | None = None,
              spin: Callable[[object], None] | None = None) -> int:
@@ -38,19 +92,22 @@ def run_node(make_node: Callable[[], object], name: str, args: Sequence[str] | N
     0 on a clean stop by any signals (:mod:`ride_vibration.stopping`: the first is a stop
     request that ends the spin, later ones change nothing, so that ``on_exit``, the node's
     destruction and the context's shutdown always run to their end); 2, with one line on
-    stderr, when the node refuses its parameters. rclpy installs no signal handler of its
-    own. ``spin(node)`` replaces :func:`spin_until_stopped` (a node that runs its own loop
-    until ``STOP``).
+    stderr, when the node refuses its parameters or rcl its ROS arguments. rclpy installs no
+    signal handler of its own. ``spin(node)`` replaces :func:`spin_until_stopped` (a node that
+    runs its own loop until ``STOP``).
     """
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
 
     from ride_vibration.errors import RideVibrationError
 
     STOP.running()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        init_rclpy(args)
+    except RideVibrationError as exc:
+        sys.stderr.write(f'{name}: error: {exc}\n')
+        return 2
     node = None
     code = 0
     try:

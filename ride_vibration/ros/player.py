@@ -26,8 +26,6 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from ride_vibration import topics as contract
@@ -36,6 +34,7 @@ from ride_vibration.bag.reader import BagReader
 from ride_vibration.argtypes import OneLineParser, non_negative_float, positive_float
 from ride_vibration.errors import LimitError, RideVibrationError
 from ride_vibration.limits import CLOCK_RATE, require
+from ride_vibration.ros import init_rclpy, without_ros_args
 from ride_vibration.ros.bag_support import message_class, rclpy_qos
 from ride_vibration.stopping import STOP, StopRequest
 
@@ -189,7 +188,11 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 def main(args: Sequence[str] | None = None) -> int:
     """Replay a bag; return the exit code (0 at its end or on SIGINT/SIGTERM)."""
     argv = list(sys.argv if args is None else ['replay', *args])
-    options = parse_args(remove_ros_args(argv)[1:])
+    try:
+        options = parse_args(without_ros_args(argv)[1:])
+    except RideVibrationError as err:
+        sys.stderr.write(f'replay: error: {err}\n')
+        return 2
     stop = STOP.install()
     try:
         bag = open_bag(options.bag)
@@ -197,7 +200,12 @@ def main(args: Sequence[str] | None = None) -> int:
         sys.stderr.write(f'replay: error: {err}\n')
         return 2
     stop.running()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        init_rclpy(argv)
+    except RideVibrationError as err:
+        bag.close()
+        sys.stderr.write(f'replay: error: {err}\n')
+        return 2
     node = None
     try:
         node = Player(bag, input_topics(bag) if options.inputs_only else options.topics,

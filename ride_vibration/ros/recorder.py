@@ -30,9 +30,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.exceptions import InvalidTopicNameException
-from rclpy.utilities import remove_ros_args
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from rclpy.validate_topic_name import validate_topic_name
 
@@ -40,6 +38,7 @@ from ride_vibration import topics as contract
 from ride_vibration.bag import BagWriteError, BagWriter, default_bag_name
 from ride_vibration.argtypes import positive_float
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.ros import init_rclpy, without_ros_args
 from ride_vibration.ros.bag_support import bag_qos, message_class
 from ride_vibration.stopping import STOP
 
@@ -194,7 +193,11 @@ def _status(line: str, final: bool = False) -> None:
 def main(args: Sequence[str] | None = None) -> int:
     """Record until SIGINT or SIGTERM; return the exit code (0 on a clean stop)."""
     argv = list(sys.argv if args is None else ['record', *args])
-    options = parse_args(remove_ros_args(argv)[1:])
+    try:
+        options = parse_args(without_ros_args(argv)[1:])
+    except RideVibrationError as err:
+        sys.stderr.write(f'record: error: {err}\n')
+        return 2
     for topic in options.topics:  # before anything is created
         try:
             validate_topic_name(topic)
@@ -207,6 +210,11 @@ def main(args: Sequence[str] | None = None) -> int:
     stop = STOP.install()
     stop.running()  # from here on the bag must be closed whatever comes
     try:
+        init_rclpy(argv)
+    except RideVibrationError as err:
+        sys.stderr.write(f'record: error: {err}\n')
+        return 2
+    try:
         bag = BagWriter(
             options.out or default_bag_name(), compression=options.compression,
             split_size_bytes=None if options.split_size is None else int(
@@ -214,9 +222,9 @@ def main(args: Sequence[str] | None = None) -> int:
             split_duration_s=options.split_duration, chunk_size=CHUNK_SIZE,
             custom_data={'recorded_by': 'ride_vibration record'}).open()
     except RideVibrationError as err:
+        rclpy.try_shutdown()
         sys.stderr.write(f'record: error: {err}\n')
         return 2
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = Recorder(bag, options.topics)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
