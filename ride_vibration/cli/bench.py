@@ -11,6 +11,7 @@ import argparse
 import importlib
 
 from ride_vibration.cli.common import add_command, bounded_int, print_json
+from ride_vibration.ros.bench_floods import FLOODS
 
 #: name -> 'module:function' returning a dict of figures.
 BENCHES = {
@@ -30,9 +31,19 @@ BENCHES = {
 LONG_BENCHES = {
     'demo-900': 'ride_vibration.cli.demo_bench:bench_demo_long',
     'stops': 'ride_vibration.ros.bench_stops:bench_stops',
+    'floods': 'ride_vibration.ros.bench_floods:bench_floods',
 }
-#: Groups that take ``--cycles``.
-CYCLED = ('stops',)
+#: group -> its keyword arguments from the command line.
+OPTIONS = {'stops': lambda args: {'cycles': args.cycles},
+           'floods': lambda args: {'runs': args.runs, 'floods': args.floods}}
+
+
+def _floods(text: str) -> tuple[str, ...]:
+    names = tuple(part.strip() for part in text.split(',') if part.strip())
+    if not names or any(name not in FLOODS for name in names):
+        raise argparse.ArgumentTypeError(f'expected names of {", ".join(FLOODS)}, got '
+                                         f'{text!r}')
+    return names
 
 
 def add_parser(subparsers) -> None:
@@ -45,6 +56,12 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--cycles', type=bounded_int(1, 100000, 'cycles'), default=3, metavar='N',
                         help='stops: cycles of each signal pattern for each executable '
                              '(default 3)')
+    parser.add_argument('--runs', type=bounded_int(1, 10000, 'runs'), default=10, metavar='N',
+                        help='floods: runs of each flood, each against a fresh node '
+                             '(default 10)')
+    parser.add_argument('--floods', type=_floods, default=FLOODS, metavar='KINDS',
+                        help=f'floods: comma-separated floods to run (default '
+                             f'{",".join(FLOODS)})')
     parser.add_argument('--json', action='store_true', help='print JSON on stdout')
 
 
@@ -53,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     figures: dict[str, object] = {}
     for name in args.only or BENCHES:
         module, function = {**BENCHES, **LONG_BENCHES}[name].split(':')
-        kwargs = {'cycles': args.cycles} if name in CYCLED else {}
+        kwargs = OPTIONS[name](args) if name in OPTIONS else {}
         figures.update(getattr(importlib.import_module(module), function)(**kwargs))
     if args.json:
         print_json(figures)
