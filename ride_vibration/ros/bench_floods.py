@@ -17,8 +17,9 @@ from the flood's start until 1 s after its end:
 - ``restarts``: model restarts (``clock_jumps_forward``); ``witness_ms``: the witness's
   longest stall;
 - ``gap_running_ms``, ``gap_runnable_ms``, ``gap_blocked_ms``: how the node's main thread
-  spent the longest gap (``/proc/PID/schedstat``): its own work, waiting for a core, blocked
-  in a call; ``blocked_ms`` the longest blocked time over every gap above STALL_BEYOND_S.
+  spent the longest gap between two writes (``/proc/PID/schedstat``): its own work, waiting
+  for a core, blocked in a call; ``blocked_ms`` the longest blocked time over every gap
+  between writes above STALL_BEYOND_S; ``load_average``: the machine's (1 min) at the end.
 
 A **stall** is an output gap more than STALL_BEYOND_S longer than the witness's longest
 (``writer_stall``: the same in the write stamps; ``blocked_stall``: more than STALL_BEYOND_S
@@ -91,7 +92,7 @@ class _Run:
         self.probe.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: (
             self.diagnostics.append({s.name.split(': ', 1)[-1]: values_of(s)
                                      for s in msg.status})), 50)
-        self.sched: list[tuple[float, int, int]] = []
+        self.sched: list[tuple[int, int, int]] = []
         self.probe.create_timer(SCHED_PERIOD_S, self._note_sched)
         self.cloud_pub = self.probe.create_publisher(PointCloud2, 'track/vertical_profile', 50)
         self.publishers = [self.cloud_pub]
@@ -112,11 +113,12 @@ class _Run:
                 run_ns, wait_ns = handle.read().split()[:2]
         except (FileNotFoundError, ProcessLookupError, ValueError):
             return
-        self.sched.append((time.monotonic(), int(run_ns), int(wait_ns)))
+        self.sched.append((time.time_ns(), int(run_ns), int(wait_ns)))
 
-    def gap_breakdown(self, start: float, end: float) -> tuple[float, float, float]:
+    def gap_breakdown(self, start: int, end: int) -> tuple[float, float, float]:
         """
-        Return how the node's main thread spent [start, end], ms: running, runnable, neither.
+        Return how the node's main thread spent [start, end] (ns, system clock), ms: running,
+        runnable, neither.
 
         From the samples of /proc/PID/schedstat just outside the interval (so it is a little
         longer than the gap). Running: the node's own work; runnable: waiting for a core (the
@@ -128,7 +130,7 @@ class _Run:
             return (float('nan'),) * 3
         (t0, run0, wait0), (t1, run1, wait1) = self.sched[i], self.sched[j]
         run, wait = (run1 - run0) / 1e6, (wait1 - wait0) / 1e6
-        return run, wait, 1e3 * (t1 - t0) - run - wait
+        return run, wait, (t1 - t0) / 1e6 - run - wait
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until ``condition()``; raise after ``timeout`` s or if the node died."""
@@ -198,10 +200,10 @@ class _Run:
         gaps = np.diff(self.arrivals[first:])
         written = np.diff(self.written[first:]) / 1e6
         received = np.diff(self.received[first:]) / 1e6
-        arrivals = self.arrivals[first:]
-        breakdown = {int(k): self.gap_breakdown(arrivals[k], arrivals[k + 1])
-                     for k in np.flatnonzero(gaps > STALL_BEYOND_S)}
-        run, wait, blocked = breakdown.get(int(np.argmax(gaps)) if gaps.size else -1,
+        stamps = self.written[first:]
+        breakdown = {int(k): self.gap_breakdown(stamps[k], stamps[k + 1])
+                     for k in np.flatnonzero(written > 1e3 * STALL_BEYOND_S)}
+        run, wait, blocked = breakdown.get(int(np.argmax(written)) if written.size else -1,
                                            (0.0, 0.0, 0.0))
         lags = [float(entry['model and clock']['lag_max_ms'])
                 for entry in self.diagnostics[n_diag:] if 'model and clock' in entry]
@@ -232,6 +234,7 @@ def run_once(context, env: dict[str, str], flood: str) -> dict[str, float]:
     finally:
         code, err, witness_s = run.close()
     figures['witness_ms'] = 1e3 * witness_s
+    figures['load_average'] = os.getloadavg()[0]
     beyond = 1e3 * STALL_BEYOND_S + figures['witness_ms']
     figures['stall'] = figures['gap_ms'] > beyond
     figures['writer_stall'] = figures['written_gap_ms'] > beyond
@@ -246,7 +249,8 @@ def summary(flood: str, runs: Sequence[dict[str, float]]) -> dict[str, object]:
     for kind in ('', 'writer_', 'blocked_'):
         out[f'floods_{flood}_{kind}stalls'] = sum(bool(r[f'{kind}stall']) for r in runs)
     for key in ('gap_ms', 'written_gap_ms', 'received_gap_ms', 'lag_ms', 'witness_ms',
-                'gap_running_ms', 'gap_runnable_ms', 'gap_blocked_ms', 'blocked_ms'):
+                'gap_running_ms', 'gap_runnable_ms', 'gap_blocked_ms', 'blocked_ms',
+                'load_average'):
         values = np.array([r[key] for r in runs], dtype=float)
         out[f'floods_{flood}_{key}_median'] = round(float(np.median(values)), 1)
         out[f'floods_{flood}_{key}_p90'] = round(float(np.percentile(values, 90)), 1)

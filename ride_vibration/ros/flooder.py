@@ -34,7 +34,7 @@ TOPICS = {'speed': (TwistStamped, 'speed'), 'points': (PointStamped,
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Flood one input as the command line says; print what was sent."""
-    parser = argparse.ArgumentParser(prog='flooder')
+    parser = argparse.ArgumentParser()
     parser.add_argument('kind', choices=sorted(TOPICS))
     parser.add_argument('count', type=int)
     parser.add_argument('--from', dest='lo', type=float, default=0.0)
