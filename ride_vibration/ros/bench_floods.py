@@ -14,8 +14,10 @@ from the flood's start until 1 s after its end:
   node's write, the subscriber's reception): where the time went, writer or transport;
 - ``lag_ms``: the node's own ``lag_max_ms`` ('model and clock'; taken after each tick's
   publishing, so a publish that blocks shows in it, a late tick that then catches up not);
-- ``restarts``: model restarts (``clock_jumps_forward``); ``witness_ms``: the witness's
-  longest stall;
+- ``restarts``: model restarts (``clock_jumps_forward``); ``clock_step_ms``: the largest
+  step of the system clock against the monotonic one (a clock sync: the node restarts its
+  model on it, and the write stamps are taken back to the monotonic clock); ``witness_ms``:
+  the witness's longest stall;
 - ``gap_running_ms``, ``gap_runnable_ms``, ``gap_blocked_ms``: how the node's main thread
   spent the longest gap between two writes (``/proc/PID/schedstat``): its own work, waiting
   for a core, blocked in a call; ``blocked_ms`` the longest blocked time over every gap
@@ -92,7 +94,7 @@ class _Run:
         self.probe.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: (
             self.diagnostics.append({s.name.split(': ', 1)[-1]: values_of(s)
                                      for s in msg.status})), 50)
-        self.sched: list[tuple[int, int, int]] = []
+        self.sched: list[tuple[int, int, int, int]] = []
         self.probe.create_timer(SCHED_PERIOD_S, self._note_sched)
         self.cloud_pub = self.probe.create_publisher(PointCloud2, 'track/vertical_profile', 50)
         self.publishers = [self.cloud_pub]
@@ -113,24 +115,39 @@ class _Run:
                 run_ns, wait_ns = handle.read().split()[:2]
         except (FileNotFoundError, ProcessLookupError, ValueError):
             return
-        self.sched.append((time.time_ns(), int(run_ns), int(wait_ns)))
+        self.sched.append((time.monotonic_ns(), time.time_ns(), int(run_ns), int(wait_ns)))
 
     def gap_breakdown(self, start: int, end: int) -> tuple[float, float, float]:
         """
-        Return how the node's main thread spent [start, end] (ns, system clock), ms: running,
+        Return how the node's main thread spent [start, end] (ns, monotonic), ms: running,
         runnable, neither.
 
         From the samples of /proc/PID/schedstat just outside the interval (so it is a little
         longer than the gap). Running: the node's own work; runnable: waiting for a core (the
         machine's load); neither: blocked in a call (a lock, a write, a sleep).
         """
-        times = np.array([t for t, _, _ in self.sched])
+        times = np.array([t for t, _, _, _ in self.sched])
         i, j = np.searchsorted(times, start, 'right') - 1, np.searchsorted(times, end)
         if i < 0 or j >= times.size:
             return (float('nan'),) * 3
-        (t0, run0, wait0), (t1, run1, wait1) = self.sched[i], self.sched[j]
+        (t0, _, run0, wait0), (t1, _, run1, wait1) = self.sched[i], self.sched[j]
         run, wait = (run1 - run0) / 1e6, (wait1 - wait0) / 1e6
         return run, wait, (t1 - t0) / 1e6 - run - wait
+
+    def monotonic(self, stamps: Sequence[int]) -> tuple[np.ndarray, float]:
+        """
+        Return system-clock ``stamps`` (ns) on the monotonic clock, and its largest step, ms.
+
+        The middleware stamps a sample with the system clock, which a virtual machine's clock
+        sync sometimes steps by seconds (the node then restarts its model): a step is no gap.
+        """
+        samples = np.array([(mono, real) for mono, real, _, _ in self.sched], dtype=np.int64)
+        if not samples.size:
+            return np.asarray(stamps, dtype=np.int64), 0.0
+        offset = samples[:, 1] - samples[:, 0]
+        index = np.clip(np.searchsorted(samples[:, 1], stamps, 'right') - 1, 0, None)
+        step = float(np.abs(np.diff(offset)).max()) / 1e6 if offset.size > 1 else 0.0
+        return np.asarray(stamps, dtype=np.int64) - offset[index], step
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until ``condition()``; raise after ``timeout`` s or if the node died."""
@@ -198,9 +215,9 @@ class _Run:
             raise RuntimeError(f'floods bench: the flooder failed ({code}): {err.strip()}')
         self.spin_for(1.0)
         gaps = np.diff(self.arrivals[first:])
-        written = np.diff(self.written[first:]) / 1e6
-        received = np.diff(self.received[first:]) / 1e6
-        stamps = self.written[first:]
+        stamps, step = self.monotonic(self.written[first:])
+        written = np.diff(stamps) / 1e6
+        received = np.diff(self.monotonic(self.received[first:])[0]) / 1e6
         breakdown = {int(k): self.gap_breakdown(stamps[k], stamps[k + 1])
                      for k in np.flatnonzero(written > 1e3 * STALL_BEYOND_S)}
         run, wait, blocked = breakdown.get(int(np.argmax(written)) if written.size else -1,
@@ -214,6 +231,7 @@ class _Run:
                 'gap_running_ms': run, 'gap_runnable_ms': wait, 'gap_blocked_ms': blocked,
                 'blocked_ms': max((b for _, _, b in breakdown.values() if b == b),
                                   default=0.0),
+                'clock_step_ms': step,
                 'restarts': self.value('model and clock', 'clock_jumps_forward') - restarts,
                 'flood_s': float(json.loads(out.strip().splitlines()[-1])['flood_s'])}
 
@@ -250,7 +268,7 @@ def summary(flood: str, runs: Sequence[dict[str, float]]) -> dict[str, object]:
         out[f'floods_{flood}_{kind}stalls'] = sum(bool(r[f'{kind}stall']) for r in runs)
     for key in ('gap_ms', 'written_gap_ms', 'received_gap_ms', 'lag_ms', 'witness_ms',
                 'gap_running_ms', 'gap_runnable_ms', 'gap_blocked_ms', 'blocked_ms',
-                'load_average'):
+                'clock_step_ms', 'load_average'):
         values = np.array([r[key] for r in runs], dtype=float)
         out[f'floods_{flood}_{key}_median'] = round(float(np.median(values)), 1)
         out[f'floods_{flood}_{key}_p90'] = round(float(np.percentile(values, 90)), 1)
