@@ -119,10 +119,9 @@ class _Run:
 
     def gap_breakdown(self, start: int, end: int) -> tuple[float, float, float]:
         """
-        Return how the node's main thread spent [start, end] (ns, monotonic), ms: running,
-        runnable, neither.
+        Return how the node's main thread spent [start, end] (monotonic ns), in ms.
 
-        From the samples of /proc/PID/schedstat just outside the interval (so it is a little
+        Running, runnable, neither: from the samples of /proc/PID/schedstat just outside the interval (so it is a little
         longer than the gap). Running: the node's own work; runnable: waiting for a core (the
         machine's load); neither: blocked in a call (a lock, a write, a sleep).
         """
