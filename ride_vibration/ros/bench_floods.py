@@ -121,9 +121,10 @@ class _Run:
         """
         Return how the node's main thread spent [start, end] (monotonic ns), in ms.
 
-        Running, runnable, neither: from the samples of /proc/PID/schedstat just outside the interval (so it is a little
-        longer than the gap). Running: the node's own work; runnable: waiting for a core (the
-        machine's load); neither: blocked in a call (a lock, a write, a sleep).
+        Running, runnable, neither: from the samples of /proc/PID/schedstat just outside the
+        interval (so it is a little longer than the gap). Running: the node's own work;
+        runnable: waiting for a core (the machine's load); neither: blocked in a call (a lock,
+        a write, a sleep).
         """
         times = np.array([t for t, _, _, _ in self.sched])
         i, j = np.searchsorted(times, start, 'right') - 1, np.searchsorted(times, end)
