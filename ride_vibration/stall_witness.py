@@ -15,8 +15,6 @@ import json
 import signal
 import time
 
-from ride_vibration.processes import python_module, start_process, stop_process
-
 PERIOD_S = 0.005
 NOTED_S = 0.05
 
@@ -26,6 +24,9 @@ class StallWitness:
 
     def __init__(self, env: dict[str, str]) -> None:
         """Start the witness."""
+        # Imported here: the witness process itself imports nothing more than it needs, so
+        # that it sleeps, its handlers in, within moments of its start.
+        from ride_vibration.processes import python_module, start_process
         self._proc = start_process(python_module('ride_vibration.stall_witness'), env)
         self.longest_s: float | None = None
 
@@ -37,6 +38,7 @@ class StallWitness:
     def stop(self) -> float:
         """Stop it (once); return its longest oversleep, s."""
         if self.longest_s is None:
+            from ride_vibration.processes import stop_process
             code, out, err = stop_process(self._proc, signal.SIGTERM)
             if code != 0:
                 raise RuntimeError(f'the stall witness failed ({code}): {err.strip()}')
