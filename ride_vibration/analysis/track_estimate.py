@@ -229,8 +229,14 @@ class TrackEstimate:
 
 
 def estimate_track(reader: BagReader, params: VehicleParams, vehicle_source: str,
-                   options: EstimateOptions = EstimateOptions()) -> TrackEstimate:
-    """Estimate the longitudinal level along the chainage from a bag's IMUs (module doc)."""
+                   options: EstimateOptions = EstimateOptions(),
+                   recorded: bool = False) -> TrackEstimate:
+    """
+    Estimate the longitudinal level along the chainage from a bag's IMUs (module doc).
+
+    ``recorded`` also reads the bag's recorded profile, if it has one, for the plot (a
+    PointCloud2 per segment, read message by message: seconds for an hour).
+    """
     inputs = read_inputs(reader)
     response = SpatialResponse(params, inputs.points)
     stretches, short = [], []
@@ -279,13 +285,15 @@ def estimate_track(reader: BagReader, params: VehicleParams, vehicle_source: str
         notes.append(f'at {item["speed_kmh"]:.0f} km/h not invertible (ORE-good level × '
                      'carbody response below the IMU noise): ' + ', '.join(
                          f'{lo:.3g}-{hi:.3g} m' for lo, hi in item['wavelengths_m']))
-    try:
-        recorded = read_profile(reader)
-    except RideVibrationError:
-        recorded = None
+    profile = None
+    if recorded:
+        try:
+            profile = read_profile(reader)
+        except RideVibrationError:
+            pass
     return TrackEstimate(sections, grid * options.spacing_m, eta, band, not_invertible,
                          vehicle, noise, [st.summary for st in stretches], notes,
-                         options.spacing_m, recorded)
+                         options.spacing_m, profile)
 
 
 def _sections(stretches: list[_Stretch], opt: EstimateOptions) -> list[dict]:

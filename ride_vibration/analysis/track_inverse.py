@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Callable
 
 import numpy as np
 import scipy.fft
@@ -63,20 +64,43 @@ def prior_density(kappa: np.ndarray) -> np.ndarray:
 
 
 class SpatialResponse:
-    """H_p(κ) of the module docstring for one vehicle and a set of carbody points."""
+    """
+    H_p(κ) of the module docstring for one vehicle and a set of carbody points.
+
+    In modal form (``coupled.modal_form``) H_p = −ω² Σ_k S_pk Q_k(κ) / (iω − λ_k) with
+    Q_k(κ) = Σ_j (V⁻¹B)_kj e^{i2πκ d_j}: the axle delays are fixed in space, so Q on a κ grid
+    serves every speed (:meth:`on`), and a speed costs one division per mode and bin. Modes
+    that no axle excites (eq 34's relative longitudinal wheelset motion) add nothing and are
+    left out. The sums over modes are numpy's own loops, not BLAS: a threaded BLAS spends
+    more on its threads than on these few columns.
+    """
 
     def __init__(self, params: VehicleParams, points: tuple[str, ...] = POINTS) -> None:
         """Decompose the vehicle's model once; ``points`` name the carbody points read."""
         x = point_positions(params)[[POINTS.index(p) for p in points]]
-        self._transfer = coupled.axle_transfer_function(params, x)
+        eigenvalues, shapes, inputs = coupled.modal_form(params, x)
+        excited = np.any(inputs != 0, axis=1)
+        self._eigenvalues, self._shapes = eigenvalues[excited], shapes[:, excited]
+        self._inputs = inputs[excited]
         self._offsets = axle_offsets(params.a_c, params.a_b)
+
+    def on(self, kappa: np.ndarray) -> Callable[[float], np.ndarray]:
+        """Return speed (m/s) -> the acceleration per unit η at κ (cycle/m), (n_κ, n_points)."""
+        kappa = np.asarray(kappa, dtype=float)
+        delays = np.exp(2j * math.pi * kappa[:, None] * self._offsets[None, :])
+        inputs = np.einsum('fj,kj->fk', delays, self._inputs)   # Q (n_κ, modes)
+
+        def at(speed_mps: float) -> np.ndarray:
+            omega = 2.0 * math.pi * kappa * speed_mps
+            with np.errstate(divide='ignore', invalid='ignore'):
+                poles = inputs / (1j * omega[:, None] - self._eigenvalues[None, :])
+            return -omega[:, None] ** 2 * np.einsum('fk,xk->fx', poles, self._shapes)
+
+        return at
 
     def __call__(self, kappa: np.ndarray, speed_mps: float) -> np.ndarray:
         """Return the acceleration per unit η at κ (cycle/m) and speed, (n_κ, n_points)."""
-        kappa = np.asarray(kappa, dtype=float)
-        omega = 2.0 * math.pi * kappa * speed_mps
-        delays = np.exp(2j * math.pi * kappa[:, None] * self._offsets[None, :])
-        return -omega[:, None] ** 2 * np.einsum('fxj,fj->fx', self._transfer(omega), delays)
+        return self.on(kappa)(speed_mps)
 
 
 def inverted_band(kappa: np.ndarray) -> np.ndarray:
@@ -155,6 +179,7 @@ def invert_stretch(accel: np.ndarray, speed: np.ndarray, spacing_m: float,
     sums = {name: {b: np.zeros(n + 3 * window) for b in BANDS}
             for name in ('noise_var', 'observed', 'noise_sq', 'cross')}
     excluded = []
+    response_at, v_last = response.on(kappa), math.nan
     for start in range(-hop, n, hop):
         a, b = max(start, 0), min(start + window, n)
         if b <= a:
@@ -165,26 +190,31 @@ def invert_stretch(accel: np.ndarray, speed: np.ndarray, spacing_m: float,
         padded = np.zeros((nfft, points))
         padded[hop + a - start:hop + b - start] = w[:, None] * seg
         spectrum = np.fft.rfft(padded, axis=0)[use]
-        H = response(kappa, v)
-        weight = 1.0 / (noise_psd[None, :] * v)             # 1/N_p on the grid, per cycle/m
-        r = np.sum(np.abs(H) ** 2 * weight, axis=1)
-        good = (prior * r >= SNR_MIN) & (kappa * v <= cutoff_hz)
+        if v != v_last:    # whole windows of one speed share all but their spectrum
+            v_last = v
+            H = response_at(v)
+            weight = 1.0 / (noise_psd[None, :] * v)         # 1/N_p on the grid, per cycle/m
+            r = np.sum(np.abs(H) ** 2 * weight, axis=1)
+            good = (prior * r >= SNR_MIN) & (kappa * v <= cutoff_hz)
+            solve = np.conj(H) * weight
+            values = {}
+            for band, g in gains.items():
+                gn = g[good] / r[good]
+                values[band] = {'noise_var': np.sum(gn) * dk,
+                                'observed': np.sum(prior[good] * g[good]) / band_prior[band],
+                                'noise_sq': np.sum(gn ** 2) * dk,
+                                'cross': np.sum(g[good] * prior[good] * gn) / band_prior[band]}
+            intervals = _intervals(kappa, ~good)
         estimate = np.zeros(kappa_all.size, complex)
         with np.errstate(divide='ignore', invalid='ignore'):
-            estimate[use] = np.where(good, keep * np.sum(np.conj(H) * weight * spectrum,
-                                                         axis=1) / r, 0.0)
+            estimate[use] = np.where(good, keep * np.sum(solve * spectrum, axis=1) / r, 0.0)
         at = start - hop + window                              # out index of padded[0]
         out[at:at + nfft] += np.fft.irfft(estimate, nfft)
         span = slice(a + window, b + window)
-        for band, g in gains.items():
-            gn = g[good] / r[good]
-            values = {'noise_var': np.sum(gn) * dk,
-                      'observed': np.sum(prior[good] * g[good]) / band_prior[band],
-                      'noise_sq': np.sum(gn ** 2) * dk,
-                      'cross': np.sum(g[good] * prior[good] * gn) / band_prior[band]}
-            for name, value in values.items():
+        for band, per_band in values.items():
+            for name, value in per_band.items():
                 sums[name][band][span] += w * float(value)
-        excluded.append((v, _intervals(kappa, ~good)))
+        excluded.append((v, intervals))
     inner = slice(window, window + n)
     return StretchInverse(out[inner], **{name: {b: x[inner] for b, x in per_band.items()}
                                          for name, per_band in sums.items()},

@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     out = output_dir(args.out or f'{pathlib.Path(args.bag).resolve().name}_track_estimate')
     with open_bag(args.bag) as reader:
         result = estimate_track(reader, params, f'vehicle file {args.config}' if args.config
-                                else 'the nominal reference vehicle (no --config)', options)
+                                else 'the nominal reference vehicle (no --config)', options,
+                                recorded=bool(args.plot))
     profile = out / 'profile.csv'
     write_profile(result, profile, str(args.bag))
     write_output_text(out / 'sections.csv', _sections_csv(result.sections))

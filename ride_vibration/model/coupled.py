@@ -66,21 +66,32 @@ def output_rows(params: VehicleParams, A: np.ndarray, B: np.ndarray,
     return W @ A[rows], W @ B[rows]
 
 
-def axle_transfer_function(params: VehicleParams,
-                           x: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+def modal_form(params: VehicleParams,
+               x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
-    Return ω -> the carbody displacement at ``x`` per unit harmonic input at each axle.
+    Return Λ (44,), W V₁ (len(x), 44) and V⁻¹ B (44, 4): w(ω) = W V₁ (iω − Λ)⁻¹ V⁻¹ B η.
 
-    The 44-state first-order form is decomposed once (w(ω) = W V₁ (iω − Λ)⁻¹ V⁻¹ B, as
-    ``response.system_transfer``), so that callers evaluating many frequency grids (one per
-    speed) pay only the diagonal scaling; each call returns shape (n_f, n_x, 4).
+    The 44-state first-order form decomposed (as ``response.system_transfer``): the carbody
+    displacement at ``x`` per unit harmonic input at each axle is a sum over the modes.
     """
     A, B = first_order(params)
     eigenvalues, vectors = np.linalg.eig(A)
     modal_input = np.linalg.solve(vectors, B)
     W = carbody_weights(params, x)
     positions = np.argsort(_state_order())[:N_DOF]   # where each p sits in the state
-    shapes = W @ vectors[positions]                   # (n_x, 44)
+    return eigenvalues, W @ vectors[positions], modal_input
+
+
+def axle_transfer_function(params: VehicleParams,
+                           x: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """
+    Return ω -> the carbody displacement at ``x`` per unit harmonic input at each axle.
+
+    The model is decomposed once (:func:`modal_form`), so that callers evaluating many
+    frequency grids (one per speed) pay only the diagonal scaling; each call returns shape
+    (n_f, n_x, 4).
+    """
+    eigenvalues, shapes, modal_input = modal_form(params, x)
 
     def transfer(omega: np.ndarray) -> np.ndarray:
         with np.errstate(divide='ignore', invalid='ignore'):

@@ -407,5 +407,7 @@ def write_survey_csv(path: os.PathLike | str, chainage_m: np.ndarray, eta_m: np.
         head += f'# wavelength_band_m: {band_m[0]:g}, {band_m[1]:g}\n'
     with open_output(path, newline='') as f:
         f.write(head + 'chainage_m,eta_mm\n')
-        np.savetxt(f, np.column_stack((chainage_m, 1e3 * np.asarray(eta_m))),
-                   delimiter=',', fmt=('%.3f', '%.5f'))
+        # One format operation for all rows: savetxt formats and writes row by row (3 s for
+        # the 800 000 rows of an hour at 200 km/h, 0.8 s so), to the same bytes.
+        rows = np.column_stack((chainage_m, 1e3 * np.asarray(eta_m)))
+        f.write('%.3f,%.5f\n' * len(rows) % tuple(rows.ravel().tolist()))
