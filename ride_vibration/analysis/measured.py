@@ -202,30 +202,36 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
                                     for name in found.values()})
     stamps, accel, rates, notes, gaps_ns, faults = {}, {}, {}, [], {}, {}
     for point, name in found.items():
-        t = data[name]['header.stamp'].astype(np.int64)
-        z = data[name]['linear_acceleration.z'].astype(float)
+        # Copies, sorts and interpolations only where they change something (an hour of
+        # three IMUs at 500 Hz is 5.4 million samples).
+        t = data[name]['header.stamp'].astype(np.int64, copy=False)
+        z = data[name]['linear_acceleration.z'].astype(float, copy=False)
         fault = sensor_fault(z)
         if fault is not None:
             faults[point] = fault
             continue
-        order = np.argsort(t, kind='stable')
-        t, z = t[order], z[order]
+        steps = np.diff(t)
+        if np.any(steps < 0):
+            order = np.argsort(t, kind='stable')
+            t, z = t[order], z[order]
+            steps = np.diff(t)
         with np.errstate(invalid='ignore'):
             keep = (np.isfinite(z) & (np.abs(z) < SATURATION)
-                    & np.concatenate(([True], np.diff(t) > 0)))
+                    & np.concatenate(([True], steps > 0)))
         if not keep.all():
             notes.append(f'{point}: {int((~keep).sum())} samples dropped (not finite, '
                          'saturated or repeated stamps)')
-        t, z = t[keep], z[keep]
+            t, z = t[keep], z[keep]
+            steps = np.diff(t)
         if t.size < 2:
             raise RideVibrationError(f'{reader.path}: {name} has fewer than two samples')
-        step = float(np.median(np.diff(t)))
+        step = float(np.median(steps))
         rate = float(round(NS / step))
         lo, hi = IMU_RATE_RANGE
         if not lo <= rate <= hi:
             raise RideVibrationError(f'{reader.path}: {name} at {rate:g} Hz; measured '
                                      f'accelerations must be sampled at {lo:g}..{hi:g} Hz')
-        wide = np.flatnonzero(np.diff(t) > 2 * step)
+        wide = np.flatnonzero(steps > 2 * step)
         gaps_ns[point] = np.column_stack((t[wide], t[wide + 1]))
         gaps = int(wide.size)
         if gaps:
@@ -234,7 +240,8 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
         whole = int(rate)
         offsets = (np.arange(int((t[-1] - t[0]) * whole // NS) + 1, dtype=np.int64) * NS) \
             // whole
-        z = np.interp(offsets.astype(float), (t - t[0]).astype(float), z)
+        if offsets.size != t.size or np.any(offsets != t - t[0]):   # not on the grid yet
+            z = np.interp(offsets.astype(float), (t - t[0]).astype(float), z)
         stamps[point] = t[0] + offsets
         accel[point], rates[point] = z - z.mean(), rate
     if faults:

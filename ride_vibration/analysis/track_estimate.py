@@ -104,9 +104,8 @@ def read_inputs(reader: BagReader) -> TrackInputs:
     stamps = stamps[(stamps >= t0) & (stamps <= t1)]
     if stamps.size < 2:
         raise RideVibrationError(f'{reader.path}: the IMU topics do not overlap in time')
-    rel = (stamps - t0).astype(float)
-    accel = np.column_stack([np.interp(rel, (measured.stamps_ns[p] - t0).astype(float),
-                                       measured.accel[p]) for p in points])
+    accel = np.column_stack([_at_stamps(stamps, measured.stamps_ns[p], measured.accel[p], t0)
+                             for p in points])
     in_gap = np.zeros(stamps.size, bool)
     for gaps in measured.gaps_ns.values():
         for before, after in gaps.tolist():
@@ -123,11 +122,24 @@ def read_inputs(reader: BagReader) -> TrackInputs:
                        noise_density(accel[~in_gap], rate), source, list(measured.notes))
 
 
+def _at_stamps(stamps: np.ndarray, own: np.ndarray, values: np.ndarray, t0: int) -> np.ndarray:
+    """Return a point's values (at its stamps ``own``) at ``stamps``, linear between them."""
+    at = int(np.searchsorted(own, stamps[0]))
+    if np.array_equal(own[at:at + stamps.size], stamps):
+        return values[at:at + stamps.size]   # its own grid: what interpolation gives
+    return np.interp((stamps - t0).astype(float), (own - t0).astype(float), values)
+
+
 def noise_density(accel: np.ndarray, rate_hz: float) -> np.ndarray:
-    """Return each column's white-noise density, (m/s²)²/Hz, from the top of its band."""
+    """
+    Return each column's white-noise density, (m/s²)²/Hz, from the top of its band.
+
+    Welch segments keep their mean: far from 0 Hz it leaks nothing through the periodic Hann
+    window (its transform is zero beyond the first bin), and removing it costs a third.
+    """
     n = min(accel.shape[0], 1 << 20)
     nper = min(1024, n)
-    f, psd = scipy.signal.welch(accel[:n], fs=rate_hz, nperseg=nper, axis=0)
+    f, psd = scipy.signal.welch(accel[:n], fs=rate_hz, nperseg=nper, axis=0, detrend=False)
     band = (f >= NOISE_BAND[0] * rate_hz / 2) & (f <= NOISE_BAND[1] * rate_hz / 2)
     return np.maximum(np.median(psd[band], axis=0), 1e-14)
 
