@@ -2,13 +2,15 @@
 ``track-estimate``: the line's longitudinal level from the carbody IMUs, against the truth.
 
 The line is an ORE-good profile whose level changes along it (a gain from 0.6 to 2, per
-km), written as a survey file and run by ``simulate --measured --track-file``. The truth per
+km), written as a survey file and run as ``simulate --measured --track-file`` runs it: the
+sessions in-process (one per speed and length, shared by the runs that differ in their IMUs
+only), the varying speed through the command itself. The truth per
 section is the true profile filtered as the output states (a zero-phase Butterworth
 band-pass of order 4 per EN 13848-1 band, here with scipy's filtfilt on the whole line: an
 implementation independent of the estimator's), its standard deviation over the section.
 Tolerances are the issue's (10 % at 0.02 m/s² noise, 15 % at 0.1) in the worst reported
 section; every run must also report enough sections that a broken estimator cannot pass by
-reporting nothing. Sessions are built once per module and shared.
+reporting nothing. Sessions, bags and estimates are built once per module and shared.
 """
 
 from __future__ import annotations
@@ -35,9 +37,18 @@ from ride_vibration.track.survey import read_survey
 
 LINE_M = 4000.0
 SPACING = 0.25
+SEED = 4
 BANDS = {'d1': (3.0, 25.0), 'd2': (25.0, 70.0), 'd3': (70.0, 150.0)}
 #: Sections a run must report per band (D1, D2) for its comparison to mean anything.
 MIN_REPORTED = 4
+#: The runs written from shared sessions: speed (km/h), length run (m), IMU noise (m/s²) and
+#: the true vehicle's zeta_c (None: the nominal vehicle; 0.084 is 0.7 times its 0.12, as
+#: ``--true-zeta-c`` takes it).
+RUNS = {'80kmh': (80, 2000.0, 0.02, None), '160kmh': (160, 3800.0, 0.02, None),
+        '200kmh': (200, 3800.0, 0.02, None), '160kmh_noisy': (160, 3800.0, 0.1, None),
+        'worn_nominal': (80, 2000.0, 0.02, 0.084)}
+#: The run whose estimate also draws the plot.
+PLOTTED = '160kmh'
 
 
 def _km_gain(x: np.ndarray) -> np.ndarray:
@@ -71,8 +82,30 @@ def _quiet_main(argv: list[str]) -> tuple[int, str]:
 
 
 @pytest.fixture(scope='module')
-def runs(line, tmp_path_factory):
-    """Return run(name, simulate options, estimate options) -> summary, cached per name."""
+def measured(line):
+    """Return name -> (session, IMU samples) of a RUNS entry, as simulate --measured makes them."""
+    params, survey = load_params(), read_survey(line[2])
+    sessions, imus = {}, {}
+
+    def make(name):
+        kmh, length, noise, zeta_c = RUNS[name]
+        if (kmh, length) not in sessions:
+            sessions[kmh, length] = generate_session(params, SessionOptions(
+                duration_s=float(_duration(kmh, length)), speed=SpeedProfile.constant(kmh / 3.6),
+                survey=survey, chainage_origin_m=survey_start(params, survey), seed=SEED))
+        session = sessions[kmh, length]
+        if name not in imus:
+            true = params
+            for bogie in (1, 2):
+                true = true.with_bogie_damping(bogie, zeta_c=zeta_c)
+            imus[name] = measure(session, true, ImuOptions(noise_rms=noise, seed=SEED))
+        return session, imus[name]
+    return make
+
+
+@pytest.fixture(scope='module')
+def runs(line, measured, tmp_path_factory):
+    """Return run(name, simulate options, estimate options, bag) -> summary, cached per name."""
     root = tmp_path_factory.mktemp('runs')
     cache = {}
 
@@ -80,8 +113,15 @@ def runs(line, tmp_path_factory):
         if name not in cache:
             if bag is None:
                 bag = root / name
-                assert _quiet_main(['simulate', '--track-file', str(line[2]), '--measured',
-                                    '--seed', '4', '--out', str(bag), *simulate])[0] == 0
+                if simulate is None:
+                    session, imu = measured(name)
+                    write_session(session, bag, measured=imu)
+                else:
+                    assert _quiet_main(['simulate', '--track-file', str(line[2]), '--measured',
+                                        '--seed', str(SEED), '--out', str(bag),
+                                        *simulate])[0] == 0
+            if name == PLOTTED:
+                estimate = [*estimate, '--plot', str(root / f'{name}.png')]
             code, out = _quiet_main(['track-estimate', str(bag), '--out',
                                      str(root / f'{name}_out'), '--json', *estimate])
             assert code == 0
@@ -109,15 +149,13 @@ def _errors(line, summary: dict, band: str, shift_m: float = 0.0,
     return out
 
 
-CASES = [('80kmh', 80, 0.02, 2000.0, 0.10), ('160kmh', 160, 0.02, 3800.0, 0.10),
-         ('200kmh', 200, 0.02, 3800.0, 0.10), ('160kmh_noisy', 160, 0.1, 3800.0, 0.15)]
+CASES = [('80kmh', 0.10), ('160kmh', 0.10), ('200kmh', 0.10), ('160kmh_noisy', 0.15)]
 
 
-@pytest.mark.parametrize('name,kmh,noise,length,tolerance', CASES, ids=[c[0] for c in CASES])
-def test_sections_match_the_true_profile_in_the_worst_section(runs, line, name, kmh, noise,
-                                                              length, tolerance):
-    summary = runs(name, ['--speed-kmh', str(kmh), '--duration', _duration(kmh, length),
-                          '--imu-noise', str(noise)])
+@pytest.mark.parametrize('name,tolerance', CASES, ids=[c[0] for c in CASES])
+def test_sections_match_the_true_profile_in_the_worst_section(runs, line, name, tolerance):
+    kmh, _, noise, _ = RUNS[name]
+    summary = runs(name)
     for band in ('d1', 'd2'):
         errors = _errors(line, summary, band)
         assert len(errors) >= MIN_REPORTED, (band, summary['sections'])
@@ -130,9 +168,7 @@ def test_sections_match_the_true_profile_in_the_worst_section(runs, line, name, 
 
 
 def test_the_noisy_run_leaves_out_what_the_noise_hides_and_says_why(runs):
-    quiet = runs('160kmh', ['--speed-kmh', '160', '--duration', _duration(160, 3800.0)])
-    noisy = runs('160kmh_noisy', ['--speed-kmh', '160', '--duration', _duration(160, 3800.0),
-                                  '--imu-noise', '0.1'])
+    quiet, noisy = runs('160kmh'), runs('160kmh_noisy')
     assert noisy['noise']['center']['white_rms_m_s2'] == pytest.approx(0.1, rel=0.1)
     # Each sensor's r.m.s. is its white noise, estimated to a few % (Welch over ~1 min).
     shortest = [min(lo for lo, _ in item['wavelengths_m'] if lo >= 2.0)
@@ -147,10 +183,8 @@ def test_the_noisy_run_leaves_out_what_the_noise_hides_and_says_why(runs):
 
 
 def test_a_worn_damper_is_read_right_with_the_identified_vehicle(runs, line):
-    zeta = 0.7 * load_params().zeta_c
-    sim = ['--speed-kmh', '80', '--duration', _duration(80, 2000.0), '--true-zeta-c',
-           f'{zeta:g}']
-    nominal = runs('worn_nominal', sim)
+    assert RUNS['worn_nominal'][3] == pytest.approx(0.7 * load_params().zeta_c, rel=1e-12)
+    nominal = runs('worn_nominal')
     bag = runs.root / 'worn_nominal'
     vehicle = runs.root / 'worn.yaml'
     assert _quiet_main(['identify', str(bag), '--segment', '20.48', '--write-config',
@@ -172,7 +206,7 @@ def test_a_varying_speed_gives_the_same_sections(runs, line, tmp_path):
     profile = runs.root / 'speed.csv'
     profile.write_text('t,speed_kmh\n0,150\n25,200\n45,200\n75,160\n')
     summary = runs('varying', ['--speed-profile', str(profile), '--duration', '72'])
-    constant = runs('160kmh', ['--speed-kmh', '160', '--duration', _duration(160, 3800.0)])
+    constant = runs('160kmh')
     for band in ('d1', 'd2'):
         errors = _errors(line, summary, band)
         assert len(errors) >= MIN_REPORTED and max(np.abs(errors)) <= 0.10, (band, errors)
@@ -182,28 +216,23 @@ def test_a_varying_speed_gives_the_same_sections(runs, line, tmp_path):
         assert pairs and max(abs(a / b - 1) for a, b in pairs) <= 0.10
 
 
-def _reanchored_bag(line, path: pathlib.Path, jump_s: float, jump_m: float,
+def _reanchored_bag(measured, path: pathlib.Path, jump_s: float, jump_m: float,
                     gap_s: tuple[float, float]) -> None:
-    """160 km/h, the node's chainage jump_m short until a fix at jump_s; an IMU gap."""
-    params = load_params()
-    survey = read_survey(line[2])
-    session = generate_session(params, SessionOptions(
-        duration_s=float(_duration(160, 3800.0)), speed=SpeedProfile.constant(160 / 3.6),
-        survey=survey, chainage_origin_m=survey_start(params, survey), seed=4))
-    measured = measure(session, params, ImuOptions(seed=4))
+    """The 160-km/h run, the node's chainage jump_m short until a fix at jump_s; an IMU gap."""
+    session, imu = measured('160kmh')
     t0 = int(session.accel_ns[0])
-    session.accel_chainage_m = session.accel_chainage_m - np.where(
-        session.accel_ns < t0 + int(jump_s * NS), jump_m, 0.0)
-    keep = ~((measured.stamps_ns >= t0 + int(gap_s[0] * NS))
-             & (measured.stamps_ns < t0 + int(gap_s[1] * NS)))
+    session = dataclasses.replace(session, accel_chainage_m=session.accel_chainage_m - np.where(
+        session.accel_ns < t0 + int(jump_s * NS), jump_m, 0.0))
+    keep = ~((imu.stamps_ns >= t0 + int(gap_s[0] * NS))
+             & (imu.stamps_ns < t0 + int(gap_s[1] * NS)))
     write_session(session, path, measured=dataclasses.replace(
-        measured, stamps_ns=measured.stamps_ns[keep], accel_z=measured.accel_z[keep]))
+        imu, stamps_ns=imu.stamps_ns[keep], accel_z=imu.accel_z[keep]))
 
 
-def test_a_reanchor_puts_each_part_where_the_chainage_said(runs, line):
+def test_a_reanchor_puts_each_part_where_the_chainage_said(runs, measured, line):
     bag = runs.root / 'reanchored'
     jump_m = 30.0
-    _reanchored_bag(line, bag, jump_s=35.0, jump_m=jump_m, gap_s=(64.0, 65.0))
+    _reanchored_bag(measured, bag, jump_s=35.0, jump_m=jump_m, gap_s=(64.0, 65.0))
     summary = runs('reanchored', bag=bag)
     assert len(summary['stretches']) == 3     # split at the re-anchor and at the IMU gap
     fix_m = summary['stretches'][1]['start_m']
@@ -221,7 +250,7 @@ def test_a_reanchor_puts_each_part_where_the_chainage_said(runs, line):
 
 
 def test_the_profile_reads_back_with_the_true_lines_ore_level(runs, line, capsys):
-    summary = runs('160kmh', ['--speed-kmh', '160', '--duration', _duration(160, 3800.0)])
+    summary = runs('160kmh')
     profile = summary['profile']
     band = summary['profile_band_m']
     assert band == [3.0, 150.0]
@@ -236,32 +265,32 @@ def test_the_profile_reads_back_with_the_true_lines_ore_level(runs, line, capsys
     assert estimated['ore_A_rad_m'] == pytest.approx(true['ore_A_rad_m'], rel=0.10)
 
 
-def test_the_plot_is_written(runs, tmp_path):
-    bag = runs.root / '160kmh'
-    plot = tmp_path / 'level.png'
-    assert _quiet_main(['track-estimate', str(bag), '--out', str(tmp_path / 'o'),
-                        '--plot', str(plot)])[0] == 0
-    assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and plot.stat().st_size > 20_000
+def test_the_plot_is_written(runs):
+    plot = runs(PLOTTED)['plot']
+    assert plot == str(runs.root / f'{PLOTTED}.png')
+    data = pathlib.Path(plot).read_bytes()
+    assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 20_000
 
 
-def _all_nan_bag(line, path: pathlib.Path) -> None:
-    params = load_params()
-    session = generate_session(params, SessionOptions(duration_s=20.0,
-                                                      speed=SpeedProfile.constant(40.0)))
-    measured = measure(session, params, ImuOptions())
-    write_session(session, path, measured=dataclasses.replace(
-        measured, accel_z=np.full_like(measured.accel_z, np.nan)))
+@pytest.fixture(scope='module')
+def short_session():
+    """Return a 20-s session at 40 m/s (the bags without IMUs and with NaN ones)."""
+    return generate_session(load_params(), SessionOptions(duration_s=20.0,
+                                                          speed=SpeedProfile.constant(40.0)))
 
 
 @pytest.mark.parametrize('case', ['no_imus', 'five_seconds', 'all_nan'])
-def test_unusable_bags_are_one_line_and_exit_2(case, line, tmp_path, capsys):
+def test_unusable_bags_are_one_line_and_exit_2(case, short_session, tmp_path, capsys):
     bag = tmp_path / case
-    if case == 'all_nan':
-        _all_nan_bag(line, bag)
+    if case == 'no_imus':
+        write_session(short_session, bag)
+    elif case == 'all_nan':
+        imu = measure(short_session, load_params(), ImuOptions())
+        write_session(short_session, bag, measured=dataclasses.replace(
+            imu, accel_z=np.full_like(imu.accel_z, np.nan)))
     else:
-        extra = ['--measured'] if case == 'five_seconds' else []
-        assert main(['simulate', '--speed-kmh', '160', '--duration',
-                     '5' if case == 'five_seconds' else '20', '--out', str(bag), *extra]) == 0
+        assert main(['simulate', '--speed-kmh', '160', '--duration', '5', '--out', str(bag),
+                     '--measured']) == 0
     capsys.readouterr()
     assert main(['track-estimate', str(bag), '--out', str(tmp_path / 'out')]) == 2
     err = capsys.readouterr().err
