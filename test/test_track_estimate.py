@@ -218,7 +218,7 @@ def test_a_varying_speed_gives_the_same_sections(runs, line, tmp_path):
 
 def _reanchored_bag(measured, path: pathlib.Path, jump_s: float, jump_m: float,
                     gap_s: tuple[float, float]) -> None:
-    """The 160-km/h run, the node's chainage jump_m short until a fix at jump_s; an IMU gap."""
+    """Write the 160-km/h run with the node's chainage jump_m short until jump_s; an IMU gap."""
     session, imu = measured('160kmh')
     t0 = int(session.accel_ns[0])
     session = dataclasses.replace(session, accel_chainage_m=session.accel_chainage_m - np.where(
