@@ -3,13 +3,17 @@ SIGINT and SIGTERM stop every executable cleanly: exit 0, no traceback, within 2
 
 The first two run ride_vibration_node and telemetry_sim together until the node publishes
 accelerations (so each is inside its spin, with timers and traffic in flight), then the
-signal goes to each process; the last runs the stops bench's racing patterns once.
+signal goes to each process; the last runs the stops bench's racing patterns once, every
+executable's cycle of a pattern at once.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import signal
+import subprocess
+import sys
 
 import pytest
 
@@ -42,13 +46,33 @@ def test_signal_stops_both_cleanly(sig, ros_env, ros_context):
 
 
 def test_every_executable_survives_repeated_and_racing_signals(tmp_path):
-    """One cycle of the patterns that killed processes: in start-up, racing, under launch."""
+    """
+    One cycle of the patterns that killed processes: in start-up, racing, under launch.
+
+    Each pattern's six cycles run at once (each executable in its own namespace).
+    """
     from ride_vibration.ros.bench_stops import bench_stops
 
     figures = bench_stops(cycles=1, patterns=('startup_twice', 'sigint_sigterm',
-                                              'launch_ctrl_c'), keep=tmp_path)
+                                              'launch_ctrl_c'), keep=tmp_path, together=True)
     unclean = {k: v for k, v in figures.items()
                if k.startswith('stops_') and isinstance(v, str) and v != 'clean=1'
                and k != 'stops_logs'}
     assert figures['stops_unclean'] == 0 and not unclean, (
         unclean, {p.name: p.read_text()[-2000:] for p in tmp_path.glob('*-*-*.log')})
+
+
+@pytest.mark.parametrize('script, user, expected', [
+    ('ride_vibration_node', None, '1'), ('ride_vibration_node', '3', '3')])
+def test_executables_run_one_blas_thread_unless_told(tmp_path, script, user, expected):
+    """An executable's idle BLAS threads would spin beside other processes: one thread."""
+    path = tmp_path / script
+    path.write_text('import os\nimport ride_vibration.ros\n'
+                    'print(os.environ.get("OPENBLAS_NUM_THREADS", "unset"))\n')
+    env = {k: v for k, v in os.environ.items() if k != 'OPENBLAS_NUM_THREADS'}
+    if user is not None:
+        env['OPENBLAS_NUM_THREADS'] = user
+    result = subprocess.run([sys.executable, str(path)], env=env, capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == [expected]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Callable, Sequence
 
@@ -10,6 +11,12 @@ from ride_vibration.stopping import STOP, install_if_executable
 # First of all, before the seconds of imports that follow (numpy included): a stop during
 # them ends the process at once, without a traceback.
 install_if_executable()
+if STOP.installed:
+    # One BLAS thread in an executable (its matrices are small), unless the user says
+    # otherwise: OpenBLAS's idle threads spin, and beside other processes on a shared machine
+    # they made the node's start (its filter designs) 4 to 6 times slower, seconds in which a
+    # stop waits for the start to end (launch then escalates to SIGTERM and SIGKILL).
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 #: Longest wait of the executor for work, s: a stop request is seen within it.
 SPIN_PERIOD_S = 0.1

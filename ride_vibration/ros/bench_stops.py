@@ -10,12 +10,15 @@ running HANG_S after the first signal: killed), ``signal`` (killed by a signal),
 ``nonzero``, ``traceback`` (a Python traceback or a C++ ``terminate`` on its output),
 ``slow``, ``orphan`` (a process of its group outlived it), ``bag``. The node runs in a
 namespace with IMUs flowing (its damping-estimate worker running), fed by one telemetry_sim
-that lives through all cycles. No rclpy here: only processes.
+that lives through all cycles. Each executable runs in its own namespace (``demo`` on its own
+domain), so with ``together`` one cycle of a pattern starts them all at once (the wall time
+of a cycle is then that of the slowest). No rclpy here: only processes.
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import contextlib
 import os
 import pathlib
@@ -193,15 +196,20 @@ def _companions(env: dict[str, str], where: pathlib.Path) -> Iterator[None]:
     _write_survey(where / 'line.csv')
     sim = start_process(python_module(
         'ride_vibration.ros.telemetry_sim', '--ros-args', '-r', f'__ns:={NAMESPACE}',
-        '-p', 'imu_rate:=200'), env, log=where / 'companion_sim.log')
+        '-p', 'imu_rate:=200', '-p', 'profile_preload:=0.2'), env,
+        log=where / 'companion_sim.log')
     try:
+        # The simulator starts its run once both speed and profile have a subscriber.
         rec = start_process(python_module('ride_vibration.ros.recorder', '--out',
                                           str(where / 'replayed'), '--topics',
-                                          f'{NAMESPACE}/speed'), env, log=where / 'rec.log')
+                                          f'{NAMESPACE}/speed',
+                                          f'{NAMESPACE}/track/vertical_profile'),
+                            env, log=where / 'rec.log')
         deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and not re.search(
-                r': [1-9]\d{2,} msgs', (where / 'rec.log').read_text()):
-            time.sleep(0.5)
+        while not re.search(r': [1-9]\d+ msgs', (where / 'rec.log').read_text()):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'no input recorded for replay in 60 s: {where}/rec.log')
+            time.sleep(0.1)
         rec.send_signal(signal.SIGINT)
         rec.wait(timeout=30)
         yield
@@ -216,12 +224,15 @@ def _companions(env: dict[str, str], where: pathlib.Path) -> Iterator[None]:
 
 def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
                 patterns: Sequence[str] = tuple(PATTERNS), seed: int = 1,
-                keep: pathlib.Path | None = None) -> dict[str, object]:
+                keep: pathlib.Path | None = None, together: bool = False) -> dict[str, object]:
     """
     Return outcome counts per (executable, pattern) over ``cycles`` cycles each.
 
+    ``together``: every executable's cycle of a pattern at once (one wall time for all).
+
     Keys ``stops_<executable>_<pattern>``: ``clean`` of cycles and what the others were;
-    ``stops_unclean``: the total of unclean cycles; ``stops_cycle_s``: mean cycle duration.
+    ``stops_unclean``: the total of unclean cycles; ``stops_cycle_s``: wall time per cycle
+    (shared by those run together).
     The logs of unclean cycles are kept under ``keep`` (default: a temp folder, printed).
     """
     rng = random.Random(seed)
@@ -233,16 +244,27 @@ def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
     with ros_domain(requested_domain()) as domain:
         env = ros_environment(domain, where / 'ros_log')
         with _companions(env, where):
-            for name in executables:
-                for pattern in patterns:
-                    counts = dict.fromkeys(OUTCOMES, 0)
+            counts = {(name, pattern): dict.fromkeys(OUTCOMES, 0) for name in executables
+                      for pattern in patterns}
+            if together:
+                with concurrent.futures.ThreadPoolExecutor(len(executables)) as pool:
+                    for pattern in patterns:
+                        for cycle in range(cycles):
+                            runs = {name: pool.submit(run_cycle, name, pattern, env, where,
+                                                      cycle, random.Random(rng.random()))
+                                    for name in executables}
+                            for name, run in runs.items():
+                                counts[name, pattern][run.result()[0]] += 1
+            else:
+                for name, pattern in counts:
                     for cycle in range(cycles):
-                        outcome, _ = run_cycle(name, pattern, env, where, cycle, rng)
-                        counts[outcome] += 1
-                    unclean += cycles - counts['clean']
-                    figures[f'stops_{name}_{pattern}'] = ' '.join(
-                        f'{k}={v}' for k, v in counts.items() if v or k == 'clean')
-                    sys.stderr.write(f'{name} {pattern}: {figures[f"stops_{name}_{pattern}"]}\n')
+                        counts[name, pattern][run_cycle(name, pattern, env, where, cycle,
+                                                        rng)[0]] += 1
+            for (name, pattern), count in counts.items():
+                unclean += cycles - count['clean']
+                figures[f'stops_{name}_{pattern}'] = ' '.join(
+                    f'{k}={v}' for k, v in count.items() if v or k == 'clean')
+                sys.stderr.write(f'{name} {pattern}: {figures[f"stops_{name}_{pattern}"]}\n')
     figures['stops_unclean'] = unclean
     total = cycles * len(executables) * len(patterns)
     figures['stops_cycle_s'] = (time.monotonic() - start) / max(1, total)
@@ -259,8 +281,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                         default=tuple(PATTERNS))
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--keep', type=pathlib.Path, help='folder for logs and bags')
+    parser.add_argument('--together', action='store_true',
+                        help='every executable\'s cycle of a pattern at once')
     args = parser.parse_args(argv)
-    figures = bench_stops(args.cycles, args.executables, args.patterns, args.seed, args.keep)
+    figures = bench_stops(args.cycles, args.executables, args.patterns, args.seed, args.keep,
+                          args.together)
     for key, value in figures.items():
         print(f'{key:<44} {value}')
     return 0
