@@ -37,8 +37,10 @@ from __future__ import annotations
 import concurrent.futures
 import copy
 import dataclasses
+import gc
 import math
 import multiprocessing
+import multiprocessing.resource_tracker
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
@@ -453,7 +455,10 @@ class MeasuredInputs:
         Stop the estimation process now and wait until it and the pool's thread are gone.
 
         The worker holds nothing but a copy of the monitor, so it is killed rather than left
-        to finish an estimate; the pool then has nothing left for its exit hook to wake.
+        to finish an estimate; the pool then has nothing left for its exit hook to wake. The
+        resource tracker that the spawn start method started beside it (a process of the
+        group that ignores SIGINT/SIGTERM and ends when its pipe closes) is stopped and
+        waited for too, so that nothing of the process outlives it.
         """
         if self._executor is None:
             return
@@ -463,6 +468,11 @@ class MeasuredInputs:
             worker.kill()
             worker.join()
         pool.shutdown(wait=True)
+        del pool
+        gc.collect()  # the pool's semaphores are unlinked and unregistered: nothing to warn of
+        stop_tracker = getattr(multiprocessing.resource_tracker._resource_tracker, '_stop', None)
+        if stop_tracker is not None:
+            stop_tracker()
 
     # -- status -----------------------------------------------------------------------------
     def comfort_points(self) -> list[tuple[str, object]]:

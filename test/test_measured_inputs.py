@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing
+import pathlib
 import resource
 import subprocess
 import sys
@@ -376,3 +377,24 @@ def test_a_wrong_frame_id_is_rejected_and_a_clock_gone_back_starts_a_new_sequenc
     details = [d for e, _, d in events if e is Event.IMU_FRAME]
     assert any("not 'carbody_rear_imu'" in d and "'carbody_center_imu'" in d for d in details)
     assert all(len(d) < 200 for d in details)     # a long frame_id is quoted short
+
+
+def _children() -> set[int]:
+    """Return the pids of this process's live children (every thread's)."""
+    pids = set()
+    for task in pathlib.Path('/proc/self/task').iterdir():
+        pids.update(int(p) for p in (task / 'children').read_text().split())
+    return {pid for pid in pids
+            if pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+            != 'Z'}
+
+
+def test_close_leaves_no_process_behind(make_inputs):
+    """The estimation worker and the resource tracker that its start brought are gone."""
+    before = _children()
+    inputs, _ = make_inputs()
+    assert inputs.health_config is not None
+    inputs._start_worker()
+    assert len(_children() - before) == 2       # the worker and the resource tracker
+    inputs.close()
+    assert _children() - before == set()

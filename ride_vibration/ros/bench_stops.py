@@ -7,7 +7,8 @@ interpreter's own start is outside it) and sorts the end: ``clean`` (exit 0 with
 STOP_BUDGET_S of the first signal, no traceback, no process of its group left, for ``record``
 a complete bag holding every message it says it wrote), or the first of ``hang`` (still
 running HANG_S after the first signal: killed), ``signal`` (killed by a signal),
-``nonzero``, ``traceback`` (a Python traceback or a C++ ``terminate`` on its output),
+``nonzero``, ``traceback`` (a Python traceback, an ignored exception, a resource tracker
+warning or a C++ ``terminate`` on its output),
 ``slow``, ``orphan`` (a process of its group outlived it), ``bag``. The node runs in a
 namespace with IMUs flowing (its damping-estimate worker running), fed by one telemetry_sim
 that lives through all cycles. Each executable runs in its own namespace (``demo`` on its own
@@ -63,7 +64,8 @@ PATTERNS = {
 }
 EXECUTABLES = ('ride_vibration_node', 'telemetry_sim', 'track_server', 'record', 'replay',
                'demo')
-_TRACE = re.compile(r'Traceback|terminate called|Segmentation fault|core dumped')
+_TRACE = re.compile(r'Traceback|Exception ignored|terminate called|Segmentation fault|'
+                    r'core dumped|resource_tracker')
 _WROTE = re.compile(r'record: wrote .* \((\d+) messages')
 
 
