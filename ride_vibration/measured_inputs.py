@@ -442,7 +442,10 @@ class MeasuredInputs:
         if self._executor is None and self.health_config is not None:
             before = set(multiprocessing.active_children())
             # Started with SIGINT/SIGTERM blocked, it ignores them from its first instruction
-            # (a Ctrl-C reaches the whole process group): its parent alone stops it.
+            # (a Ctrl-C reaches the whole process group): its parent alone stops it. The
+            # resource tracker is started first: starting it unblocks both signals in the
+            # calling thread, and inside the block the worker's spawn would start it.
+            multiprocessing.resource_tracker.ensure_running()
             with stop_signals_blocked():
                 self._executor = concurrent.futures.ProcessPoolExecutor(
                     1, mp_context=multiprocessing.get_context('spawn'),

@@ -15,6 +15,7 @@ import math
 import multiprocessing
 import pathlib
 import resource
+import signal
 import subprocess
 import sys
 
@@ -389,12 +390,26 @@ def _children() -> set[int]:
             != 'Z'}
 
 
-def test_close_leaves_no_process_behind(make_inputs):
-    """The estimation worker and the resource tracker that its start brought are gone."""
+def _stop_signals_held_off(pid: int) -> bool:
+    """Return whether SIGINT and SIGTERM are blocked or ignored in process ``pid``."""
+    fields = dict(line.split(':', 1) for line in
+                  pathlib.Path(f'/proc/{pid}/status').read_text().splitlines())
+    held = int(fields['SigBlk'], 16) | int(fields['SigIgn'], 16)
+    return all(held & (1 << (sig - 1)) for sig in (signal.SIGINT, signal.SIGTERM))
+
+
+def test_the_worker_never_takes_a_ctrl_c_and_close_leaves_no_process_behind(make_inputs):
+    """
+    A Ctrl-C to the group cannot reach the estimation worker, even in its seconds of imports.
+
+    After close() the worker and the resource tracker its start brought are gone.
+    """
     before = _children()
     inputs, _ = make_inputs()
     assert inputs.health_config is not None
     inputs._start_worker()
     assert len(_children() - before) == 2       # the worker and the resource tracker
+    (worker,) = inputs._workers
+    assert _stop_signals_held_off(worker.pid)
     inputs.close()
     assert _children() - before == set()
