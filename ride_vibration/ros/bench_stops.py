@@ -239,7 +239,6 @@ def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
     """
     rng = random.Random(seed)
     figures: dict[str, object] = {}
-    unclean = 0
     start = time.monotonic()
     where = pathlib.Path(keep or tempfile.mkdtemp(prefix='ride_vibration_stops_'))
     where.mkdir(parents=True, exist_ok=True)
@@ -248,6 +247,12 @@ def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
         with _companions(env, where):
             counts = {(name, pattern): dict.fromkeys(OUTCOMES, 0) for name in executables
                       for pattern in patterns}
+
+            def done(name: str, pattern: str) -> None:
+                line = ' '.join(f'{k}={v}' for k, v in counts[name, pattern].items()
+                                if v or k == 'clean')
+                figures[f'stops_{name}_{pattern}'] = line
+                sys.stderr.write(f'{name} {pattern}: {line}\n')
             if together:
                 with concurrent.futures.ThreadPoolExecutor(len(executables)) as pool:
                     for pattern in patterns:
@@ -257,16 +262,15 @@ def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
                                     for name in executables}
                             for name, run in runs.items():
                                 counts[name, pattern][run.result()[0]] += 1
+                        for name in executables:
+                            done(name, pattern)
             else:
                 for name, pattern in counts:
                     for cycle in range(cycles):
                         counts[name, pattern][run_cycle(name, pattern, env, where, cycle,
                                                         rng)[0]] += 1
-            for (name, pattern), count in counts.items():
-                unclean += cycles - count['clean']
-                figures[f'stops_{name}_{pattern}'] = ' '.join(
-                    f'{k}={v}' for k, v in count.items() if v or k == 'clean')
-                sys.stderr.write(f'{name} {pattern}: {figures[f"stops_{name}_{pattern}"]}\n')
+                    done(name, pattern)
+            unclean = sum(cycles - count['clean'] for count in counts.values())
     figures['stops_unclean'] = unclean
     total = cycles * len(executables) * len(patterns)
     figures['stops_cycle_s'] = (time.monotonic() - start) / max(1, total)
