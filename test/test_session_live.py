@@ -211,6 +211,9 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
         probe.spin_until(lambda: all(_span_s([t for t, _ in probe.accel[p]]) >= REPLAY_S
                                      for p in POINTS), REPLAY_S + 60.0,
                          f'{REPLAY_S} s of replayed model output')
+        # The replay's outputs: what the node publishes once the player has stopped (its
+        # clock source gone mid-stream) is not what a replay reproduces.
+        replayed_to = min(probe.accel[p][-1][0] for p in POINTS)
         code, _, player_err = stop_process(player, signal.SIGINT)
         assert code == 0 and 'Traceback' not in player_err, player_err
     finally:
@@ -224,7 +227,7 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
     t0 = recorded.stamps_ns[0]
     report = []
     for i, point in enumerate(POINTS):
-        stamps, values = accel_arrays(probe.accel[point])
+        stamps, values = accel_arrays([s for s in probe.accel[point] if s[0] <= replayed_to])
         assert np.all(np.diff(stamps) == STEP_NS), point  # the fresh node's grid, complete
         offset = int(stamps[0] - t0)  # D = t0' - t0
         assert abs(offset) < 100_000_000, offset  # both started on the same speed message
