@@ -465,10 +465,9 @@ class MeasuredInputs:
         Stop the estimation process now and wait until it and the pool's thread are gone.
 
         The worker holds nothing but a copy of the monitor, so it is killed rather than left
-        to finish an estimate; the pool then has nothing left for its exit hook to wake. The
-        resource tracker that the spawn start method started beside it (a process of the
-        group that ignores SIGINT/SIGTERM and ends when its pipe closes) is stopped and
-        waited for too, so that nothing of the process outlives it.
+        to finish an estimate; the pool then has nothing left for its exit hook to wake.
+        (The resource tracker the spawn started beside it is the process's, shared with any
+        other pool: an exiting executable stops it with :func:`stop_resource_tracker`.)
         """
         if self._executor is None:
             return
@@ -480,9 +479,6 @@ class MeasuredInputs:
         pool.shutdown(wait=True)
         del pool
         gc.collect()  # the pool's semaphores are unlinked and unregistered: nothing to warn of
-        stop_tracker = getattr(multiprocessing.resource_tracker._resource_tracker, '_stop', None)
-        if stop_tracker is not None:
-            stop_tracker()
 
     # -- status -----------------------------------------------------------------------------
     def comfort_points(self) -> list[tuple[str, object]]:
@@ -562,3 +558,17 @@ def _detail(point: str, event: Event, stamp: int, value: float, now_ns: int, fra
 def _estimate(monitor: SuspensionHealth | None) -> dict[str, float]:
     """Return the monitor's effective damping (run in the worker process; None: warm up)."""
     return monitor.effective_damping() if monitor is not None else {}
+
+
+def stop_resource_tracker() -> None:
+    """
+    Stop multiprocessing's resource tracker of this process and wait for it (at its exit).
+
+    The spawn start method starts it beside the estimation worker: a process of the group
+    that ignores SIGINT/SIGTERM and ends only when its pipe closes, so it would outlive an
+    executable by a second or more. Only a process that is ending calls this: the tracker
+    serves every pool of the process.
+    """
+    stop = getattr(multiprocessing.resource_tracker._resource_tracker, '_stop', None)
+    if stop is not None:
+        stop()

@@ -10,9 +10,11 @@ sensor goes on; far stamps run in a child whose address space is capped.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import multiprocessing
+import multiprocessing.resource_tracker
 import pathlib
 import resource
 import signal
@@ -381,13 +383,16 @@ def test_a_wrong_frame_id_is_rejected_and_a_clock_gone_back_starts_a_new_sequenc
 
 
 def _children() -> set[int]:
-    """Return the pids of this process's live children (every thread's)."""
-    pids = set()
+    """Return the pids of this process's live children (every thread's; either may end now)."""
+    pids, live = set(), set()
     for task in pathlib.Path('/proc/self/task').iterdir():
-        pids.update(int(p) for p in (task / 'children').read_text().split())
-    return {pid for pid in pids
-            if pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
-            != 'Z'}
+        with contextlib.suppress(FileNotFoundError, ProcessLookupError):
+            pids.update(int(p) for p in (task / 'children').read_text().split())
+    for pid in pids:
+        with contextlib.suppress(FileNotFoundError, ProcessLookupError):
+            if pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] != 'Z':
+                live.add(pid)
+    return live
 
 
 def _stop_signals_held_off(pid: int) -> bool:
@@ -402,14 +407,32 @@ def test_the_worker_never_takes_a_ctrl_c_and_close_leaves_no_process_behind(make
     """
     A Ctrl-C to the group cannot reach the estimation worker, even in its seconds of imports.
 
-    After close() the worker and the resource tracker its start brought are gone.
+    After close() the worker is gone; what is left is the process's resource tracker (shared
+    with every pool of the process), which stop_resource_tracker() ends, as the node does
+    when it exits; here in a child, since this test process's pools use it too.
     """
     before = _children()
     inputs, _ = make_inputs()
     assert inputs.health_config is not None
     inputs._start_worker()
-    assert len(_children() - before) == 2       # the worker and the resource tracker
     (worker,) = inputs._workers
+    assert worker.pid in _children() - before
     assert _stop_signals_held_off(worker.pid)
     inputs.close()
-    assert _children() - before == set()
+    assert worker.pid not in _children()
+    tracker = multiprocessing.resource_tracker._resource_tracker._pid
+    assert tracker not in _children() or _stop_signals_held_off(tracker)
+
+
+def test_stop_resource_tracker_leaves_no_process_behind():
+    """The tracker a pool's spawn starts is ended and waited for (no orphan of an executable)."""
+    code = (
+        'import multiprocessing, multiprocessing.resource_tracker as rt, os\n'
+        'from ride_vibration.measured_inputs import stop_resource_tracker\n'
+        'rt.ensure_running(); pid = rt._resource_tracker._pid\n'
+        'stop_resource_tracker()\n'
+        'print(pid, os.path.exists(f"/proc/{pid}"))\n')
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=60)
+    pid, exists = done.stdout.split()
+    assert done.returncode == 0 and int(pid) > 0 and exists == 'False', done.stderr

@@ -37,7 +37,8 @@ from ride_vibration import topics
 from ride_vibration.analysis.health import HealthConfig
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, RateLimitedLog
-from ride_vibration.measured_inputs import SATURATION, MeasuredConfig, MeasuredInputs
+from ride_vibration.measured_inputs import (SATURATION, MeasuredConfig, MeasuredInputs,
+                                            stop_resource_tracker)
 from ride_vibration.model.statespace import POINTS
 from ride_vibration.params import load_params
 from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
@@ -355,6 +356,7 @@ class RideVibrationNode(Node):
             pass
         finally:
             self.measured.close()
+            stop_resource_tracker()
             executor.remove_node(self)
             executor.shutdown(timeout_sec=0.0)
 
