@@ -45,11 +45,12 @@ def test_signal_stops_both_cleanly(sig, ros_env, ros_context):
     assert sent['speed'] > 0 and sent['profile_samples'] > 0
 
 
-def test_every_executable_survives_repeated_and_racing_signals(tmp_path):
+def test_every_executable_survives_repeated_and_racing_signals(tmp_path, ros_env):
     """
     One cycle of the patterns that killed processes: in start-up, racing, under launch.
 
-    Each pattern's six cycles run at once (each executable in its own namespace).
+    Each pattern's six cycles run at once (each executable in its own namespace). The bench
+    takes its own domains; ``ros_env`` puts the test in the process tier.
     """
     from ride_vibration.ros.bench_stops import bench_stops
 
