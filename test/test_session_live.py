@@ -220,6 +220,7 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
         if player is not None and player.poll() is None:
             stop_process(player, signal.SIGKILL)
         code, _, err = stop_process(node, signal.SIGINT)
+        probe.spin_for(1.0)  # what was still in flight (a resent sample comes after later ones)
         probe.close()
     assert code == 0 and 'Traceback' not in err, err
     assert probe.status('model and clock')[2]['clock_jumps_forward'] == '0'
@@ -227,7 +228,7 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
     t0 = recorded.stamps_ns[0]
     report = []
     for i, point in enumerate(POINTS):
-        stamps, values = accel_arrays([s for s in probe.accel[point] if s[0] <= replayed_to])
+        stamps, values = accel_arrays(sorted(s for s in probe.accel[point] if s[0] <= replayed_to))
         assert np.all(np.diff(stamps) == STEP_NS), point  # the fresh node's grid, complete
         offset = int(stamps[0] - t0)  # D = t0' - t0
         assert abs(offset) < 100_000_000, offset  # both started on the same speed message
