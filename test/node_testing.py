@@ -7,11 +7,19 @@ from typing import Callable
 
 import numpy as np
 import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
 
 from ride_vibration.model.statespace import POINTS
-from ride_vibration.ros.conversions import ACCEL_QOS, level_of, stamp_to_ns, values_of
+from ride_vibration.ros.conversions import level_of, stamp_to_ns, values_of
+
+
+#: The probe's output subscriptions: reliable like the node's publishers, and deep enough to
+#: hold 100 s of samples it has not yet taken. A keep-last reader drops its oldest untaken
+#: sample when full: with the contract's depth (500, 2.5 s at 200 Hz) a probe that falls
+#: behind on a loaded machine loses samples the node did publish (holes in the grid).
+COLLECT_QOS = QoSProfile(depth=20_000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class Probe:
@@ -31,7 +39,7 @@ class Probe:
         """Collect carbody/accel/* (stamp ns, m/s²), /diagnostics and ride_comfort."""
         for point in POINTS:
             self.accel_subs[point] = self.node.create_subscription(
-                AccelStamped, f'carbody/accel/{point}', self._collector(point), ACCEL_QOS)
+                AccelStamped, f'carbody/accel/{point}', self._collector(point), COLLECT_QOS)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
         self.node.create_subscription(DiagnosticArray, 'ride_comfort', self.comfort.append, 50)
 

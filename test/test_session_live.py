@@ -86,6 +86,17 @@ def _span_s(samples: list[int]) -> float:
     return (samples[-1] - samples[0]) / 1e9 if len(samples) > 1 else 0.0
 
 
+def _received_s(samples: list[tuple[int, float]]) -> float:
+    """
+    Return the stamp span of a probe's collected samples, s.
+
+    In constant time: the probe checks it after every message it takes, and a check that
+    copied every stamp (O(n), 600 messages a second) slowed the probe until its reader
+    dropped samples, near the end of the replay, in loaded runs.
+    """
+    return (samples[-1][0] - samples[0][0]) / 1e9 if len(samples) > 1 else 0.0
+
+
 def _record_session(tmp: pathlib.Path, env: dict[str, str], context) -> dict[str, str]:
     """Run node, record and telemetry_sim until SESSION_S of output; return their stderr."""
     bag = tmp / 'session_bag'
@@ -208,7 +219,7 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
             'ride_vibration.ros.player', str(session.bag), '--clock',
             '--topics', '/speed', '/track/vertical_profile',
             '--wait-for-subscribers', '30', '--delay', '1'), ros_env)
-        probe.spin_until(lambda: all(_span_s([t for t, _ in probe.accel[p]]) >= REPLAY_S
+        probe.spin_until(lambda: all(_received_s(probe.accel[p]) >= REPLAY_S
                                      for p in POINTS), REPLAY_S + 60.0,
                          f'{REPLAY_S} s of replayed model output')
         # The replay's outputs: what the node publishes once the player has stopped (its
@@ -220,7 +231,6 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
         if player is not None and player.poll() is None:
             stop_process(player, signal.SIGKILL)
         code, _, err = stop_process(node, signal.SIGINT)
-        probe.spin_for(1.0)  # what was still in flight (a resent sample comes after later ones)
         probe.close()
     assert code == 0 and 'Traceback' not in err, err
     assert probe.status('model and clock')[2]['clock_jumps_forward'] == '0'
@@ -228,7 +238,7 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
     t0 = recorded.stamps_ns[0]
     report = []
     for i, point in enumerate(POINTS):
-        stamps, values = accel_arrays(sorted(s for s in probe.accel[point] if s[0] <= replayed_to))
+        stamps, values = accel_arrays([s for s in probe.accel[point] if s[0] <= replayed_to])
         assert np.all(np.diff(stamps) == STEP_NS), point  # the fresh node's grid, complete
         offset = int(stamps[0] - t0)  # D = t0' - t0
         assert abs(offset) < 100_000_000, offset  # both started on the same speed message
