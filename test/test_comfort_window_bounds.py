@@ -56,9 +56,9 @@ def test_the_nodes_extreme_parameters_fit_and_keep_up():
 
 def test_the_nodes_declared_ranges_are_those_checked_above():
     pytest.importorskip('rclpy')
-    from ride_vibration.ros.node import PARAMETERS
+    from ride_vibration.ros.node import DESCRIPTORS
     names = ('comfort_window', 'comfort_period', 'output_rate')
-    ranges = {name: PARAMETERS[name][1] for name in names}
+    ranges = {name: DESCRIPTORS[name] for name in names}
     window = ranges['comfort_window'].floating_point_range[0]
     period = ranges['comfort_period'].floating_point_range[0]
     rate = ranges['output_rate'].integer_range[0]

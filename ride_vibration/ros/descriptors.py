@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
+from ride_vibration.node_parameters import NodeParameter
+
 
 def _described(description: str, unit: str) -> str:
     return f'{description} [{unit}]' if unit else description
@@ -17,12 +19,17 @@ def float_range(description: str, lo: float, hi: float, read_only: bool = True,
                                    from_value=float(lo), to_value=float(hi), step=0.0)])
 
 
-def int_range(description: str, lo: int, hi: int, unit: str = '') -> ParameterDescriptor:
-    """Describe a read-only integer parameter bounded to [lo, hi]."""
-    return ParameterDescriptor(description=_described(description, unit), read_only=True,
-                               integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
-
-
-def text(description: str) -> ParameterDescriptor:
-    """Describe a read-only parameter without a range (strings, booleans, NaN defaults)."""
-    return ParameterDescriptor(description=description, read_only=True)
+def describe(parameter: NodeParameter) -> ParameterDescriptor:
+    """Describe a row of the node's table: read-only unless it may change at run time."""
+    descriptor = ParameterDescriptor(description=_described(parameter.description,
+                                                             parameter.unit),
+                                     read_only=not parameter.runtime)
+    lo, hi = parameter.minimum, parameter.maximum
+    if lo is None:  # strings and booleans
+        return descriptor
+    if parameter.integer:
+        descriptor.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
+    else:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(lo), to_value=float(hi), step=0.0)]
+    return descriptor

@@ -37,14 +37,14 @@ from ride_vibration import topics
 from ride_vibration.analysis.health import HealthConfig
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, RateLimitedLog
-from ride_vibration.measured_inputs import (SATURATION, MeasuredConfig, MeasuredInputs,
-                                            stop_resource_tracker)
+from ride_vibration.measured_inputs import MeasuredConfig, MeasuredInputs, stop_resource_tracker
 from ride_vibration.model.statespace import POINTS
+from ride_vibration.node_parameters import BY_NAME, NODE_PARAMETERS, RUNTIME_NAMES
 from ride_vibration.params import load_params
 from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
 from ride_vibration.ros import run_node
 from ride_vibration.ros import conversions as conv
-from ride_vibration.ros.descriptors import float_range, int_range, text
+from ride_vibration.ros.descriptors import describe
 from ride_vibration.ros.diagnostics import comfort_factory, comfort_status
 from ride_vibration.stopping import STOP
 
@@ -62,76 +62,10 @@ SERVICE_RATE_HZ = 10.0
 #: A tick on the system clock comes this long after an output sample's time, ns.
 TICK_MARGIN_NS = 300_000
 #: Parameters that may change while the node runs.
-RUNTIME_PARAMETERS = ('zeta_b', 'zeta_c')
+RUNTIME_PARAMETERS = RUNTIME_NAMES
 TYPE_DESCRIPTION_PARAM = 'start_type_description_service'
-
-
-#: name -> (default, descriptor) of every parameter but the damping ratios (declared after
-#: the vehicle file is read, with its values as defaults).
-PARAMETERS = {
-    'vehicle_params_file': ('', text(
-        'vehicle parameter YAML file; empty: the packaged reference vehicle '
-        '(config/reference_vehicle.yaml)')),
-    'model_rate': (1000, int_range('model rate: exact discrete steps per second',
-                                   100, 10000, 'Hz')),
-    'output_rate': (200, int_range('output rate of carbody/accel/*; must divide model_rate',
-                                   1, 10000, 'Hz')),
-    'tick_rate': (100.0, float_range('timer rate at which the model catches up with the clock',
-                                     10.0, 1000.0, unit='Hz')),
-    'chainage_origin': (0.0, float_range('carbody-centre chainage at the model start',
-                                         -1e9, 1e9, unit='m')),
-    'max_speed': (100.0, float_range('speeds above this are rejected as absurd', 1.0, 300.0,
-                                     unit='m/s')),
-    'speed_timeout': (0.5, float_range('speed older than this is stale (held, flagged ERROR)',
-                                       0.01, 3600.0, unit='s')),
-    'max_catchup': (1.0, float_range('a clock leap ahead longer than this restarts the model '
-                                     'instead of computing every step', 0.05, 60.0, unit='s')),
-    'profile_max_gap': (1.0, float_range('widest spacing of profile samples still interpolated; '
-                                         'wider is a gap (zero excitation, flagged)',
-                                         0.001, 1000.0, unit='m')),
-    'profile_max_length': (20000.0, float_range('longest profile span kept in memory',
-                                                10.0, 1e7, unit='m')),
-    'profile_resolution': (0.01, float_range('profile samples closer than this merge (the newest '
-                                             'kept): at most profile_max_length / '
-                                             'profile_resolution samples are stored, 16 B each',
-                                             1e-4, 1.0, unit='m')),
-    'min_lookahead': (10.0, float_range('WARN when less profile than this lies ahead of the '
-                                        'leading axle', 0.0, 1e5, unit='m')),
-    'comfort_window': (5.0, float_range('window of the continuous comfort Cc_z and Sperling Wz',
-                                        1.0, 600.0, unit='s')),
-    'comfort_period': (1.0, float_range('period of ride_comfort messages (and comfort updates)',
-                                        0.1, 60.0, unit='s')),
-    'weighting': ('wb-en12299', text('vertical comfort weighting of the comfort estimators: '
-                                     'wb-en12299 or wb-iso')),
-    'diagnostics_period': (1.0, float_range('period of /diagnostics messages', 0.1, 60.0,
-                                            unit='s')),
-    'chainage_rate': (20.0, float_range('rate of the chainage estimate on chainage', 10.0, 1000.0,
-                                        unit='Hz')),
-    'fix_slew_max': (20.0, float_range('a position fix this close to the estimate is slewed in '
-                                       '(no jump); further re-anchors the model (flagged)',
-                                       0.01, 1e5, unit='m')),
-    'fix_reanchor_max': (2000.0, float_range('a position fix further than this from the estimate '
-                                             'is rejected as absurd', 0.02, 1e7, unit='m')),
-    'fix_max_age': (10.0, float_range('a position fix stamped longer ago than this is rejected as '
-                                      'stale', 0.01, 3600.0, unit='s')),
-    'hardware_id': ('', text('hardware id of the /diagnostics statuses; empty: carbody, '
-                             'prefixed by the namespace (coach7/carbody under /coach7)')),
-    'imu_gravity_removed': (False, text('true: carbody/imu/* already remove gravity; false '
-                                        '(REP 145): 9.80665 m/s^2 is removed from them')),
-    'imu_saturation': (SATURATION, float_range('IMU readings at or beyond this magnitude are '
-                                               'clipped and rejected (default +-16 g)', 1.0, 1e4,
-                                               unit='m/s^2')),
-    'health_min_observation': (HealthConfig.min_observation_s, float_range(
-        'suspension_health raises nothing before this much accepted running', 10.0, 3600.0,
-        unit='s')),
-    'health_window': (HealthConfig.window_s, float_range(
-        'suspension_health compares band energies over this much running', 10.0, 3600.0,
-        unit='s')),
-    'health_hold': (HealthConfig.hold_s, float_range(
-        'suspension_health evidence must hold this long to raise or clear a level',
-        0.0, 600.0, unit='s')),
-}
-DAMPING_RANGE = (0.0, 2.0)
+#: name -> descriptor of every parameter the node declares (node_parameters.py).
+DESCRIPTORS = {parameter.name: describe(parameter) for parameter in NODE_PARAMETERS}
 
 
 class PolledCallbackGroup(CallbackGroup):
@@ -257,14 +191,15 @@ class RideVibrationNode(Node):
     # -- set-up -----------------------------------------------------------------------------
     def _declare_parameters(self):
         """Declare every parameter; return the vehicle (damping from zeta_b, zeta_c)."""
-        for name, (default, descriptor) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor)
+        for parameter in NODE_PARAMETERS:
+            if parameter.default is not None:
+                self.declare_parameter(parameter.name, parameter.default,
+                                       DESCRIPTORS[parameter.name])
         params = load_params(self._param('vehicle_params_file') or None)
-        for name, value in (('zeta_b', params.zeta_b), ('zeta_c', params.zeta_c)):
-            level = 'primary (bogie)' if name == 'zeta_b' else 'secondary (carbody)'
-            self.declare_parameter(name, float(value), float_range(
-                f'{level} vertical damping ratio, eq 46; changeable while running '
-                '(re-discretises without a jump)', *DAMPING_RANGE, read_only=False, unit='1'))
+        for parameter in NODE_PARAMETERS:  # no default: the vehicle file's value
+            if parameter.default is None:
+                self.declare_parameter(parameter.name, float(getattr(params, parameter.name)),
+                                       DESCRIPTORS[parameter.name])
         zeta_b, zeta_c = self._param('zeta_b'), self._param('zeta_c')
         if (zeta_b, zeta_c) != (params.zeta_b, params.zeta_c):
             params = params.with_damping(zeta_b=zeta_b, zeta_c=zeta_c)
@@ -503,9 +438,10 @@ class RideVibrationNode(Node):
         zeta_b = float(damping.get('zeta_b', current.zeta_b))
         zeta_c = float(damping.get('zeta_c', current.zeta_c))
         for name, value in (('zeta_b', zeta_b), ('zeta_c', zeta_c)):
-            if not (math.isfinite(value) and DAMPING_RANGE[0] <= value <= DAMPING_RANGE[1]):
+            bounds = (BY_NAME[name].minimum, BY_NAME[name].maximum)
+            if not (math.isfinite(value) and bounds[0] <= value <= bounds[1]):
                 return SetParametersResult(
-                    successful=False, reason=f'{name} must be in {DAMPING_RANGE}, got {value}')
+                    successful=False, reason=f'{name} must be in {bounds}, got {value}')
         try:
             since = self.pipeline.set_damping(zeta_b, zeta_c)
         except RideVibrationError as exc:
