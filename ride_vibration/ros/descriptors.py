@@ -21,9 +21,8 @@ def float_range(description: str, lo: float, hi: float, read_only: bool = True,
 
 def describe(parameter: NodeParameter) -> ParameterDescriptor:
     """Describe a row of the node's table: read-only unless it may change at run time."""
-    descriptor = ParameterDescriptor(description=_described(parameter.description,
-                                                             parameter.unit),
-                                     read_only=not parameter.runtime)
+    description = _described(parameter.description, parameter.unit)
+    descriptor = ParameterDescriptor(description=description, read_only=not parameter.runtime)
     lo, hi = parameter.minimum, parameter.maximum
     if lo is None:  # strings and booleans
         return descriptor
