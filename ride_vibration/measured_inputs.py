@@ -57,7 +57,8 @@ from ride_vibration.analysis.measured import (IMU_RATE_RANGE, SATURATION,  # noq
 from ride_vibration.events import IMU_REJECTIONS, Event
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import VehicleParams
-from ride_vibration.pipeline import NS, Block, Health, PipelineConfig
+from ride_vibration.pipeline import NS, Block, PipelineConfig
+from ride_vibration.pipeline_status import Health
 from ride_vibration.stopping import ignore_stop_signals, stop_signals_blocked
 
 #: Intervals that set a sensor's rate (their median).

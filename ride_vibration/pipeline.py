@@ -33,19 +33,16 @@ import numpy as np
 
 from ride_vibration.comfort.monitor import CoveredComfortMonitor
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.events import (FIX_REJECTIONS, PROFILE_REJECTIONS, SPEED_REJECTIONS, Event,
-                                   Notice)
+from ride_vibration.events import Event, Notice
 from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
-from ride_vibration.topics import ERROR, OK, WARN
+from ride_vibration.pipeline_status import Health, PipelineStatus
 from ride_vibration.track.chainage import REANCHORED, ChainageEstimator, FixPolicy
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
 
 NS = 1_000_000_000
 #: A clock that goes back by more than this restarts the model (bag loop); less: it waits.
 CLOCK_JUMP_BACK_NS = NS // 10
-#: A clock that has not moved for this long (steady time) is reported as stopped, s.
-CLOCK_STOPPED_S = 1.0
 #: Profile kept behind the rear axle, m.
 KEEP_BEHIND_M = 5.0
 #: A vertical irregularity beyond this is not track geometry but a corrupt value, m.
@@ -126,16 +123,6 @@ class Block:
     chainage: np.ndarray | None = None
 
 
-@dataclasses.dataclass
-class Health:
-    """One diagnostic status, ROS-free: name, level, message, key values."""
-
-    name: str
-    level: int
-    message: str
-    values: dict
-
-
 class Pipeline:
     """Speed and profile in, exact model steps and comfort out, with counted rejections."""
 
@@ -150,7 +137,6 @@ class Pipeline:
         self._comfort_factory = comfort_factory
         #: Event -> occurrences, and tallies by name (received, accepted, steps, outputs...).
         self.counts: collections.Counter = collections.Counter()
-        self._reported: collections.Counter = collections.Counter()
         self._notices: dict[Event, list] = {}
         self._last_now: int | None = None
         self._clock_moved_steady: int | None = None
@@ -158,6 +144,7 @@ class Pipeline:
         self.last_reset = ''
         self.damping_changed_ns: int | None = None
         self._restart()
+        self._status = PipelineStatus(self)
 
     # -- events -----------------------------------------------------------------------------
     def note(self, event: Event, count: int = 1, detail: str = '') -> None:
@@ -261,6 +248,31 @@ class Pipeline:
     def speed(self) -> float | None:
         """Return the speed held, m/s (None before the first accepted one)."""
         return self._speed
+
+    @property
+    def speed_arrival_ns(self) -> int | None:
+        """Return when (node clock, ns) the speed held arrived (None before the first)."""
+        return self._speed_arrival
+
+    @property
+    def profile_buffer(self) -> ProfileBuffer:
+        """Return the stored profile (its coverage and what lies ahead of a chainage)."""
+        return self._buffer
+
+    @property
+    def lead_offset_m(self) -> float:
+        """Return the leading axle's offset ahead of the carbody centre, m."""
+        return self._lead
+
+    @property
+    def chainage_estimator(self) -> ChainageEstimator:
+        """Return the chainage estimator (odometer scale, slew, last fix)."""
+        return self._chainage
+
+    @property
+    def lags(self) -> list[int]:
+        """Return the lags (ns) recorded since the last health report."""
+        return self._lags
 
     @property
     def stored_profile_samples(self) -> int:
@@ -513,163 +525,9 @@ class Pipeline:
             self._lags.append(self.lag_ns)
 
     # -- health -----------------------------------------------------------------------------
-    def _delta(self, key: str) -> int:
-        return self.counts[key] - self._reported[key]
-
     def health(self, now_ns: int) -> list[Health]:
-        """Return the statuses of speed, profile and model since the last call."""
+        """Return the statuses of speed, profile, model and chainage since the last call."""
         self.flush_profile()
-        statuses = [self._speed_health(now_ns), self._profile_health(),
-                    self._model_health(now_ns), self._chainage_health(now_ns)]
-        self._reported = collections.Counter(self.counts)
+        statuses = self._status.report(now_ns)
         self._lags = []
         return statuses
-
-    def _rejections(self, events: tuple[Event, ...]) -> tuple[dict, list[str]]:
-        values, recent = {}, []
-        for event in events:
-            values[f'rejected_{event.reason}'] = self.counts[event]
-            if self._delta(event):
-                recent.append(f'{event.reason} x{self._delta(event)}')
-        return values, recent
-
-    def _speed_health(self, now_ns: int) -> Health:
-        values = {'received': self.counts['speed_received'],
-                  'accepted': self.counts['speed_accepted']}
-        rejected, recent = self._rejections(SPEED_REJECTIONS)
-        values.update(rejected)
-        values['stamp_restarts'] = self.counts[Event.SPEED_STAMP_RESTART]
-        values['zero_stamps_taken_as_now'] = self.counts[Event.SPEED_ZERO_STAMP]
-        values['speed_mps'] = self._speed if self._speed is not None else float('nan')
-        age = (now_ns - self._speed_arrival) / NS if self._speed_arrival is not None else None
-        values['age_s'] = age if age is not None else float('nan')
-        values['stale'] = self.speed_stale(now_ns)
-        problems = []
-        level = OK
-        if self._speed is None:
-            level, message = ERROR, 'no speed received: model not started'
-        elif self.speed_stale(now_ns):
-            level = ERROR
-            message = f'speed stale ({age:.1f} s old): holding {self._speed:.2f} m/s'
-        else:
-            message = f'{self._speed:.2f} m/s'
-        if recent:
-            level = max(level, WARN)
-            problems.append('rejected ' + ', '.join(recent))
-        if problems:
-            message += '; ' + '; '.join(problems)
-        return Health('speed input', level, message, values)
-
-    def _profile_health(self) -> Health:
-        coverage = self._buffer.coverage()
-        lead = self.chainage + self._lead
-        ahead = self._buffer.ahead_of(lead) if coverage else 0.0
-        values = {'received': self.counts['profile_received'],
-                  'accepted': self.counts['profile_accepted'],
-                  'replaced': self.counts['profile_replaced']}
-        rejected, recent = self._rejections(PROFILE_REJECTIONS)
-        values.update(rejected)
-        values['dropped_over_max_length'] = self.counts['profile_dropped']
-        values['stored_samples'] = len(self._buffer)
-        values['max_stored_samples'] = self.config.max_profile_samples()
-        values['coverage_start_m'] = coverage[0] if coverage else float('nan')
-        values['coverage_end_m'] = coverage[1] if coverage else float('nan')
-        values['leading_axle_chainage_m'] = lead
-        values['coverage_ahead_of_leading_axle_m'] = ahead
-        values['steps_uncovered'] = self.counts[Event.STEPS_UNCOVERED]
-        for axle in range(1, 5):
-            values[f'steps_uncovered_axle{axle}'] = self.counts[f'steps_uncovered_axle{axle}']
-        gap_axles = [str(a) for a in range(1, 5) if self._delta(f'steps_uncovered_axle{a}')]
-        level, parts = OK, []
-        if not coverage:
-            level = ERROR
-            parts.append('no profile received' if self.counts['profile_accepted'] == 0
-                         else 'no profile stored (restarted or all behind)')
-            parts[-1] += ': zero excitation assumed'
-        elif gap_axles:
-            level = ERROR
-            parts.append(f'profile gap or no coverage under axle(s) {",".join(gap_axles)} '
-                         f'({self._delta(Event.STEPS_UNCOVERED)} steps): zero excitation '
-                         'there')
-        elif ahead < self.config.min_lookahead:
-            level = WARN
-            parts.append(f'only {ahead:.1f} m of profile ahead of the leading axle '
-                         f'(< min_lookahead {self.config.min_lookahead:g} m)')
-        if recent:
-            level = max(level, WARN)
-            parts.append('rejected ' + ', '.join(recent))
-        message = '; '.join(parts) if parts else f'{ahead:.1f} m ahead of the leading axle'
-        return Health('track profile input', level, message, values)
-
-    def _model_health(self, now_ns: int) -> Health:
-        model_time = self.model_time_ns()
-        lag_max_ns = max(self._lags, default=0)
-        stopped_s = self.clock_stopped_s()
-        values = {'model_rate_hz': self.config.model_rate,
-                  'output_rate_hz': self.config.output_rate,
-                  'zeta_b': self._stepper.params.zeta_b, 'zeta_c': self._stepper.params.zeta_c,
-                  'steps': self.counts['steps'], 'outputs': self.counts['outputs'],
-                  'chainage_m': self.chainage,
-                  'lag_ms': self.lag_ns / 1e6 if self.lag_ns is not None else float('nan'),
-                  'lag_max_ms': lag_max_ns / 1e6,
-                  'lag_median_ms': (float(np.median(self._lags)) / 1e6 if self._lags
-                                    else float('nan')),
-                  'lag_p99_ms': (float(np.percentile(self._lags, 99)) / 1e6 if self._lags
-                                 else float('nan')),
-                  'clock_stopped_s': stopped_s,
-                  'clock_jumps_back': self.counts[Event.CLOCK_JUMP_BACK],
-                  'clock_jumps_forward': self.counts[Event.CLOCK_JUMP_FORWARD],
-                  'last_reset': self.last_reset or 'none',
-                  'damping_changed_at_ns': (self.damping_changed_ns
-                                            if self.damping_changed_ns is not None
-                                            else 'never')}
-        level, parts = OK, []
-        if now_ns <= 0:
-            level = ERROR
-            parts.append('clock not running (use_sim_time without /clock?)')
-        elif stopped_s >= CLOCK_STOPPED_S:
-            level = WARN
-            parts.append(f'clock stopped {stopped_s:.1f} s ago (/clock paused or ended?): '
-                         'model paused')
-        elif model_time is None:
-            level = WARN
-            parts.append('waiting for speed to start the model')
-        for event, what in ((Event.CLOCK_JUMP_BACK, 'back'),
-                            (Event.CLOCK_JUMP_FORWARD, 'forward')):
-            if self._delta(event):
-                level = max(level, WARN)
-                parts.append(f'clock jump {what} x{self._delta(event)}: restarted')
-        if lag_max_ns > 0.1 * NS:
-            level = max(level, WARN)
-            parts.append(f'real-time lag up to {lag_max_ns / 1e6:.0f} ms')
-        if not parts:
-            parts.append(f'running, lag {values["lag_ms"]:.1f} ms')
-        return Health('model and clock', level, '; '.join(parts), values)
-
-    def _chainage_health(self, now_ns: int) -> Health:
-        est = self._chainage
-        age = (now_ns - est.last_fix_ns) / NS if est.last_fix_ns is not None else math.nan
-        values = {'chainage_m': self.chainage, 'odometer_scale': est.scale,
-                  'slew_pending_m': est.pending_m,
-                  'fixes_received': self.counts['fix_received'],
-                  'fixes_slewed': self.counts['fix_slewed'],
-                  'fixes_reanchored': self.counts['fix_reanchored'],
-                  'fixes_anchored': self.counts['fix_anchored']}
-        rejected, recent = self._rejections(FIX_REJECTIONS)
-        values.update(rejected)
-        values['last_fix_action'] = est.last_action
-        values['last_correction_m'] = est.last_correction_m
-        values['last_fix_age_s'] = age
-        level, parts = OK, []
-        if est.last_fix_ns is None:
-            parts.append(f'{self.chainage:.1f} m, dead reckoning (no position fix yet)')
-        else:
-            parts.append(f'{self.chainage:.1f} m; last fix {age:.1f} s ago, '
-                         f'{est.last_action} {est.last_correction_m:+.2f} m')
-        if self._delta(Event.FIX_REANCHORED):
-            level = WARN
-            parts.append(f're-anchored x{self._delta(Event.FIX_REANCHORED)} (model restarted)')
-        if recent:
-            level = WARN
-            parts.append('rejected ' + ', '.join(recent))
-        return Health('chainage', level, '; '.join(parts), values)
