@@ -36,7 +36,7 @@ class NodeParameter:
 
     @property
     def integer(self) -> bool:
-        """Return whether the parameter is an integer (declared with an integer range)."""
+        """Return whether the parameter is declared as an integer, with an integer range."""
         return isinstance(self.default, int) and not isinstance(self.default, bool)
 
 

@@ -271,7 +271,7 @@ class Pipeline:
 
     @property
     def lags(self) -> list[int]:
-        """Return the lags (ns) recorded since the last health report."""
+        """Return each lag recorded since the last health report, ns."""
         return self._lags
 
     @property
