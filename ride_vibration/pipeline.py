@@ -176,6 +176,7 @@ class Pipeline:
         self._s_last: float | None = None
         self._speed: float | None = None
         self._speed_stamp: int | None = None
+        self._speed_by_arrival = False  # the held speed's stamp is its arrival time
         self._speed_arrival: int | None = None
         self._was_stale = False
         self._buffer = ProfileBuffer(max_gap_m=self.config.profile_max_gap,
@@ -333,12 +334,16 @@ class Pipeline:
         Take a speed sample (m/s); return None if accepted, else the rejection.
 
         A zero stamp (``ros2 topic pub`` leaves the header empty) is taken as ``now_ns``
-        (counted as Event.SPEED_ZERO_STAMP), so hand-made messages are not duplicates.
+        (counted as Event.SPEED_ZERO_STAMP), so hand-made messages are not duplicates:
+        several taken in one tick (one ``now_ns``) keep their arrival order, 1 ns apart.
         """
         self.observe_clock(now_ns)
         self.counts['speed_received'] += 1
-        if stamp_ns == 0 and now_ns > 0:
+        by_arrival = stamp_ns == 0 and now_ns > 0
+        if by_arrival:
             stamp_ns = now_ns
+            if self._speed_by_arrival and self._speed_stamp is not None:
+                stamp_ns = max(stamp_ns, self._speed_stamp + 1)
             self.note(Event.SPEED_ZERO_STAMP)
         reason = None
         if not math.isfinite(speed):
@@ -362,6 +367,7 @@ class Pipeline:
         self._speed = float(speed)
         self._speed_stamp = int(stamp_ns)
         self._speed_arrival = int(now_ns)
+        self._speed_by_arrival = by_arrival
         self._was_stale = False
         return None
 

@@ -193,6 +193,17 @@ def test_zero_stamp_is_taken_as_now_and_counted(params):
     assert values['zero_stamps_taken_as_now'] == 5 and values['accepted'] == 5
 
 
+def test_zero_stamped_speeds_taken_in_one_tick_are_all_fresh(params):
+    """Two hand-made speeds can arrive between two ticks: the later one is not a duplicate."""
+    pipe = _pipeline(params)
+    for speed in (20.0, 21.0, 22.0):
+        assert pipe.offer_speed(0, speed, T0) is None
+    assert pipe.speed == 22.0 and pipe.counts[Event.SPEED_DUPLICATE_STAMP] == 0
+    # A stamped sample at the same time is still a duplicate of a stamped one.
+    assert pipe.offer_speed(T0 + MS, 23.0, T0 + MS) is None
+    assert pipe.offer_speed(T0 + MS, 24.0, T0 + MS) is Event.SPEED_DUPLICATE_STAMP
+
+
 def test_a_stopped_clock_is_reported_not_running_ok(params, profile):
     pipe = _pipeline(params)
     pipe.offer_profile(*profile, T0)
