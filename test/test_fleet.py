@@ -28,10 +28,11 @@ import pytest
 from ride_vibration.analysis import line_map
 from ride_vibration.analysis.fleet import run_fleet
 from ride_vibration import topics as tp
-from ride_vibration.analysis.fleet_bag import FleetOptions, analyze_fleet_bag
+from ride_vibration.analysis.fleet_bag import FleetOptions, analyze_fleet_bag, sample_chainage
 from ride_vibration.analysis.fleet_paths import find_bags
 from ride_vibration.analysis.fleet_report import fleet_report
-from ride_vibration.bag import BagWriter, encode_rows
+from ride_vibration.analysis.report import analyze_bag
+from ride_vibration.bag import BagWriter, encode_rows, open_bag
 from ride_vibration.cli import main
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import load_params
@@ -41,6 +42,8 @@ from ride_vibration.track.spectra import track_spectrum
 
 BAD_M = (2000.0, 2500.0)
 SPEEDS_KMH = (160, 200)
+#: The first stamp of a hand-written bag, ns.
+T0 = 1_700_000_000 * 10**9
 #: Report entries that depend on how and where the run went, not on the bags.
 RUN_SPECIFIC = ('worker', 'task_s', 'task_cpu_s', 'peak_rss_mb', 'retried')
 
@@ -107,10 +110,15 @@ def test_run_sections_against_hand_values():
     assert np.allclose(short['cc_z'], [0.5, 0.5])     # none centred there: the nearest
 
 
-def _write_bag(path: pathlib.Path, chainage_origin: float | None, custom: dict | None = None
-               ) -> None:
-    """Write 60 s at 20 m/s: speed, white-noise accelerations, /chainage if an origin is given."""
-    t0, speed = 1_700_000_000 * 10**9, 20.0
+def _write_bag(path: pathlib.Path, chainage_origin: float | None, custom: dict | None = None,
+               reanchor: tuple[int, float] | None = None) -> None:
+    """
+    Write 60 s at 20 m/s: speed, white-noise accelerations, /chainage if an origin is given.
+
+    ``reanchor`` (stamp ns, jump m): the node re-anchored from the model step after that
+    stamp, and recorded the chainage of that step too, as it does (docs/node.md).
+    """
+    t0, speed = T0, 20.0
     rng = np.random.default_rng(3)
     speed_ns = t0 + np.arange(0, 60 * 50) * (10**9 // 50)
     accel_ns = t0 + np.arange(0, 60 * 200) * (10**9 // 200)
@@ -126,10 +134,14 @@ def _write_bag(path: pathlib.Path, chainage_origin: float | None, custom: dict |
                 tp.FRAMES[point]))
         if chainage_origin is not None:
             at = accel_ns[::10]                  # 20 Hz
+            x = chainage_origin + speed * (at - t0) / 1e9
+            if reanchor is not None:
+                fix_ns, jump_m = reanchor
+                at = np.sort(np.r_[at, fix_ns])
+                x = chainage_origin + speed * (at - t0) / 1e9 + np.where(at > fix_ns, jump_m, 0)
             bag.add_topic(tp.CHAINAGE, tp.POINT_TYPE, tp.ACCEL_QOS)
-            bag.write_rows(tp.CHAINAGE, at, encode_rows(
-                tp.POINT_TYPE, at, {'point.x': chainage_origin + speed * (at - t0) / 1e9},
-                tp.TRACK_FRAME))
+            bag.write_rows(tp.CHAINAGE, at, encode_rows(tp.POINT_TYPE, at, {'point.x': x},
+                                                        tp.TRACK_FRAME))
 
 
 def test_chainage_and_coach_of_a_bag(tmp_path):
@@ -161,6 +173,42 @@ def test_chainage_and_coach_of_a_bag(tmp_path):
     assert rear['section'][-1] == 11 and rear['covered_m'][-1] == pytest.approx(
         end - a_c - 1100, abs=0.11)
     assert front['section'][-1] == 11 and front['covered_m'][-1] == pytest.approx(99.9, abs=0.11)
+
+
+def test_a_reanchored_recording_places_its_samples_where_the_node_was(tmp_path):
+    """
+    A fix 30 m ahead: the centre jumps from 1295.03 m to 1325.03 m, the sections follow it.
+
+    The node re-anchors from the step after 30.003 s (the last it computed, recorded with its
+    chainage) and records at 20 Hz: the 9 outputs up to the next record (30.050 s) are 30 m
+    on, not on a ramp across the jump; section 1200-1300 m ends at the jump, 1300-1400 m
+    starts 25 m in, after it.
+    """
+    fix_ns, jump_m, origin = T0 + 30_003_000_000, 30.0, 694.97
+    _write_bag(tmp_path / 'bag', origin, reanchor=(fix_ns, jump_m))
+    analysis = analyze_bag(str(tmp_path / 'bag'))
+    stamps = analysis.outputs.stamps_ns
+    # Where the node was: 20 m/s from the origin, plus the jump after the fix.
+    true_s = origin + 20.0 * (stamps - T0) / 1e9 + np.where(stamps > fix_ns, jump_m, 0.0)
+    with open_bag(tmp_path / 'bag') as reader:
+        chainage, source = sample_chainage(reader, analysis)
+    assert source == 'recorded'
+    between = (stamps > fix_ns) & (stamps < T0 + 30_050_000_000)
+    assert np.count_nonzero(between) == 9
+    inside = stamps <= T0 + 59_950_000_000     # the last record: none extrapolated after it
+    assert np.array_equal(np.isfinite(chainage), inside)
+    # Float rounding only: stamps relative to the first, chainage of ~1.3 km.
+    np.testing.assert_allclose(chainage[between], true_s[between], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(chainage[inside], true_s[inside], rtol=0, atol=1e-6)
+    sections = analyze_fleet_bag(0, str(tmp_path / 'bag'), FleetOptions()).sections['center']
+    # Every sample 0.07 m off a 0.1-m grid: none on a section edge.
+    for section in (12, 13):
+        lo, hi = 100.0 * section, 100.0 * (section + 1)
+        on = true_s[inside & (true_s >= lo) & (true_s < hi)]
+        row = sections['section'] == section
+        assert sections['samples'][row].tolist() == [on.size], section
+        assert sections['covered_m'][row] == pytest.approx(on.max() - on.min(), abs=1e-6)
+    assert on.size == 750 and on.min() == pytest.approx(1325.07)      # 1325.07-1399.97 m
 
 
 def test_only_the_fleet_module_imports_dask():
