@@ -5,7 +5,8 @@ The node jumps its chainage to a far fix from the step after the last one it com
 restarts its model from rest there; it publishes the chainage of that last step at once, so
 the recording brackets the jump. The resimulation must put the jump on that step (not
 interpolate 50 m across it) and restart there, while the node's own slews and odometer
-scale, which never jump, stay plain interpolation.
+scale, which never jump, stay plain interpolation. Dead reckoning holds the last speed
+stamped, as the node does.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 from ride_vibration.analysis.session import run_model, step_times
-from ride_vibration.analysis.track_file import REANCHOR_MIN_M, chainage_at
+from ride_vibration.analysis.session_chainage import REANCHOR_MIN_M, chainage_at, held_speed
 from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import load_params
 from ride_vibration.pipeline import PipelineConfig
@@ -113,3 +114,12 @@ def test_run_model_restarts_from_rest_where_told():
 def test_no_steps_no_chainage():
     stepped = chainage_at(np.zeros(0, np.int64), np.zeros(0), (np.array([T0]), np.array([5.0])))
     assert stepped.chainage_m.size == 0 and stepped.restarts.size == 0
+
+
+def test_held_speed_is_the_last_one_stamped_at_or_before():
+    speed_ns, speed = np.array([T0 + 10, T0 + 20]), np.array([3.0, 5.0])
+    at = np.array([T0, T0 + 10, T0 + 19, T0 + 20, T0 + 99])
+    assert held_speed(speed_ns, speed, at).tolist() == [0.0, 3.0, 3.0, 5.0, 5.0]
+    # A recording that began after the node: the first speed holds back to its start.
+    assert held_speed(speed_ns, speed, at, first_held_back=True).tolist() == [3, 3, 3, 5, 5]
+    assert held_speed(np.zeros(0, np.int64), np.zeros(0), at).tolist() == [0.0] * 5

@@ -22,7 +22,7 @@ from node_testing import Probe, accel_arrays, relative_rms
 from ride_vibration import topics as tp
 from ride_vibration.analysis.resimulate import resimulate
 from ride_vibration.analysis.session_bag import read_outputs
-from ride_vibration.analysis.track_file import read_chainage
+from ride_vibration.analysis.session_chainage import read_chainage
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main as cli
 from ride_vibration.model.statespace import POINTS

@@ -8,10 +8,11 @@ cannot be analysed (corrupt, foreign, empty, too short) is a result with its one
 never an exception, so one bad bag cannot stop a fleet.
 
 Chainage per sample: the recorded ``chainage`` topic (``geometry_msgs/PointStamped``,
-``point.x`` = carbody-centre chainage in m, docs/node.md), interpolated linearly at
-the acceleration stamps (none outside its span); a bag without it gets the chainage
-integrated from its speed (held between messages, as the node does) from the simulated
-session's origin or 0, and is flagged ``chainage_source: integrated from speed``.
+``point.x`` = carbody-centre chainage in m, docs/node.md) at the acceleration stamps, read
+as ``analyze`` reads it (linear, but for the jumps where the node re-anchored; none outside
+its span); a bag without it gets the chainage integrated from its speed (held between
+messages, as the node does) from the simulated session's origin or 0, and is flagged
+``chainage_source: integrated from speed``.
 
 A bag with measured accelerations (``carbody/imu/*``) also gets the damping ``identify``
 finds in it (ζ_c, ζ_b, per bogie where the data tell them apart, with 95 % intervals): the
@@ -35,6 +36,7 @@ from ride_vibration.analysis import line_map
 from ride_vibration.analysis.identify import identify
 from ride_vibration.analysis.report import Analysis, AnalysisOptions, analyze_bag
 from ride_vibration.analysis.session_bag import bag_topics, simulated_settings
+from ride_vibration.analysis.session_chainage import held_speed, read_chainage
 from ride_vibration.bag import BagReader, open_bag
 from ride_vibration.comfort.weighting import weighting_filter
 from ride_vibration.errors import RideVibrationError
@@ -142,7 +144,7 @@ def _analyze_into(result: BagResult, options: FleetOptions) -> None:
             result.damping = identified_damping(reader, params, analysis)
     lever = params.L / 2 - point_positions(params)      # centre 0, front +a_c, rear -a_c
     outputs, fs = analysis.outputs, analysis.outputs.rate_hz
-    speed = _held_speed(analysis, outputs.stamps_ns)
+    speed = held_speed(*analysis.speed, outputs.stamps_ns)
     stretches = analysed_stretches(summary, fs)
     for i, point in enumerate(POINTS):
         rep = analysis.comfort[point]
@@ -193,33 +195,23 @@ def identified_damping(reader: BagReader, params, analysis: Analysis) -> dict:
 
 
 def sample_chainage(reader: BagReader, analysis: Analysis) -> tuple[np.ndarray, str]:
-    """Return the carbody-centre chainage (m) at each acceleration sample, and its source."""
+    """
+    Return the carbody-centre chainage (m) at each acceleration sample, and its source.
+
+    The recorded chainage as ``analyze`` found it (linear, but for the jumps where the node
+    re-anchored: ``session_chainage.chainage_at``), none outside its span; else the held
+    speed integrated.
+    """
     stamps = analysis.outputs.stamps_ns
-    name = tp.find_topic(bag_topics(reader), tp.CHAINAGE)
-    if name is not None and reader.topics[name].msgtype == tp.POINT_TYPE:
-        cols = reader.read_arrays(name, ['header.stamp', 'point.x'])
-        at, x = cols['header.stamp'], cols['point.x']
-        order = np.argsort(at, kind='stable')
-        at, x = at[order], x[order]
-        good = np.isfinite(x)
-        at, x = at[good], x[good]
-        if at.size >= 2:
-            rel = (at - stamps[0]) / 1e9
-            inside = (stamps >= at[0]) & (stamps <= at[-1])
-            s = np.interp((stamps - stamps[0]) / 1e9, rel, x)
-            return np.where(inside, s, np.nan), CHAINAGE_RECORDED
+    recorded = read_chainage(reader)
+    if recorded is not None and recorded[0].size >= 2:
+        at = recorded[0]
+        inside = (stamps >= at[0]) & (stamps <= at[-1])
+        return np.where(inside, analysis.chainage_m, np.nan), CHAINAGE_RECORDED
     origin = float(simulated_settings(reader).get('chainage_origin_m', 0.0))
-    held = _held_speed(analysis, stamps)
+    held = held_speed(*analysis.speed, stamps)
     return origin + np.concatenate(([0.0], np.cumsum(held[:-1] * np.diff(stamps) / 1e9))), \
         CHAINAGE_INTEGRATED
-
-
-def _held_speed(analysis: Analysis, stamps_ns: np.ndarray) -> np.ndarray:
-    """Return the last speed stamped at or before each stamp (0 before the first)."""
-    speed_ns, speed = analysis.speed
-    index = np.searchsorted(speed_ns, stamps_ns, 'right') - 1
-    return np.where(index >= 0, speed[np.maximum(index, 0)], 0.0) if speed.size else \
-        np.zeros(stamps_ns.size)
 
 
 def _row(summary: dict, analysis: Analysis, source: str, chainage: np.ndarray) -> dict:

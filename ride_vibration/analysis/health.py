@@ -50,6 +50,7 @@ from ride_vibration.analysis.identify import resample
 from ride_vibration.analysis.measured import (SATURATION, fault_message, read_measured,
                                               sensor_fault)
 from ride_vibration.analysis.session_bag import read_coverage, read_outputs, read_speed
+from ride_vibration.analysis.session_chainage import held_speed
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS, point_positions
@@ -409,8 +410,7 @@ def health_timeline(reader: BagReader, params: VehicleParams,
     meas = np.column_stack([c[:n] for c in columns])
     predicted = predicted[:n]
     speed_ns, speed = read_speed(reader)
-    index = np.clip(np.searchsorted(speed_ns, stamps[keep][:n], 'right') - 1, 0, None)
-    speed_at = speed[index] if speed.size else np.zeros(n)
+    speed_at = held_speed(speed_ns, speed, stamps[keep][:n], first_held_back=True)
     covered = read_coverage(reader, outputs).covered[keep][:n]
     monitor = SuspensionHealth(params, points, config)
     for point, why in measured.faults.items():

@@ -23,7 +23,8 @@ from ride_vibration.analysis.resimulate import Resimulation, resimulate
 from ride_vibration.analysis.session_bag import (Coverage, RecordedOutputs, model_settings,
                                                  read_coverage, read_outputs,
                                                  read_speed, simulated_settings)
-from ride_vibration.analysis.track_file import Stretch, session_chainage, traversed_stretch
+from ride_vibration.analysis.session_chainage import held_speed, session_chainage
+from ride_vibration.analysis.track_file import Stretch, traversed_stretch
 from ride_vibration.bag import open_bag
 from ride_vibration.comfort import ComfortReport, comfort_report
 from ride_vibration.comfort.report import merge_reports
@@ -81,6 +82,8 @@ class Analysis:
     #: The recorded accelerations and the speed (stamps ns, m/s) the figures came from.
     outputs: RecordedOutputs
     speed: tuple[np.ndarray, np.ndarray]
+    #: The carbody-centre chainage of each output sample, m (:func:`session_chainage`).
+    chainage_m: np.ndarray
 
 
 def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
@@ -118,9 +121,8 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
     track = options.track or described.get('track') or DEFAULT_TRACK
     if track not in TRACK_NAMES:
         track = DEFAULT_TRACK
-    held = speed[np.clip(np.searchsorted(speed_ns, outputs.stamps_ns, 'right') - 1, 0, None)] \
-        if speed.size else np.zeros(0)
-    speed_info = _speed_summary(held[used] if held.size else held, warnings)
+    held = held_speed(speed_ns, speed, outputs.stamps_ns, first_held_back=True)
+    speed_info = _speed_summary(held[used], warnings)
     report(0.6, 'PSD')
     welch = psdmod.welch_psd(a, fs, options.segment_s, stretches)
     centres, lo, hi = psdmod.third_octave_bands(*psdmod.COMPARISON_BAND_HZ)
@@ -184,7 +186,7 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
     report(0.85, 'writing')
     return Analysis(summary, welch, theory_psd, resim_welch, comfort, resim_comfort,
                     (centres, lo, hi), powers, blocks, int(outputs.stamps_ns[0]), outputs,
-                    (speed_ns, speed))
+                    (speed_ns, speed), chainage)
 
 
 def _covered_part(coverage: Coverage, path: str,

@@ -21,7 +21,7 @@ import numpy as np
 from ride_vibration.analysis.session import NS, run_model, step_chainage, step_times
 from ride_vibration.analysis.session_bag import (RecordedOutputs, read_profile, read_speed,
                                                  simulated_settings)
-from ride_vibration.analysis.track_file import chainage_at, read_chainage
+from ride_vibration.analysis.session_chainage import chainage_at, read_chainage
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import VehicleParams

@@ -36,6 +36,7 @@ from typing import Sequence
 import numpy as np
 
 from ride_vibration.bounded_file import open_bounded_text
+from ride_vibration.analysis.session_chainage import held_speed
 from ride_vibration.comfort.monitor import ComfortSnapshot
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
@@ -204,9 +205,7 @@ def step_chainage(steps_ns: np.ndarray, speed_ns: np.ndarray, speed_mps: np.ndar
     s_0 = origin, s_(k+1) = s_k + v_k/model_rate with v_k the last speed stamped at or before
     t_k (0 before the first one: the node does not start before a speed).
     """
-    index = np.searchsorted(speed_ns, steps_ns, 'right') - 1
-    held = np.where(index >= 0, speed_mps[np.maximum(index, 0)], 0.0)
-    run = np.cumsum(held / model_rate)
+    run = np.cumsum(held_speed(speed_ns, speed_mps, steps_ns) / model_rate)
     return origin_m + np.concatenate(([0.0], run[:-1]))
 
 

@@ -33,7 +33,7 @@ import scipy.signal
 from ride_vibration.analysis.measured import read_measured, working_points
 from ride_vibration.analysis.session_bag import covered_stretches, read_profile, read_speed, \
     simulated_settings
-from ride_vibration.analysis.track_file import session_step_chainage
+from ride_vibration.analysis.session_chainage import session_step_chainage
 from ride_vibration.analysis.track_inverse import (BANDS, FILTER_REACH, OUTPUT_BAND_M,
                                                    SpatialResponse,
                                                    band_pass, invert_stretch, response_ratio)
