@@ -35,8 +35,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ride_vibration.bounded_file import open_bounded_text
 from ride_vibration.analysis.session_chainage import held_speed
+from ride_vibration.bounded_file import open_bounded_text
 from ride_vibration.comfort.monitor import ComfortSnapshot
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
