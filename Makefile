@@ -23,11 +23,13 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: venv
 	$(PY) -m ride_vibration demo --out demo_output
 
-# Two workers: the process tier on one (its tests one after another), the in-process modules
-# on the other (test/conftest.py groups them); the 25 longest tests are listed at the end.
-# The lint runs inside the suite (test_flake8, test_pep257), as under colcon test.
+# Three workers: the process tier in two lanes, each on a worker of its own (its tests one
+# after another), the in-process tests on the third and on each lane's worker once that
+# lane is done (test/conftest.py groups them; scopes go out in collection order). The 25
+# longest tests are listed at the end. The lint runs inside the suite (test_flake8,
+# test_pep257), as under colcon test.
 test: venv
-	$(PY) -m pytest -q -n 2 --dist loadgroup --durations=25
+	$(PY) -m pytest -q -n 3 --dist loadgroup --no-loadscope-reorder --durations=25
 
 # The development tier: in-process tests only (no ROS processes, no colcon: the `ros` marker,
 # set by test/conftest.py) and none marked `slow`.

@@ -14,25 +14,44 @@ from ros_testing import ros_domain, ros_environment  # noqa: E402
 
 #: Fixtures whose tests start real ROS processes (or colcon); the rule of the ``ros`` tier.
 PROCESS_FIXTURES = frozenset({'ros_env', 'ros_module_env'})
+#: Lanes of the process tier under pytest-xdist: each runs its modules one test after another.
+ROS_LANES = 2
+#: Fixture scopes that a module's tests share (built once per worker that runs them).
+SHARED_SCOPES = frozenset({'module', 'class', 'package'})
 
 
 def pytest_collection_modifyitems(items):
     """
-    Mark ``ros`` every test that needs an isolated ROS domain: the process tier.
+    Mark ``ros`` every test that needs an isolated ROS domain: the process tier; group for xdist.
 
-    Under pytest-xdist (``make test``) a module runs on one worker, so its module-scoped
-    fixtures are built once, and every module of the process tier runs on the same worker,
-    one test after another: a ROS test shares the machine with at most one in-process
-    test, never with another ROS process group.
+    Under pytest-xdist (``make test``: ``--dist loadgroup``, scopes in collection order) the
+    process tier's modules are dealt in file order to ROS_LANES groups, put first, so that
+    each lane runs on a worker of its own: at most ROS_LANES ROS process groups run at once,
+    beside the in-process tests (mostly sleeping: their streams run in real time). A module
+    whose tests share a module-scoped fixture is one group, so the fixture is built once;
+    every other in-process test is scheduled alone, which balances the workers.
     """
     ros_modules = set()
     for item in items:
         if PROCESS_FIXTURES & set(getattr(item, 'fixturenames', ())):
             item.add_marker(pytest.mark.ros)
             ros_modules.add(item.module.__name__)
+    lanes = {module: f'ros-lane-{i % ROS_LANES}' for i, module in enumerate(sorted(ros_modules))}
     for item in items:
         module = item.module.__name__
-        item.add_marker(pytest.mark.xdist_group('ros' if module in ros_modules else module))
+        if module in lanes:
+            item.add_marker(pytest.mark.xdist_group(lanes[module]))
+        elif _shares_a_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(module))
+    order = {lane: i for i, lane in enumerate(sorted(set(lanes.values())))}
+    items.sort(key=lambda item: order.get(lanes.get(item.module.__name__), len(order)))
+
+
+def _shares_a_fixture(item) -> bool:
+    info = getattr(item, '_fixtureinfo', None)
+    if info is None:
+        return False
+    return any(defs[-1].scope in SHARED_SCOPES for defs in info.name2fixturedefs.values())
 
 
 @pytest.fixture
