@@ -16,7 +16,8 @@ messages, as the node does) from the simulated session's origin or 0, and is fla
 
 A bag with measured accelerations (``carbody/imu/*``) also gets the damping ``identify``
 finds in it (ζ_c, ζ_b, per bogie where the data tell them apart, with 95 % intervals): the
-coaches' damping over time.
+coaches' damping over time, and the line's longitudinal level ``track-estimate`` finds in
+them per section (:mod:`.fleet_track`); a bag without IMUs says so in its row.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import numpy as np
 
 from ride_vibration import topics as tp
 from ride_vibration.analysis import line_map
+from ride_vibration.analysis.fleet_track import NO_IMUS, TRACK_BANDS, bag_track
 from ride_vibration.analysis.identify import identify
 from ride_vibration.analysis.report import Analysis, AnalysisOptions, analyze_bag
 from ride_vibration.analysis.session_bag import bag_topics, simulated_settings
@@ -51,11 +53,12 @@ CHAINAGE_INTEGRATED = 'integrated from speed'
 
 @dataclasses.dataclass(frozen=True)
 class FleetOptions:
-    """What each bag is analysed with: the analyze options, the sections, the grouping."""
+    """What each bag is analysed with: analyze's options, the sections, the grouping."""
 
     analysis: AnalysisOptions = AnalysisOptions()
     section_m: float = 100.0
     group_by: str = COACH_KEY
+    track_section_m: float = 200.0
 
 
 @dataclasses.dataclass
@@ -72,6 +75,7 @@ class BagResult:
     sections: dict[str, dict[str, np.ndarray]] = dataclasses.field(default_factory=dict)
     measured_topics: list[str] = dataclasses.field(default_factory=list)
     damping: dict | None = None
+    track: dict | None = None
     host: str = ''
     pid: int = 0
     task_s: float = 0.0
@@ -142,6 +146,10 @@ def _analyze_into(result: BagResult, options: FleetOptions) -> None:
         params = load_params(options.analysis.config)
         if result.measured_topics:
             result.damping = identified_damping(reader, params, analysis)
+            config = options.analysis.config
+            result.track = bag_track(reader, params, f'vehicle file {config}' if config
+                                     else 'the nominal reference vehicle (no --config)',
+                                     options.track_section_m)
     lever = params.L / 2 - point_positions(params)      # centre 0, front +a_c, rear -a_c
     outputs, fs = analysis.outputs, analysis.outputs.rate_hz
     speed = held_speed(*analysis.speed, outputs.stamps_ns)
@@ -162,6 +170,18 @@ def _analyze_into(result: BagResult, options: FleetOptions) -> None:
             centre_s, options.section_m)
     finite = chainage[np.isfinite(chainage)]
     result.row = _row(summary, analysis, source, finite)
+    result.row['track'] = track_row(result.track)
+
+
+def track_row(track: dict | None) -> str:
+    """Return what the bag gave the track map, in words (no IMUs, an error, its sections)."""
+    if track is None:
+        return NO_IMUS
+    if 'error' in track:
+        return f'no track estimate: {track["error"]}'
+    reported = sum(any(sec[f'{b}_std_mm'] is not None for b in TRACK_BANDS)
+                   for sec in track['sections'])
+    return f'{reported} sections with D1 or D2 estimated'
 
 
 def analysed_stretches(summary: dict, rate_hz: float) -> list[tuple[int, int]]:

@@ -4,13 +4,16 @@ The fleet report: per bag, per chainage section, per coach; and its files.
 Files written into the output folder:
 
 - ``fleet.json``: everything (``run``, ``bags``, ``sections`` per point, ``worst_sections``
-  per point, ``coaches``), what ``fleet --json`` prints;
+  per point, ``coaches``, ``track``), what ``fleet --json`` prints;
 - ``bags.csv``: one row per bag, failed ones with their error;
 - ``sections.csv``: per point and section the runs, median/p5/p95 of the weighted r.m.s. and
   of Cc_z (m/s²), the speed range, ``few_runs``;
 - ``coaches.csv``: per coach and point the comfort and the drift statistic;
+- ``track_sections.csv``: per track section (:mod:`.fleet_track`) the runs, median, min,
+  max, median uncertainty and trend of D1 and D2;
 - ``comfort_map.png``: comfort against chainage, median line and p5-p95 band per point
-  (weighted r.m.s. of the section above, Cc_z below), few-run sections marked;
+  (weighted r.m.s. of the section above, Cc_z below), few-run sections marked; where bags
+  had IMUs, a third panel with the estimated D1 and D2 (median, min-max band);
 - ``coaches.png``: the drift statistic per coach and point, the threshold drawn.
 
 Each file is written beside its target and renamed over it: a run stopped while its report
@@ -28,13 +31,15 @@ import numpy as np
 from ride_vibration.analysis import line_map
 from ride_vibration.analysis.coaches import compare_coaches
 from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions
+from ride_vibration.analysis.fleet_track import (TRACK_BANDS, TREND_MIN_DAYS, TREND_MIN_RUNS,
+                                                 combine_track, worst_track_sections)
 from ride_vibration.analysis.report_files import json_safe, output_dir
 from ride_vibration.model.points import POINTS
 from ride_vibration.output_file import open_output
 from ride_vibration.plotting import figure, save_figure
 
-FILES = ('fleet.json', 'bags.csv', 'sections.csv', 'coaches.csv', 'comfort_map.png',
-         'coaches.png')
+FILES = ('fleet.json', 'bags.csv', 'sections.csv', 'coaches.csv', 'track_sections.csv',
+         'comfort_map.png', 'coaches.png')
 
 
 def fleet_report(results: list[BagResult], run: dict, retries: dict[int, int],
@@ -62,7 +67,23 @@ def fleet_report(results: list[BagResult], run: dict, retries: dict[int, int],
            'retried_tasks': len(retries), 'task_reruns': sum(retries.values())}
     return {'run': run, 'bags': [bag_row(r, retries) for r in results],
             'sections': table, 'worst_sections': line_map.worst_sections(table, worst),
-            'coaches': compare_coaches(results, drift_ratio)}
+            'coaches': compare_coaches(results, drift_ratio),
+            'track': track_report(good, options.track_section_m, worst)}
+
+
+def track_report(good: list[BagResult], section_m: float, worst: int) -> dict:
+    """Return the track map: the runs estimated, the section table, the worst sections."""
+    tracks = [r.track for r in good if r.track is not None]
+    estimated = [t for t in tracks if 'error' not in t]
+    table = combine_track(estimated, section_m)
+    return {'section_m': section_m, 'bands': list(TRACK_BANDS),
+            'spread': 'min and max over the runs that reported the section',
+            'trend': f'least-squares slope over the runs\' start times, mm per month; null '
+                     f'with fewer than {TREND_MIN_RUNS} runs or a span under '
+                     f'{TREND_MIN_DAYS:g} days',
+            'runs': len(estimated), 'runs_failed': len(tracks) - len(estimated),
+            'bags_without_imus': len(good) - len(tracks),
+            'sections': table, 'worst_sections': worst_track_sections(table, worst)}
 
 
 def bag_row(result: BagResult, retries: dict[int, int]) -> dict:
@@ -85,6 +106,9 @@ def write_fleet_outputs(report: dict, out_dir: str | pathlib.Path) -> dict[str, 
     _write_bags_csv(report, files['bags.csv'])
     _write_sections_csv(report, files['sections.csv'])
     _write_coaches_csv(report, files['coaches.csv'])
+    track = report['track']['sections']
+    _csv(files['track_sections.csv'], list(track),
+         [[track[k][j] for k in track] for j in range(len(track['section']))])
     _plot_map(report, files['comfort_map.png'])
     _plot_coaches(report, files['coaches.png'])
     with open_output(files['fleet.json']) as f:
@@ -138,10 +162,17 @@ def _write_coaches_csv(report: dict, path: str) -> None:
 
 
 def _plot_map(report: dict, path: str) -> None:
-    """Median and p5-p95 band against chainage per point; few-run sections as hollow marks."""
-    fig = figure(figsize=(9, 6))
+    """
+    Median and p5-p95 band against chainage per point; few-run sections as hollow marks.
+
+    Where bags had IMUs, a third panel: the estimated D1 and D2 per track section, median
+    and min-max band.
+    """
+    track = report['track']['sections']
+    panels = 3 if track['section'] else 2
+    fig = figure(figsize=(9, 6 + 2.5 * (panels - 2)))
     fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.09, hspace=0.1)
-    axes = fig.subplots(2, 1, sharex=True)
+    axes = fig.subplots(panels, 1, sharex=True)
     min_runs = report['run']['min_runs']
     for n, point in enumerate(POINTS):
         columns = report['sections'][point]
@@ -163,11 +194,29 @@ def _plot_map(report: dict, path: str) -> None:
                 title=f'Line comfort map: {report["run"]["bags_ok"]} runs, '
                       f'{report["run"]["section_m"]:g}-m sections (median, p5-p95 band)')
     axes[1].set(ylabel='Cc_z in the section (m/s²)', xlabel='chainage (m)')
+    if panels == 3:
+        _plot_track(axes[2], report['track'])
+        axes[1].set_xlabel('')
     for ax in axes:
         ax.grid(True, alpha=0.3)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize='small', ncol=4)
     save_figure(fig, path, dpi=90)
+
+
+def _plot_track(ax, track: dict) -> None:
+    """The estimated D1 and D2 std per track section: median line, min-max band."""
+    table = track['sections']
+    mid = (np.array(table['start_m']) + np.array(table['end_m'])) / 2
+    for n, band in enumerate(TRACK_BANDS):
+        median, low, high = (np.array([np.nan if v is None else v for v in table[
+            f'{band}_{name}_mm']]) for name in ('median', 'min', 'max'))
+        ax.fill_between(mid, low, high, step='mid', color=f'C{n + 3}', alpha=0.2, lw=0)
+        ax.step(mid, median, where='mid', color=f'C{n + 3}', lw=1.2,
+                label=f'{band.upper()} median ({track["section_m"]:g}-m sections)')
+    ax.set(ylabel='estimated level std (mm)', xlabel='chainage (m)')
+    ax.legend(fontsize='small', title=f'{track["runs"]} runs with IMUs, min-max band',
+              title_fontsize='small')
 
 
 def _plot_coaches(report: dict, path: str) -> None:

@@ -24,6 +24,7 @@ from ride_vibration.analysis.fleet_signals import Interrupted, StopSignals
 from ride_vibration.analysis.fleet_report import FILES, fleet_report, write_fleet_outputs
 from ride_vibration.analysis.report import AnalysisOptions
 from ride_vibration.analysis.report_files import json_safe
+from ride_vibration.cli.track_estimate import section_m
 from ride_vibration.cli.common import (add_command, bounded_float, bounded_int, output_folder,
                                        print_json)
 from ride_vibration.limits import LOCAL_WORKERS, SECTIONS, Demand
@@ -84,7 +85,9 @@ def add_parser(subparsers) -> None:
                          'many bags on Dask: comfort map of the line, coaches that drift',
                          'Analyse many session bags on Dask (one task per bag, the analyze '
                          'core without plots): per bag the comfort, per chainage section the '
-                         'comfort over all runs, per coach the drift against the rest. '
+                         'comfort over all runs, per coach the drift against the rest; bags '
+                         'with carbody IMUs also give the track-estimate D1/D2 per section '
+                         '(median, min-max, trend over the runs\' start times). '
                          'Without --scheduler a local cluster of worker processes; with it, '
                          'the workers of that scheduler, which must be able to read the bags '
                          'at the paths given (the paths are sent, never the bags).',
@@ -106,6 +109,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--section-m', type=bounded_float(1.0, MAX_SECTION_M, 'm'),
                         default=100.0, metavar='M',
                         help='chainage section length of the line map (default 100 m)')
+    parser.add_argument('--track-section-m', type=section_m, default=200.0, metavar='M',
+                        help='section length of the track estimate of bags with IMUs, as '
+                             'track-estimate\'s --section-m (default 200 m)')
     parser.add_argument('--min-runs', type=bounded_int(1, MAX_MIN_RUNS, 'runs'), default=3,
                         metavar='N',
                         help='sections with fewer runs are marked (default 3)')
@@ -173,7 +179,8 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, paths: list[str], stop: StopSignals) -> int:
     options = FleetOptions(AnalysisOptions(track=args.track, weighting=args.weighting,
                                            config=args.config),
-                           section_m=args.section_m, group_by=args.group_by)
+                           section_m=args.section_m, group_by=args.group_by,
+                           track_section_m=args.track_section_m)
     from ride_vibration.analysis.fleet import run_fleet     # Dask: only for this command
 
     reports: list[dict] = []
@@ -239,4 +246,29 @@ def _print_report(report: dict, out: str) -> None:
               f'{o["coach_median"]:.3f} against {o["fleet_median"]:.3f} for the fleet '
               f'(× {o["ratio"]:.2f}, {o["bags"]} bags)')
     print(f'measured accelerations: {coaches["measured"]}')
+    _print_track(report['track'])
     print(f'files: {out}/ ({", ".join(FILES)})')
+
+
+def _print_track(track: dict) -> None:
+    """The worst track sections by median D1 (then D2), with their spread and trend."""
+    if not track['runs']:
+        print(f'track: no estimate ({track["bags_without_imus"]} bags without IMUs, '
+              f'{track["runs_failed"]} estimates failed)')
+        return
+    print(f'worst {track["section_m"]:g}-m track sections by median D1 (mm; min-max over the '
+          f'runs; trend mm/month) of {track["runs"]} runs with IMUs '
+          f'({track["bags_without_imus"]} bags without, {track["runs_failed"]} failed):')
+    for w in track['worst_sections'][:5]:
+        cells = []
+        for band in ('d1', 'd2'):
+            median = w[f'{band}_median_mm']
+            if median is None:
+                cells.append(f'{band.upper()} -')
+                continue
+            trend = w[f'{band}_trend_mm_per_month']
+            cells.append(f'{band.upper()} {median:.2f} ({w[f"{band}_min_mm"]:.2f}-'
+                         f'{w[f"{band}_max_mm"]:.2f}, {w[f"{band}_runs"]} runs, trend '
+                         + (f'{trend:+.3f})' if trend is not None
+                            else f'none: {w[f"{band}_trend_reason"]})'))
+        print(f'  {w["start_m"]:.0f}-{w["end_m"]:.0f} m  ' + '  '.join(cells))

@@ -10,11 +10,12 @@ status on /diagnostics, far faster than real time.
 from __future__ import annotations
 
 import argparse
+import datetime
 import sys
 import time
 
-from ride_vibration.analysis.session import (PROFILE_FORMS, SessionOptions, SpeedProfile,
-                                             generate_session, survey_start)
+from ride_vibration.analysis.session import (PROFILE_FORMS, START_NS, SessionOptions,
+                                             SpeedProfile, generate_session, survey_start)
 from ride_vibration.analysis.session_bag import CHAINAGE_RATE_HZ, write_session
 from ride_vibration.cli.common import (add_command, bounded_float, finite_float,
                                        positive_float, print_json, rate_hz)
@@ -23,7 +24,7 @@ from ride_vibration.cli.measured_options import add_measured_arguments, measurem
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_kmh, vehicle
 from ride_vibration.comfort.digital import MAX_FS_HZ
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.pipeline import PipelineConfig
+from ride_vibration.pipeline import NS, PipelineConfig
 from ride_vibration.track.spectra import TRACK_NAMES
 from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.survey import read_survey
@@ -32,6 +33,21 @@ from ride_vibration.track.survey import read_survey
 #: An argparse type: speed messages per second; below 1/speed_timeout the node would stop
 #: its model between two of them when the bag is replayed.
 speed_rate = bounded_float(1.0 / PipelineConfig.speed_timeout, MAX_FS_HZ, 'Hz')
+
+
+def start_time(text: str) -> int:
+    """Parse an ISO 8601 date or time (UTC unless it gives an offset); return ns since 1970."""
+    try:
+        when = datetime.datetime.fromisoformat(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an ISO 8601 time such as '
+                                         f'2024-01-01T00:00:00Z, got {text!r}') from None
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=datetime.timezone.utc)
+    if not 1970 <= when.astimezone(datetime.timezone.utc).year <= 2200:
+        raise argparse.ArgumentTypeError(f'must lie in the years 1970-2200, got {text!r}')
+    epoch = datetime.datetime(1970, 1, 1, tzinfo=datetime.timezone.utc)
+    return (when - epoch) // datetime.timedelta(microseconds=1) * (NS // 10**6)
 
 
 def demands(args: argparse.Namespace) -> list[Demand]:
@@ -78,6 +94,9 @@ def add_parser(subparsers) -> None:
                         help='run on a surveyed line instead of a synthetic one: a survey CSV '
                              '(chainage_m|chainage_km, eta_m|eta_mm or left_*/right_*) or a bag '
                              'of track/vertical_profile (replaces --track and --seed)')
+    parser.add_argument('--start-time', type=start_time, default=START_NS, metavar='ISO8601',
+                        help='stamp of the first speed message, e.g. 2024-03-01T08:00:00Z '
+                             '(UTC unless an offset is given; default 2024-01-01T00:00:00Z)')
     parser.add_argument('--start-chainage', type=finite_float, metavar='M',
                         help='carbody-centre chainage on the line at the start, m (default: '
                              'the first with every axle on the survey)')
@@ -115,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
                              seed=args.seed, model_rate=args.model_rate,
                              output_rate=args.output_rate, speed_rate=args.speed_rate,
                              profile_form=args.profile_form, chainage_origin_m=origin,
-                             survey=survey)
+                             survey=survey, start_ns=args.start_time)
     session = generate_session(params, options)
     track = (f'{args.track} seed {args.seed}' if survey is None
              else f'{survey.source} from {origin:.1f} m')
