@@ -221,3 +221,20 @@ def test_combine_track_against_hand_values():
     table = combine_track([run(0, 1.0, 3.0, 1), run(0, 2.0, 1.0, 2), run(0, 1.0, 4.0, 5),
                            run(0, None, 9.0, 7)], 200.0)
     assert [w['section'] for w in worst_track_sections(table, 4)] == [2, 5, 1, 7]
+
+
+def test_start_time_sets_the_bags_start_and_bad_ones_are_one_line(results, tmp_path, capsys):
+    first = datetime.datetime(2026, 3, 1, 8, tzinfo=datetime.timezone.utc)
+    for day, result in zip(DAYS, results):
+        # The bag starts with the profile preload, 1 s before the first speed message.
+        expected = first + datetime.timedelta(days=day, seconds=-1)
+        assert result.track['start_utc'] == expected.isoformat()
+    for bad in ('2026-13-01', 'yesterday', '1900-01-01T00:00:00Z'):
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as refused:      # the parser's one-line refusal
+            main(['simulate', '--speed-kmh', '100', '--duration', '2', '--start-time', bad,
+                  '--out', str(tmp_path / 'bag')])
+        err = capsys.readouterr().err
+        assert refused.value.code == 2 and err.startswith('ride-vibration simulate: error: ') \
+            and err.count('\n') == 1 and '--start-time' in err, err
+    assert not (tmp_path / 'bag').exists()

@@ -205,7 +205,7 @@ def _plot_map(report: dict, path: str) -> None:
 
 
 def _plot_track(ax, track: dict) -> None:
-    """The estimated D1 and D2 std per track section: median line, min-max band."""
+    """Draw the estimated D1 and D2 std per track section: median line, min-max band."""
     table = track['sections']
     mid = (np.array(table['start_m']) + np.array(table['end_m'])) / 2
     for n, band in enumerate(TRACK_BANDS):

@@ -251,7 +251,7 @@ def _print_report(report: dict, out: str) -> None:
 
 
 def _print_track(track: dict) -> None:
-    """The worst track sections by median D1 (then D2), with their spread and trend."""
+    """Print the worst track sections by median D1 (then D2), with spread and trend."""
     if not track['runs']:
         print(f'track: no estimate ({track["bags_without_imus"]} bags without IMUs, '
               f'{track["runs_failed"]} estimates failed)')
