@@ -182,7 +182,7 @@ def test_bad_input_is_rejected_named_counted_and_recovered(ros_env, ros_context)
         code, _, err = stop_process(node, signal.SIGINT)
         probe.close()
     assert code == 0, err
-    assert 'Traceback' not in err
+    assert 'Traceback' not in err, err[-4000:]
     assert 'rejected' in err and 'clock jumped back' in err  # rate-limited warnings logged
 
     stamps, values = accel_arrays(probe.accel['center'])

@@ -11,7 +11,7 @@ from sensor_msgs.msg import PointCloud2
 
 from node_testing import Probe
 from ride_vibration.params import load_params
-from ride_vibration.ros.conversions import sample_from_point, speed_from_twist
+from ride_vibration.ros.conversions import sample_from_point, speed_from_twist, stamp_to_ns
 from ride_vibration.ros.telemetry_sim import SpeedProfile
 from ride_vibration.topics import profile_from_cloud
 from ros_testing import python_module, start_process, stop_process
@@ -58,18 +58,23 @@ def test_profile_covers_the_train_from_the_start(form, ros_env, ros_context):
         '-p', f'profile_spacing:={SPACING}', '-p', f'lookahead:={LOOKAHEAD}',
         '-p', 'segment_period:=0.2', '-p', 'profile_preload:=0.3'), ros_env)
     probe = Probe(ros_context)
-    events: list[tuple[str, object]] = []  # arrival order of speed and profile messages
+    # Speed and profile messages in the order telemetry_sim published them: by header stamp
+    # (each is stamped when published). Their arrival order across two topics is not that:
+    # a probe that comes late to both takes the speed first (its subscription is first).
+    events: list[tuple[int, str, object]] = []
     node = probe.node
-    node.create_subscription(TwistStamped, 'speed',
-                             lambda m: events.append(('speed', speed_from_twist(m))), 100)
+
+    def collect(kind: str, parse):
+        return lambda m: events.append((stamp_to_ns(m.header.stamp), kind, parse(m)))
+    node.create_subscription(TwistStamped, 'speed', collect('speed', speed_from_twist), 100)
     node.create_subscription(PointStamped, 'track/vertical_irregularity',
-                             lambda m: events.append(('profile', sample_from_point(m))), 5000)
+                             collect('profile', sample_from_point), 5000)
     node.create_subscription(PointCloud2, 'track/vertical_profile',
-                             lambda m: events.append(('profile', profile_from_cloud(m))), 100)
+                             collect('profile', profile_from_cloud), 100)
     try:
         def six_seconds() -> bool:
             assert sim.poll() is None, 'telemetry_sim exited early'
-            return sum(kind == 'speed' for kind, _ in events) >= 300
+            return sum(kind == 'speed' for _, kind, _ in events) >= 300
         probe.spin_until(six_seconds, 40.0, '6 s of speed')
     finally:
         code, out, err = stop_process(sim, signal.SIGINT)
@@ -79,7 +84,8 @@ def test_profile_covers_the_train_from_the_start(form, ros_env, ros_context):
     params = load_params()
     lead = params.a_c + params.a_b
     chainage, front, speeds = [], [], []
-    for kind, data in events:
+    events.sort(key=lambda event: event[0])  # stable: a topic's own order kept
+    for _, kind, data in events:
         if kind == 'profile':
             x = np.atleast_1d(np.asarray(data[0]))
             assert np.allclose(np.diff(x), SPACING)  # each segment contiguous

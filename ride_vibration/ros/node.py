@@ -26,6 +26,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, TwistStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -59,6 +60,9 @@ MAX_TAKE = {topics.SPEED: 200, topics.PROFILE_SAMPLES: 1000, topics.PROFILE_SEGM
 MAX_CLOUD_SAMPLES = 50000
 #: Rate at which the node serves its parameter services between ticks, Hz.
 SERVICE_RATE_HZ = 10.0
+#: At a stop, the longest the node waits for its reliable subscribers to acknowledge what it
+#: published last (a recorder still running gets it rather than losing it with the node), ns.
+DELIVER_TIMEOUT_NS = 500_000_000
 #: A tick on the system clock comes this long after an output sample's time, ns.
 TICK_MARGIN_NS = 300_000
 #: Parameters that may change while the node runs.
@@ -290,10 +294,20 @@ class RideVibrationNode(Node):
         except ExternalShutdownException:
             pass
         finally:
+            self._deliver_outputs()
             self.measured.close()
             stop_resource_tracker()
             executor.remove_node(self)
             executor.shutdown(timeout_sec=0.0)
+
+    def _deliver_outputs(self) -> None:
+        """Wait, at most DELIVER_TIMEOUT_NS in all, until every output was acknowledged."""
+        deadline = time.monotonic_ns() + DELIVER_TIMEOUT_NS
+        for pub in (*self._accel_pubs, self._uncovered_pub, self._chainage_pub,
+                    self._comfort_pub, self._diag_pub, self._health_pub):
+            left = deadline - time.monotonic_ns()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=left)):
+                return
 
     def _until_next_tick(self) -> int:
         """Return the ns to sleep: to the next tick on the model grid, else one period."""
