@@ -40,8 +40,9 @@ def test_ride_comfort_is_not_ok_over_a_30_s_gap_and_one_window_after(ros_env, ro
     node = start_process(python_module(
         'ride_vibration.ros.node', '--ros-args', '-p', 'use_sim_time:=true',
         '-p', 'comfort_period:=0.1', '-p', f'comfort_window:={WINDOW_S}',
-        # a busy machine may hold the node back for more than 1 s of fast sim time
-        '-p', 'max_catchup:=10.0'), ros_env)
+        # longer than the whole run (45 s of sim time): however long a busy machine holds
+        # the node back (4 s of sim time a second), it computes every step, never restarts
+        '-p', 'max_catchup:=60.0'), ros_env)
     probe = Probe(ros_context)
     comfort, uncovered = [], []
     try:
@@ -72,6 +73,7 @@ def test_ride_comfort_is_not_ok_over_a_30_s_gap_and_one_window_after(ros_env, ro
         end = 100 * NS + int((HOLE[1] / SPEED + 15.0) * NS)
         probe.spin_until(lambda: sim[0] > end, 60.0, 'the run past the gap')
         assert node.poll() is None
+        assert probe.status('model and clock')[2]['clock_jumps_forward'] == '0'  # no restart
     finally:
         code, _, err = stop_process(node, signal.SIGINT)
         probe.close()

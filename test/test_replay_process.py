@@ -42,12 +42,14 @@ class Listener:
         self.node = rclpy.create_node('replay_test_listener', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.accel: list[tuple[float, float]] = []
+        self.accel: list[tuple[float, float]] = []  # (published at, s; value)
         self.speed: list[float] = []
         self.clock: list[int] = []
         qos = QoSProfile(depth=1000)
-        self.node.create_subscription(AccelStamped, '/carbody/accel/center', lambda m: (
-            self.accel.append((time.monotonic(), m.accel.linear.z))), qos)
+        # When the player published each sample (the writer's source timestamp, s): a
+        # listener that falls behind on a loaded machine does not bend the player's timing.
+        self.node.create_subscription(AccelStamped, '/carbody/accel/center', lambda m, info: (
+            self.accel.append((info['source_timestamp'] / 1e9, m.accel.linear.z))), qos)
         self.node.create_subscription(TwistStamped, '/speed', lambda m: (
             self.speed.append(m.twist.linear.x)), qos)
         self.node.create_subscription(Clock, '/clock', lambda m: (
