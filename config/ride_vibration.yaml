@@ -2,7 +2,7 @@
 #   ros2 run ride_vibration ride_vibration_node --ros-args --params-file config/ride_vibration.yaml
 # Units are SI; docs/node.md documents each parameter (meaning, unit, default, range). Each
 # comment gives the unit [in brackets] and the range lo..hi; every name, default, unit and range
-# is tested equal to the node's table (ride_vibration/node_parameters.py).
+# is tested equal to the node's table (ride_vibration/live/node_parameters.py).
 # Only zeta_b and zeta_c can be changed while the node runs (ros2 param set ...).
 # Keyed by the wildcard /** (not the bare node name) so that it applies to the node under any
 # namespace or name, e.g. one node per coach: --ros-args -r __ns:=/coach7 --params-file ...

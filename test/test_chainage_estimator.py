@@ -12,8 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from ride_vibration.track.chainage import (ANCHORED, NS, REANCHORED, SLEWED, ChainageEstimator,
+from ride_vibration.track.chainage import (ANCHORED, REANCHORED, SLEWED, ChainageEstimator,
                                            FixPolicy)
+from ride_vibration.units import NS
 
 RATE = 1000
 BLOCK = 10  # steps per advance, as a 100 Hz tick at 1 kHz

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from ride_vibration.comfort.monitor import ComfortMonitor, CoveredComfortMonitor
+from ride_vibration.live.pipeline import Pipeline, PipelineConfig
 from ride_vibration.params import load_params
-from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
 from ride_vibration.topics import OK, STALE, WARN, comfort_content
 from ride_vibration.track.profile import axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
+from ride_vibration.units import NS
 
 FS = 200.0
 

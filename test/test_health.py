@@ -17,9 +17,10 @@ import pathlib
 import pytest
 
 from ride_vibration import topics as tp
-from ride_vibration.analysis.health import HealthConfig, health_timeline
+from ride_vibration.analysis.health import health_timeline
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
+from ride_vibration.live.suspension_health import HealthConfig
 from ride_vibration.params import reference_params
 
 

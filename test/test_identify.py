@@ -125,9 +125,10 @@ def test_ten_minute_sessions_attribute_a_halved_rear_damper(tmp_path, capsys, sp
 
 def test_a_dead_sensor_is_left_out_and_said(tmp_path):
     from ride_vibration.analysis.identify import identify
-    from ride_vibration.analysis.measured import ImuOptions, measure
+    from ride_vibration.analysis.measured import measure
     from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
     from ride_vibration.analysis.session_bag import write_session
+    from ride_vibration.live.imu_sensor import ImuOptions
     from ride_vibration.params import reference_params
     nominal = reference_params()
     session = generate_session(nominal, SessionOptions(duration_s=100,
@@ -149,9 +150,10 @@ def test_a_chainage_off_by_25_m_changes_nothing_that_matters(tmp_path):
     import dataclasses
 
     from ride_vibration.analysis.identify import identify
-    from ride_vibration.analysis.measured import ImuOptions, measure
+    from ride_vibration.analysis.measured import measure
     from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
     from ride_vibration.analysis.session_bag import write_session
+    from ride_vibration.live.imu_sensor import ImuOptions
     from ride_vibration.params import reference_params
     nominal = reference_params()
     session = generate_session(nominal, SessionOptions(

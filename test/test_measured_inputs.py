@@ -27,11 +27,12 @@ import scipy.signal
 
 from ride_vibration import topics as tp
 from ride_vibration.events import Event
-from ride_vibration.measured_inputs import (ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER, STAMP_AGE_S,
-                                            STAMP_LEAD_S, MeasuredConfig, MeasuredInputs,
-                                            StreamingResampler)
+from ride_vibration.live.imu_stage import (ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER, STAMP_AGE_S,
+                                           STAMP_LEAD_S, MeasuredConfig, MeasuredInputs,
+                                           StreamingResampler)
+from ride_vibration.live.pipeline import Block, PipelineConfig
 from ride_vibration.params import reference_params
-from ride_vibration.pipeline import NS, Block, PipelineConfig
+from ride_vibration.units import NS
 
 T0 = 7 * NS
 
@@ -208,7 +209,7 @@ def _feed(inputs, seconds: float, speed: float, covered: bool, start_j: int,
 
 
 def test_health_raises_nothing_at_low_speed_or_over_a_gap_and_alarms_on_evidence(make_inputs):
-    from ride_vibration.analysis.health import HealthConfig
+    from ride_vibration.live.suspension_health import HealthConfig
     health = HealthConfig(min_observation_s=10.0, window_s=10.0, hold_s=2.0)
     inputs, _ = make_inputs(health=health)
     j = _feed(inputs, 30.0, speed=5.0, covered=True, start_j=0)         # below 10 m/s
@@ -428,7 +429,7 @@ def test_stop_resource_tracker_leaves_no_process_behind():
     """The tracker a pool's spawn starts is ended and waited for (no orphan of an executable)."""
     code = (
         'import multiprocessing, multiprocessing.resource_tracker as rt, os\n'
-        'from ride_vibration.measured_inputs import stop_resource_tracker\n'
+        'from ride_vibration.live.imu_stage import stop_resource_tracker\n'
         'rt.ensure_running(); pid = rt._resource_tracker._pid\n'
         'stop_resource_tracker()\n'
         'print(pid, os.path.exists(f"/proc/{pid}"))\n')

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from node_testing import Probe, accel_arrays
-from ride_vibration.pipeline import PROFILE_SAMPLE_BYTES, PipelineConfig
+from ride_vibration.live.pipeline import PROFILE_SAMPLE_BYTES, PipelineConfig
 from ride_vibration.track.profile import synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 from ros_testing import REPO, StallWitness, python_module, start_process, stop_process

@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from node_testing import Probe
 from ride_vibration import topics
-from ride_vibration.analysis.health import HealthConfig
+from ride_vibration.live.suspension_health import HealthConfig
 from ride_vibration.ros.conversions import level_of, values_of
 from ros_testing import python_module, start_process, stop_process
 

@@ -1,5 +1,5 @@
 """
-The node's parameters are written once (ride_vibration/node_parameters.py).
+The node's parameters are written once (ride_vibration/live/node_parameters.py).
 
 The params file config/ride_vibration.yaml (its ``/**`` section) and the parameter table of
 docs/node.md are read as text and compared with the table: the same names in the same order,
@@ -16,10 +16,10 @@ import re
 import pytest
 
 from ride_vibration import safe_yaml
-from ride_vibration.node_parameters import (BY_NAME, NODE_PARAMETERS, RCLPY_PARAMETERS,
-                                            NodeParameter)
+from ride_vibration.live.node_parameters import (BY_NAME, NODE_PARAMETERS, RCLPY_PARAMETERS,
+                                                 NodeParameter)
+from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.params import reference_params
-from ride_vibration.pipeline import PipelineConfig
 from ros_testing import REPO
 
 PARAMS_FILE = REPO / 'config' / 'ride_vibration.yaml'

@@ -9,12 +9,13 @@ import pytest
 
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, Notice, RateLimitedLog
+from ride_vibration.live.pipeline import Pipeline, PipelineConfig
 from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import load_params
-from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
 from ride_vibration.topics import ERROR, OK, WARN
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
+from ride_vibration.units import NS
 
 T0 = 100 * NS
 MS = NS // 1000

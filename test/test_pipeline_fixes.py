@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 from ride_vibration.events import Event
+from ride_vibration.live.pipeline import Pipeline, PipelineConfig
 from ride_vibration.params import load_params
-from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
 from ride_vibration.topics import OK, WARN
 from ride_vibration.track.profile import synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
+from ride_vibration.units import NS
 
 V = 50.0
 T0 = 10 * NS

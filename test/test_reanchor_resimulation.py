@@ -16,9 +16,9 @@ import pytest
 
 from ride_vibration.analysis.session import run_model, step_times
 from ride_vibration.analysis.session_chainage import REANCHOR_MIN_M, chainage_at, held_speed
+from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import load_params
-from ride_vibration.pipeline import PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 

@@ -21,14 +21,16 @@ import scipy.signal
 
 from capped_cli import run_capped
 from ride_vibration import topics as tp
-from ride_vibration.analysis.health import HealthConfig, SuspensionHealth
-from ride_vibration.analysis.measured import ImuOptions, measure, sensor_fault
+from ride_vibration.analysis.measured import measure
 from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
 from ride_vibration.analysis.session_bag import write_session
-from ride_vibration.measured_inputs import MeasuredConfig, MeasuredInputs
+from ride_vibration.live.imu_sensor import ImuOptions, sensor_fault
+from ride_vibration.live.imu_stage import MeasuredConfig, MeasuredInputs
+from ride_vibration.live.pipeline import Block, PipelineConfig
+from ride_vibration.live.suspension_health import HealthConfig, SuspensionHealth
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import reference_params
-from ride_vibration.pipeline import NS, Block, PipelineConfig
+from ride_vibration.units import NS
 
 #: Readings of a dead sensor: frozen at a constant, or out of any range.
 FROZEN = (0.0, tp.GRAVITY, -3.5)

@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 
 from ride_vibration import topics as tp
-from ride_vibration.analysis.session import (NS, SessionOptions, SpeedProfile,
-                                             generate_session)
+from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
+from ride_vibration.live.pipeline import Pipeline
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import load_params
-from ride_vibration.pipeline import Pipeline
 from ride_vibration.track.profile import axle_offsets
+from ride_vibration.units import NS
 
 V = 200 / 3.6
 

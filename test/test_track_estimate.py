@@ -25,15 +25,17 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from ride_vibration.analysis.measured import ImuOptions, measure
-from ride_vibration.analysis.session import (NS, SessionOptions, SpeedProfile,
-                                             generate_session, survey_start)
+from ride_vibration.analysis.measured import measure
+from ride_vibration.analysis.session import (SessionOptions, SpeedProfile, generate_session,
+                                             survey_start)
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.cli import main
+from ride_vibration.live.imu_sensor import ImuOptions
 from ride_vibration.params import load_params
 from ride_vibration.track.profile import synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 from ride_vibration.track.survey import read_survey
+from ride_vibration.units import NS
 
 LINE_M = 4000.0
 SPACING = 0.25

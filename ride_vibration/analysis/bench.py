@@ -18,16 +18,17 @@ import numpy as np
 from ride_vibration import topics as tp
 from ride_vibration.analysis.report import analyze_bag
 from ride_vibration.analysis.report_files import write_outputs
-from ride_vibration.analysis.session import (NS, START_NS, SessionOptions, SpeedProfile,
+from ride_vibration.analysis.session import (START_NS, SessionOptions, SpeedProfile,
                                              generate_session, run_model, step_chainage,
                                              step_times)
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.bag import BagWriter, encode_rows
+from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import load_params
-from ride_vibration.pipeline import PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
+from ride_vibration.units import NS
 
 SPEED = 200 / 3.6
 HOUR_S = 3600.0

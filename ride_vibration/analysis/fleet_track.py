@@ -27,7 +27,7 @@ from ride_vibration.analysis.track_estimate import EstimateOptions, estimate_tra
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import VehicleParams
-from ride_vibration.pipeline import NS
+from ride_vibration.units import NS
 
 #: The bands the fleet combines (D3 needs long stretches and rarely reaches 5 % per run).
 TRACK_BANDS = ('d1', 'd2')

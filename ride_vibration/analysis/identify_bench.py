@@ -13,10 +13,11 @@ import tempfile
 import time
 
 from ride_vibration.analysis.identify import identify
-from ride_vibration.analysis.measured import ImuOptions, measure
+from ride_vibration.analysis.measured import measure
 from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.bag import open_bag
+from ride_vibration.live.imu_sensor import ImuOptions
 from ride_vibration.params import reference_params
 
 DURATION_S = 600.0

@@ -2,7 +2,7 @@
 Synthetic sessions, ROS-free: what telemetry_sim and the node would publish, as arrays.
 
 A session is the node's computation done offline, in blocks (:class:`BlockSimulator`, not
-the streaming stepper), with the node's timing rules (``pipeline.py``):
+the streaming stepper), with the node's timing rules (``live/pipeline.py``):
 
 - speed messages every 1/``speed_rate`` s from the start t0, each the speed profile at its
   stamp; the model runs on the grid t_k = t0 + k/model_rate (integer ns, as the node) and
@@ -39,13 +39,14 @@ from ride_vibration.analysis.session_chainage import held_speed
 from ride_vibration.bounded_file import open_bounded_text
 from ride_vibration.comfort.monitor import ComfortSnapshot
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.model.points import POINTS
 from ride_vibration.model.statespace import BlockSimulator
 from ride_vibration.params import VehicleParams
-from ride_vibration.pipeline import NS, PipelineConfig
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 from ride_vibration.track.survey import Survey
+from ride_vibration.units import NS
 
 #: Stamp of the first speed message of a simulated session: 2024-01-01T00:00:00Z, fixed so
 #: that one set of options always gives the same bag.

@@ -20,11 +20,12 @@ from typing import Callable
 import numpy as np
 
 from ride_vibration import topics as tp
-from ride_vibration.analysis.session import NS, Session
+from ride_vibration.analysis.session import Session
 from ride_vibration.bag import BagReader, BagWriter, encode_rows
 from ride_vibration.bag.msgdefs import jazzy_typestore
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.points import POINTS
+from ride_vibration.units import NS
 
 #: metadata.yaml custom_data key of a simulated session's settings (JSON).
 SESSION_KEY = 'ride_vibration.simulate'

@@ -12,13 +12,14 @@ import pathlib
 import tempfile
 import time
 
-from ride_vibration.analysis.measured import ImuOptions, measure
+from ride_vibration.analysis.measured import measure
 from ride_vibration.analysis.report import analyze_bag
 from ride_vibration.analysis.report_files import write_outputs
 from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.analysis.track_estimate import estimate_track, write_profile
 from ride_vibration.bag import open_bag
+from ride_vibration.live.imu_sensor import ImuOptions
 from ride_vibration.params import load_params
 
 DURATION_S = 3600.0

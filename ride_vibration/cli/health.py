@@ -20,10 +20,10 @@ def add_parser(subparsers) -> None:
         'replay the suspension_health monitor over a bag with measured accelerations',
         'Compare the measured carbody accelerations (carbody/imu/*) with the predicted ones '
         '(carbody/accel/*) in the suspension bands (bounce 0.8-2 Hz, bogie 5.5-10.5 Hz), '
-        'second by second, as the monitor of analysis/health.py does: band ratios with their '
-        'confidence, WARN/ERROR only on evidence (held, with hysteresis, after a minimum '
-        'observation time, never at low speed or over a profile gap), and the effective '
-        'damping that explains the ratios. No track spectrum is needed.')
+        'second by second, as the node\'s monitor does (live/suspension_health.py): band '
+        'ratios with their confidence, WARN/ERROR only on evidence (held, with hysteresis, '
+        'after a minimum observation time, never at low speed or over a profile gap), and the '
+        'effective damping that explains the ratios. No track spectrum is needed.')
     parser.add_argument('bag', metavar='BAG', help='rosbag2 bag directory (or .mcap file)')
     parser.add_argument('--config', metavar='FILE',
                         help='the vehicle the node modelled (default: the reference coach)')

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from ride_vibration.analysis.measured import (IMU_BIAS, IMU_NOISE, IMU_RATE, ImuOptions,
-                                              MeasuredImu, measure)
+from ride_vibration.analysis.measured import MeasuredImu, measure
 from ride_vibration.analysis.session import Session
 from ride_vibration.cli.common import bounded_float, non_negative_float, rate_hz
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.live.imu_sensor import IMU_BIAS, IMU_NOISE, IMU_RATE, ImuOptions
 from ride_vibration.params import VehicleParams, load_params
 
 #: An argparse type: an IMU noise or bias r.m.s., m/s² (100 m/s², 10 g, is past any

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-from ride_vibration.node_parameters import NodeParameter
+from ride_vibration.live.node_parameters import NodeParameter
 
 
 def _described(description: str, unit: str) -> str:

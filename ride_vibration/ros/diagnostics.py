@@ -11,10 +11,9 @@ from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
+from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.ros.conversions import diagnostic_status
-from ride_vibration.pipeline import PipelineConfig
-from ride_vibration.topics import STALE
-from ride_vibration.topics import comfort_content, comfort_status_name
+from ride_vibration.topics import STALE, comfort_content, comfort_status_name
 
 
 def comfort_factory(config: PipelineConfig) -> Callable[[], object]:

@@ -9,9 +9,9 @@ Subscribes ``speed`` (geometry_msgs/TwistStamped), ``track/vertical_irregularity
 (diagnostic_msgs/DiagnosticArray). Optional measured inputs
 ``carbody/imu/{center,front,rear}`` (sensor_msgs/Imu) add measured comfort on ``ride_comfort``
 and the ``suspension_health`` status (also alone on ``suspension_health``):
-:mod:`ride_vibration.measured_inputs`. A steady timer ticks at ``tick_rate`` and advances the
+:mod:`ride_vibration.live.imu_stage`. A steady timer ticks at ``tick_rate`` and advances the
 model by exactly as many steps as the node's clock (``use_sim_time`` works) has moved; all the
-numbers are computed by :mod:`ride_vibration.pipeline` and the core.
+numbers are computed by :mod:`ride_vibration.live.pipeline` and the core.
 """
 
 from __future__ import annotations
@@ -34,19 +34,19 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, PointCloud2
 
 from ride_vibration import topics
-from ride_vibration.analysis.health import HealthConfig
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, RateLimitedLog
-from ride_vibration.measured_inputs import MeasuredConfig, MeasuredInputs, stop_resource_tracker
+from ride_vibration.live.imu_stage import MeasuredConfig, MeasuredInputs, stop_resource_tracker
+from ride_vibration.live.node_parameters import BY_NAME, NODE_PARAMETERS, RUNTIME_NAMES
+from ride_vibration.live.pipeline import Pipeline, PipelineConfig
+from ride_vibration.live.suspension_health import HealthConfig
 from ride_vibration.model.statespace import POINTS
-from ride_vibration.node_parameters import BY_NAME, NODE_PARAMETERS, RUNTIME_NAMES
 from ride_vibration.params import load_params
-from ride_vibration.pipeline import NS, Pipeline, PipelineConfig
-from ride_vibration.ros import run_node
-from ride_vibration.ros import conversions as conv
+from ride_vibration.ros import conversions as conv, run_node
 from ride_vibration.ros.descriptors import describe
 from ride_vibration.ros.diagnostics import comfort_factory, comfort_status
 from ride_vibration.stopping import STOP
+from ride_vibration.units import NS
 
 NODE_NAME = topics.NODE_NAME
 #: A repeated warning is logged at most once per this many seconds (with a count).

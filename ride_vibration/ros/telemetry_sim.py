@@ -10,7 +10,7 @@ with FLOAT64 x and z). Chainage uses the node's origin: at the start the carbody
 ``track_file`` the profile is a surveyed line instead (``track_server`` serves one for a real
 train, following the node's chainage). With ``imu_rate`` > 0 it also publishes the carbody
 IMUs ``carbody/imu/*`` (sensor_msgs/Imu) of a true vehicle (``true_zeta_*``: a worn damper),
-with noise, bias and gravity: :mod:`ride_vibration.live_imu`.
+with noise, bias and gravity: :mod:`ride_vibration.live.simulated_imu`.
 """
 
 from __future__ import annotations
@@ -26,19 +26,18 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from ride_vibration import topics
-from ride_vibration.analysis.measured import IMU_BIAS, IMU_NOISE, ImuOptions
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.live_imu import LiveImu, true_vehicle
+from ride_vibration.live.imu_sensor import IMU_BIAS, IMU_NOISE, ImuOptions
+from ride_vibration.live.simulated_imu import LiveImu, true_vehicle
 from ride_vibration.params import load_params
-from ride_vibration.ros import conversions as conv
-from ride_vibration.ros import print_json_line, run_node
+from ride_vibration.ros import conversions as conv, print_json_line, run_node
 from ride_vibration.ros.descriptors import float_range
-from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offsets,
-                                          synthesize_profile)
 from ride_vibration.track.extension import (DEFAULT_CROSSFADE_M, ExtendedProfile, FixedProfile,
                                             ProfileStream)
-from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offsets,
+                                          synthesize_profile)
 from ride_vibration.track.spatial_psd import band_note, survey_fit
+from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
 from ride_vibration.track.survey import read_survey
 
 NODE_NAME = topics.SIM_NODE_NAME

@@ -38,8 +38,8 @@ import math
 import numpy as np
 
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.units import NS
 
-NS = 1_000_000_000
 #: What offer() does with a fix.
 SLEWED, REANCHORED, ANCHORED = 'slewed', 'reanchored', 'anchored'
 #: Why a fix is rejected.

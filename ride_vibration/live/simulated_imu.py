@@ -17,14 +17,14 @@ from typing import Callable
 import numpy as np
 
 from ride_vibration import topics as tp
-from ride_vibration.analysis.measured import ImuOptions
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.live.imu_sensor import ImuOptions
 from ride_vibration.model.points import POINTS
 from ride_vibration.model.statespace import StreamingStepper
 from ride_vibration.params import VehicleParams
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
+from ride_vibration.units import NS
 
-NS = 1_000_000_000
 MODEL_RATE = 1000
 MAX_CATCHUP_S = 1.0
 #: Profile kept behind the rear axle, m.

@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from ride_vibration.analysis.health import HealthConfig
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
-from ride_vibration.measured_inputs import MeasuredConfig
-from ride_vibration.pipeline import PipelineConfig
+from ride_vibration.live.imu_stage import MeasuredConfig
+from ride_vibration.live.pipeline import PipelineConfig
+from ride_vibration.live.suspension_health import HealthConfig
 
 
 @dataclasses.dataclass(frozen=True)

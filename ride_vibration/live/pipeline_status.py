@@ -5,7 +5,7 @@ Each status says what the pipeline holds now (values: every count since the star
 changed since the last report (the level and message: rejections, gaps, clock jumps,
 re-anchors counted since then), so that one bad period raises WARN or ERROR for that period
 only. The ROS node publishes them (ros/node.py); the pipeline builds them on request
-(:meth:`ride_vibration.pipeline.Pipeline.health`).
+(:meth:`ride_vibration.live.pipeline.Pipeline.health`).
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ import numpy as np
 
 from ride_vibration.events import FIX_REJECTIONS, PROFILE_REJECTIONS, SPEED_REJECTIONS, Event
 from ride_vibration.topics import ERROR, OK, WARN
-from ride_vibration.track.chainage import NS
+from ride_vibration.units import NS
 
 if TYPE_CHECKING:
-    from ride_vibration.pipeline import Pipeline
+    from ride_vibration.live.pipeline import Pipeline
 
 #: A clock that has not moved for this long (steady time) is reported as stopped, s.
 CLOCK_STOPPED_S = 1.0

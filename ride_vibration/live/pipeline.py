@@ -34,13 +34,13 @@ import numpy as np
 from ride_vibration.comfort.monitor import CoveredComfortMonitor
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, Notice
+from ride_vibration.live.pipeline_status import Health, PipelineStatus
 from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
-from ride_vibration.pipeline_status import Health, PipelineStatus
 from ride_vibration.track.chainage import REANCHORED, ChainageEstimator, FixPolicy
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
+from ride_vibration.units import NS
 
-NS = 1_000_000_000
 #: A clock that goes back by more than this restarts the model (bag loop); less: it waits.
 CLOCK_JUMP_BACK_NS = NS // 10
 #: Profile kept behind the rear axle, m.

@@ -27,7 +27,7 @@ leaves the grid stamps inside it without a value (counted, Event.IMU_GAP).
 
 Per measured point the same comfort monitor as the predicted one gives Cc_z, N_MV,z and Wz
 (``ride_comfort``, status ``ride comfort measured: <frame>``); predicted and measured samples
-of the same stamps feed :class:`~ride_vibration.analysis.health.SuspensionHealth`. A sensor
+of the same stamps feed :class:`~ride_vibration.live.suspension_health.SuspensionHealth`. A sensor
 that stays silent for ``SILENT_S`` is left out of the health monitor (which then restarts on
 the sensors that remain); one that never sent anything is absent from every output. A sensor
 whose last message held no reading in range (all saturated or not finite, each rejected) is a
@@ -50,16 +50,16 @@ import numpy as np
 import scipy.signal
 
 from ride_vibration import topics as tp
-from ride_vibration.analysis.health import (NOISE_BAND, STATUS_NAME, HealthConfig,
-                                            SuspensionHealth)
-from ride_vibration.analysis.measured import (IMU_RATE_RANGE, SATURATION,  # noqa: F401 (node)
-                                              fault_message, sensor_fault)
 from ride_vibration.events import IMU_REJECTIONS, Event
+from ride_vibration.live.imu_sensor import IMU_RATE_RANGE, SATURATION, fault_message, sensor_fault
+from ride_vibration.live.pipeline import Block, PipelineConfig
+from ride_vibration.live.pipeline_status import Health
+from ride_vibration.live.suspension_health import (NOISE_BAND, STATUS_NAME, HealthConfig,
+                                                   SuspensionHealth)
 from ride_vibration.model.points import POINTS
 from ride_vibration.params import VehicleParams
-from ride_vibration.pipeline import NS, Block, PipelineConfig
-from ride_vibration.pipeline_status import Health
 from ride_vibration.stopping import ignore_stop_signals, stop_signals_blocked
+from ride_vibration.units import NS
 
 #: Intervals that set a sensor's rate (their median).
 RATE_SAMPLES = 32
