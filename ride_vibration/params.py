@@ -22,6 +22,9 @@ from typing import Any, Mapping
 from ride_vibration import safe_yaml
 from ride_vibration.errors import ParameterError, RideVibrationError
 
+#: The carbody's reference points of the ride-comfort standards, in the model's output order
+#: (the model, the topics, the comfort and health outputs all use it).
+POINTS = ('center', 'front', 'rear')
 #: Section -> {name: unit} of every required parameter.
 SCHEMA: dict[str, dict[str, str]] = {
     'geometry': {'L': 'm', 'two_a_c': 'm', 'two_a_b': 'm', 'h_c': 'm', 'h_b1': 'm', 'h_b2': 'm'},

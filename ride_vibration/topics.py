@@ -19,9 +19,9 @@ from typing import Iterable
 
 import numpy as np
 
-from ride_vibration.bag.qos import QosProfile
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
+from ride_vibration.params import POINTS
+from ride_vibration.qos_profile import QosProfile
 
 ACCEL_TYPE = 'geometry_msgs/msg/AccelStamped'
 TWIST_TYPE = 'geometry_msgs/msg/TwistStamped'

@@ -21,8 +21,7 @@ from ride_vibration.analysis.session_bag import read_coverage, read_outputs, wri
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
 from ride_vibration.comfort import comfort_report
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import load_params
+from ride_vibration.params import POINTS, load_params
 from ride_vibration.track.profile import axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 from ride_vibration.track.survey import Survey

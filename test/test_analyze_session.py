@@ -23,9 +23,8 @@ from ride_vibration.analysis.session_bag import write_session
 from bag_builders import write_message
 from ride_vibration.bag import BagWriter
 from ride_vibration.cli import main
-from ride_vibration.model.points import POINTS
 from ride_vibration.model.response import acceleration_psd
-from ride_vibration.params import load_params
+from ride_vibration.params import POINTS, load_params
 from ride_vibration.track.spectra import track_spectrum
 
 V = 200 / 3.6

@@ -34,8 +34,7 @@ from ride_vibration.analysis.fleet_report import fleet_report
 from ride_vibration.analysis.report import analyze_bag
 from ride_vibration.bag import BagWriter, encode_rows, open_bag
 from ride_vibration.cli import main
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import load_params
+from ride_vibration.params import POINTS, load_params
 from ride_vibration.processes import python_module, start_process, stop_process
 from ride_vibration.track.profile import synthesize_profile
 from ride_vibration.track.spectra import track_spectrum

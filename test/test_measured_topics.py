@@ -21,7 +21,7 @@ from ride_vibration.analysis.session_bag import MEASURED_KEY
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
+from ride_vibration.params import POINTS
 
 NOISE = 0.02
 

@@ -115,7 +115,7 @@ def test_cdr_shortcuts_match_rclpy_serialization(frame):
 def test_replay_offers_what_was_recorded_through_the_one_conversion():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
-    from ride_vibration.bag.qos import QosProfile
+    from ride_vibration.qos_profile import QosProfile
     from ride_vibration.ros.bag_support import bag_qos, rclpy_qos
     best_effort = QosProfile(depth=5, reliability='best_effort', deadline=(1, 500))
     latched = QosProfile(durability='transient_local')

@@ -28,8 +28,7 @@ from ride_vibration.live.imu_sensor import ImuOptions, sensor_fault
 from ride_vibration.live.imu_stage import MeasuredConfig, MeasuredInputs
 from ride_vibration.live.pipeline import Block, PipelineConfig
 from ride_vibration.live.suspension_health import HealthConfig, SuspensionHealth
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import reference_params
+from ride_vibration.params import POINTS, reference_params
 from ride_vibration.units import NS
 
 #: Readings of a dead sensor: frozen at a constant, or out of any range.

@@ -44,8 +44,7 @@ from ride_vibration.analysis.report import analyze_bag
 from ride_vibration.analysis.report_files import json_safe, write_outputs
 from ride_vibration.analysis.session_bag import read_outputs, read_speed
 from ride_vibration.bag import open_bag
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import config_dir
+from ride_vibration.params import POINTS, config_dir
 from ros_testing import python_module, start_process, stop_process
 
 rclpy = pytest.importorskip('rclpy')

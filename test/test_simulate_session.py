@@ -19,8 +19,7 @@ from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
 from ride_vibration.live.pipeline import Pipeline
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import load_params
+from ride_vibration.params import POINTS, load_params
 from ride_vibration.track.profile import axle_offsets
 from ride_vibration.units import NS
 

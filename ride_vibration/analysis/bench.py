@@ -24,8 +24,7 @@ from ride_vibration.analysis.session import (START_NS, SessionOptions, SpeedProf
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.bag import BagWriter, encode_rows
 from ride_vibration.live.pipeline import PipelineConfig
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import load_params
+from ride_vibration.params import POINTS, load_params
 from ride_vibration.track.profile import ProfileBuffer, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 from ride_vibration.units import NS

@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from ride_vibration.analysis.fleet_bag import BagResult
-from ride_vibration.model.points import POINTS
+from ride_vibration.params import POINTS
 
 #: Default threshold of the drift ratio (×1.2 ≈ +1.6 dB of weighted acceleration).
 DRIFT_RATIO = 1.2

@@ -42,10 +42,9 @@ from ride_vibration.comfort.weighting import weighting_response
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.assembly import antisymmetric_system, symmetric_system
 from ride_vibration.model.beam import carbody_modes
-from ride_vibration.model.points import (POINTS, harmonic_system_inputs, point_positions,
-                                         point_weights)
+from ride_vibration.model.points import harmonic_system_inputs, point_positions, point_weights
 from ride_vibration.model.response import band_rms, system_transfer
-from ride_vibration.params import VehicleParams, reference_params
+from ride_vibration.params import POINTS, VehicleParams, reference_params
 from ride_vibration.plotting import figure, save_figure
 from ride_vibration.track.spectra import track_spectrum
 

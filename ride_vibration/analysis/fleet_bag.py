@@ -37,13 +37,13 @@ from ride_vibration.analysis import line_map
 from ride_vibration.analysis.fleet_track import NO_IMUS, TRACK_BANDS, bag_track
 from ride_vibration.analysis.identify import identify
 from ride_vibration.analysis.report import Analysis, AnalysisOptions, analyze_bag
-from ride_vibration.analysis.session_bag import bag_topics, simulated_settings
+from ride_vibration.analysis.session_bag import simulated_settings
 from ride_vibration.analysis.session_chainage import held_speed, read_chainage
-from ride_vibration.bag import BagReader, open_bag
+from ride_vibration.bag import BagReader, bag_topics, open_bag
 from ride_vibration.comfort.weighting import weighting_filter
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS, point_positions
-from ride_vibration.params import load_params
+from ride_vibration.model.points import point_positions
+from ride_vibration.params import POINTS, load_params
 
 #: metadata.yaml custom_data key that names a bag's coach, unless --group-by says another.
 COACH_KEY = 'coach'

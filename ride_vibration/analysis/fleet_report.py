@@ -34,8 +34,8 @@ from ride_vibration.analysis.fleet_bag import BagResult, FleetOptions
 from ride_vibration.analysis.fleet_track import (TRACK_BANDS, TREND_MIN_DAYS, TREND_MIN_RUNS,
                                                  combine_track, worst_track_sections)
 from ride_vibration.analysis.report_files import json_safe, output_dir
-from ride_vibration.model.points import POINTS
 from ride_vibration.output_file import open_output
+from ride_vibration.params import POINTS
 from ride_vibration.plotting import figure, save_figure
 
 FILES = ('fleet.json', 'bags.csv', 'sections.csv', 'coaches.csv', 'track_sections.csv',

@@ -19,8 +19,7 @@ from ride_vibration.analysis.session_chainage import held_speed
 from ride_vibration.bag import BagReader
 from ride_vibration.live.imu_sensor import fault_message
 from ride_vibration.live.suspension_health import HealthConfig, SuspensionHealth
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import VehicleParams
+from ride_vibration.params import POINTS, VehicleParams
 
 
 @dataclasses.dataclass

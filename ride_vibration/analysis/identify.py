@@ -42,15 +42,16 @@ import scipy.stats
 
 from ride_vibration.analysis.measured import MeasuredSignals, read_measured, working_points
 from ride_vibration.analysis.session import step_chainage, step_times
-from ride_vibration.analysis.session_bag import read_profile, read_speed, simulated_settings
+from ride_vibration.analysis.session_bag import read_speed, simulated_settings
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.model import coupled
-from ride_vibration.model.points import POINTS, point_positions
-from ride_vibration.params import REAR_SECTION, VehicleParams
+from ride_vibration.model.points import point_positions
+from ride_vibration.params import POINTS, REAR_SECTION, VehicleParams
 from ride_vibration.plotting import figure, save_figure
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
+from ride_vibration.track.recorded_profile import read_profile
 from ride_vibration.units import NS
 
 #: A front/rear split is reported when each 95 % half-width is within this share of its value.

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ride_vibration.model.points import POINTS
+from ride_vibration.params import POINTS
 
 #: A run's section counts only if the run covered at least this fraction of it.
 MIN_COVER = 0.5

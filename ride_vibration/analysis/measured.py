@@ -26,8 +26,7 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.live.imu_sensor import (IMU_RATE_RANGE, SATURATION, ImuOptions, fault_message,
                                             sensor_fault)
 from ride_vibration.live.pipeline import PipelineConfig
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import VehicleParams
+from ride_vibration.params import POINTS, VehicleParams
 from ride_vibration.track.profile import ProfileBuffer
 from ride_vibration.units import NS
 

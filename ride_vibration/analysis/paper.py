@@ -30,11 +30,11 @@ from ride_vibration.analysis.damping import (carbody_transfer, interior_minimum,
                                              point_responses)
 from ride_vibration.model.beam import carbody_modes
 from ride_vibration.model.modes import natural_modes
-from ride_vibration.model.points import POINTS, point_positions, point_weights
+from ride_vibration.model.points import point_positions, point_weights
 from ride_vibration.model.response import (acceleration_psd, acceleration_response, band_rms,
                                            displacement_response)
 from ride_vibration.output_file import write_output_text
-from ride_vibration.params import VehicleParams
+from ride_vibration.params import POINTS, VehicleParams
 from ride_vibration.plotting import figure, save_figure
 from ride_vibration.track.spectra import track_spectrum
 

@@ -30,9 +30,8 @@ from ride_vibration.comfort import ComfortReport, comfort_report
 from ride_vibration.comfort.report import merge_reports
 from ride_vibration.comfort.sperling import sperling_estimator
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
 from ride_vibration.model.response import acceleration_psd
-from ride_vibration.params import load_params
+from ride_vibration.params import POINTS, load_params
 from ride_vibration.track.profile import axle_offsets
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
 from ride_vibration.track.survey import read_survey

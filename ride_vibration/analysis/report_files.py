@@ -23,8 +23,8 @@ from matplotlib.ticker import LogFormatter, NullLocator
 from ride_vibration import strict_json
 from ride_vibration.analysis.report import Analysis
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
 from ride_vibration.output_file import open_output
+from ride_vibration.params import POINTS
 from ride_vibration.plotting import figure, save_figure
 from ride_vibration.strict_json import json_safe  # noqa: F401 (callers import it here)
 

@@ -19,14 +19,14 @@ import dataclasses
 import numpy as np
 
 from ride_vibration.analysis.session import run_model, step_chainage, step_times
-from ride_vibration.analysis.session_bag import (RecordedOutputs, read_profile, read_speed,
-                                                 simulated_settings)
+from ride_vibration.analysis.session_bag import RecordedOutputs, read_speed, simulated_settings
 from ride_vibration.analysis.session_chainage import chainage_at, read_chainage
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.params import VehicleParams
 from ride_vibration.track.profile import ProfileBuffer
+from ride_vibration.track.recorded_profile import read_profile
 from ride_vibration.units import NS
 
 DEFAULT_MODEL_RATE = 1000

@@ -40,9 +40,8 @@ from ride_vibration.bounded_file import open_bounded_text
 from ride_vibration.comfort.monitor import ComfortSnapshot
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.live.pipeline import PipelineConfig
-from ride_vibration.model.points import POINTS
 from ride_vibration.model.statespace import BlockSimulator
-from ride_vibration.params import VehicleParams
+from ride_vibration.params import POINTS, VehicleParams
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets, synthesize_profile
 from ride_vibration.track.spectra import track_spectrum
 from ride_vibration.track.survey import Survey

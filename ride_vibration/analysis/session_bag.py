@@ -21,10 +21,10 @@ import numpy as np
 
 from ride_vibration import topics as tp
 from ride_vibration.analysis.session import Session
-from ride_vibration.bag import BagReader, BagWriter, encode_rows
+from ride_vibration.bag import BagReader, BagWriter, bag_topics, encode_rows
 from ride_vibration.bag.msgdefs import jazzy_typestore
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
+from ride_vibration.params import POINTS
 from ride_vibration.units import NS
 
 #: metadata.yaml custom_data key of a simulated session's settings (JSON).
@@ -200,11 +200,6 @@ class RecordedOutputs:
     notes: list[str]
 
 
-def bag_topics(reader: BagReader) -> dict[str, str]:
-    """Return the bag's decodable topics, name -> type."""
-    return {name: info.msgtype for name, info in reader.topics.items()}
-
-
 def read_outputs(reader: BagReader, progress: Callable[[float], None] | None = None
                  ) -> RecordedOutputs:
     """Read carbody/accel/{center,front,rear} by header stamp, on their common stamps."""
@@ -321,30 +316,6 @@ def read_coverage(reader: BagReader, outputs: RecordedOutputs) -> Coverage:
         return session_coverage(outputs.stamps_ns, None, outputs.rate_hz)
     stamps = reader.read_arrays(name, ['header.stamp'])['header.stamp']
     return session_coverage(outputs.stamps_ns, stamps, outputs.rate_hz)
-
-
-def read_profile(reader: BagReader) -> tuple[np.ndarray, np.ndarray]:
-    """Return every recorded profile sample (chainage, η) in log-time order, both forms."""
-    names = bag_topics(reader)
-    xs, zs, times = [], [], []
-    point = tp.find_topic(names, tp.PROFILE_SAMPLES)
-    if point is not None and names[point] == tp.POINT_TYPE:
-        cols = reader.read_arrays(point, ['point.x', 'point.z'])
-        xs.append(cols['point.x'])
-        zs.append(cols['point.z'])
-        times.append(cols['timestamp'])
-    cloud = tp.find_topic(names, tp.PROFILE_SEGMENTS)
-    if cloud is not None and names[cloud] == tp.CLOUD_TYPE:
-        for _, t, msg in reader.messages([cloud]):
-            x, z = tp.profile_from_cloud(msg)
-            xs.append(x)
-            zs.append(z)
-            times.append(np.full(x.size, t, np.int64))
-    if not xs or not sum(x.size for x in xs):
-        raise RideVibrationError(f'{reader.path}: --resimulate needs the track profile: no '
-                                 f'samples on {tp.PROFILE_SEGMENTS} or {tp.PROFILE_SAMPLES}')
-    order = np.argsort(np.concatenate(times), kind='stable')
-    return np.concatenate(xs)[order], np.concatenate(zs)[order]
 
 
 def model_settings(reader: BagReader) -> dict[str, float]:

@@ -31,17 +31,16 @@ import numpy as np
 import scipy.signal
 
 from ride_vibration.analysis.measured import read_measured, working_points
-from ride_vibration.analysis.session_bag import (covered_stretches, read_profile, read_speed,
-                                                 simulated_settings)
+from ride_vibration.analysis.session_bag import covered_stretches, read_speed, simulated_settings
 from ride_vibration.analysis.session_chainage import session_step_chainage
 from ride_vibration.analysis.track_inverse import (BANDS, FILTER_REACH, OUTPUT_BAND_M,
-                                                   SpatialResponse, band_pass, invert_stretch,
-                                                   response_ratio)
+                                                   SpatialResponse,
+                                                   band_pass, invert_stretch, response_ratio)
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.limits import SECTIONS, require
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import VehicleParams
+from ride_vibration.params import POINTS, VehicleParams
+from ride_vibration.track.recorded_profile import read_profile
 from ride_vibration.track.survey import EN13848_BANDS_M, write_survey_csv
 from ride_vibration.units import NS
 

@@ -34,8 +34,8 @@ import scipy.fft
 import scipy.signal
 
 from ride_vibration.model import coupled
-from ride_vibration.model.points import POINTS, point_positions
-from ride_vibration.params import VehicleParams
+from ride_vibration.model.points import point_positions
+from ride_vibration.params import POINTS, VehicleParams
 from ride_vibration.track.profile import axle_offsets
 from ride_vibration.track.spatial_psd import ORE_GOOD
 from ride_vibration.track.survey import EN13848_BANDS_M

@@ -10,8 +10,9 @@ from typing import Any
 import yaml
 
 from ride_vibration import safe_yaml
-from ride_vibration.bag.qos import QosProfile, dump_qos, parse_qos
+from ride_vibration.bag.qos import dump_qos, parse_qos
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.qos_profile import QosProfile
 
 VERSION = 9
 ROS_DISTRO = 'jazzy'

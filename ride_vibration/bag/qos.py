@@ -11,7 +11,6 @@ loader first (the text comes from an untrusted file).
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, Iterable, Sequence
 
 import yaml
@@ -22,50 +21,36 @@ from rosbags.rosbag2.metadata import parse_qos as rosbags_parse_qos
 
 from ride_vibration import safe_yaml
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.qos_profile import INFINITE, QosProfile
 
-# RMW_DURATION_INFINITE as rmw reports it, and the Foxy-era "infinities" rosbag2 maps to it.
-INFINITE = (9223372036, 854775807)
+# The Foxy-era "infinities" rosbag2 maps to RMW_DURATION_INFINITE.
 _OLD_INFINITES = {(2147483647, 4294967295), (2147483647, 2147483647)}
 
 
-@dataclasses.dataclass(frozen=True)
-class QosProfile:
-    """One offered QoS profile of a topic's publisher, as rosbag2 records it."""
+def _to_rosbags(profile: QosProfile) -> Qos:
+    """Return the profile as rosbags' ``Qos``."""
+    return Qos(QosHistory[profile.history.upper()], profile.depth,
+               QosReliability[profile.reliability.upper()],
+               QosDurability[profile.durability.upper()], QosTime(*profile.deadline),
+               QosTime(*profile.lifespan), QosLiveliness[profile.liveliness.upper()],
+               QosTime(*profile.liveliness_lease_duration),
+               profile.avoid_ros_namespace_conventions)
 
-    history: str = 'keep_last'
-    depth: int = 10
-    reliability: str = 'reliable'
-    durability: str = 'volatile'
-    deadline: tuple[int, int] = INFINITE
-    lifespan: tuple[int, int] = INFINITE
-    liveliness: str = 'automatic'
-    liveliness_lease_duration: tuple[int, int] = INFINITE
-    avoid_ros_namespace_conventions: bool = False
 
-    def to_rosbags(self) -> Qos:
-        """Return the profile as rosbags' ``Qos``."""
-        return Qos(QosHistory[self.history.upper()], self.depth,
-                   QosReliability[self.reliability.upper()],
-                   QosDurability[self.durability.upper()], QosTime(*self.deadline),
-                   QosTime(*self.lifespan), QosLiveliness[self.liveliness.upper()],
-                   QosTime(*self.liveliness_lease_duration),
-                   self.avoid_ros_namespace_conventions)
+def _from_rosbags(qos: Qos) -> QosProfile:
+    """Return rosbags' ``Qos`` as a profile (durations checked, old infinities mapped)."""
+    def duration(value: QosTime, what: str) -> tuple[int, int]:
+        pair = (safe_yaml.finite_int(value.sec, f'QoS {what} sec', -2 ** 63),
+                safe_yaml.finite_int(value.nsec, f'QoS {what} nsec', -2 ** 63))
+        return INFINITE if pair in _OLD_INFINITES else pair
 
-    @classmethod
-    def from_rosbags(cls, qos: Qos) -> QosProfile:
-        """Return rosbags' ``Qos`` as a profile (durations checked, old infinities mapped)."""
-        def duration(value: QosTime, what: str) -> tuple[int, int]:
-            pair = (safe_yaml.finite_int(value.sec, f'QoS {what} sec', -2 ** 63),
-                    safe_yaml.finite_int(value.nsec, f'QoS {what} nsec', -2 ** 63))
-            return INFINITE if pair in _OLD_INFINITES else pair
-
-        return cls(qos.history.name.lower(),
-                   safe_yaml.finite_int(qos.depth, 'QoS depth', 0, 2 ** 31 - 1),
-                   qos.reliability.name.lower(), qos.durability.name.lower(),
-                   duration(qos.deadline, 'deadline'), duration(qos.lifespan, 'lifespan'),
-                   qos.liveliness.name.lower(),
-                   duration(qos.liveliness_lease_duration, 'liveliness lease'),
-                   bool(qos.avoid_ros_namespace_conventions))
+    return QosProfile(qos.history.name.lower(),
+                      safe_yaml.finite_int(qos.depth, 'QoS depth', 0, 2 ** 31 - 1),
+                      qos.reliability.name.lower(), qos.durability.name.lower(),
+                      duration(qos.deadline, 'deadline'), duration(qos.lifespan, 'lifespan'),
+                      qos.liveliness.name.lower(),
+                      duration(qos.liveliness_lease_duration, 'liveliness lease'),
+                      bool(qos.avoid_ros_namespace_conventions))
 
 
 RELIABLE = QosProfile()
@@ -74,7 +59,7 @@ SENSOR_DATA = QosProfile(depth=5, reliability='best_effort')
 
 def dump_qos(profiles: Sequence[QosProfile]) -> list[dict[str, Any]]:
     """Return profiles as the list that metadata.yaml version 9 holds."""
-    return dump_qos_v9([p.to_rosbags() for p in profiles])
+    return dump_qos_v9([_to_rosbags(p) for p in profiles])
 
 
 def qos_yaml(profiles: Sequence[QosProfile]) -> str:
@@ -101,4 +86,4 @@ def parse_qos(value: str | Iterable[Any] | None) -> list[QosProfile]:
     except (KeyError, TypeError, ValueError, AttributeError) as err:
         raise RideVibrationError(f'QoS profile is malformed ({type(err).__name__}: '
                                  f'{str(err)[:80]})') from None
-    return [QosProfile.from_rosbags(q) for q in parsed]
+    return [_from_rosbags(q) for q in parsed]

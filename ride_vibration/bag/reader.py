@@ -521,6 +521,11 @@ class BagReader:
         self.close()
 
 
+def bag_topics(reader: BagReader) -> dict[str, str]:
+    """Return the bag's decodable topics, name -> type."""
+    return {name: info.msgtype for name, info in reader.topics.items()}
+
+
 def bag_files(path: pathlib.Path) -> tuple[list[pathlib.Path], BagMetadata | None]:
     """Return a bag's storage files and its metadata (None if it has no metadata.yaml)."""
     if path.is_file():

@@ -14,8 +14,9 @@ from mcap.records import Channel, Schema
 from ride_vibration.bag import metadata
 from ride_vibration.bag.mcapfile import DEFAULT_CHUNK_SIZE, DiskWriteError, McapWriter
 from ride_vibration.bag.msgdefs import message_definition, type_hash
-from ride_vibration.bag.qos import QosProfile, qos_yaml
+from ride_vibration.bag.qos import qos_yaml
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.qos_profile import QosProfile
 
 LIBRARY = 'ride_vibration bag writer'
 #: Space kept free in the bag directory while writing, released when the disk fills up so that

@@ -18,7 +18,7 @@ from ride_vibration.cli.common import add_command, positive_float, print_json
 from ride_vibration.cli.model_options import add_vehicle_arguments
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
+from ride_vibration.params import POINTS
 from ride_vibration.track.spectra import TRACK_NAMES
 
 

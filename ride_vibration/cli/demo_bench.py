@@ -25,7 +25,7 @@ import sys
 import tempfile
 
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
+from ride_vibration.params import POINTS
 
 DURATION_S = 900.0
 TOLERANCE_DB = 1.0

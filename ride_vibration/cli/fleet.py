@@ -30,8 +30,7 @@ from ride_vibration.cli.common import (add_command, bounded_float, bounded_int, 
 from ride_vibration.limits import LOCAL_WORKERS, SECTIONS, Demand
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import load_params
+from ride_vibration.params import POINTS, load_params
 from ride_vibration.track.spectra import TRACK_NAMES
 
 

@@ -10,8 +10,8 @@ from ride_vibration.cli.common import (add_command, add_frequency_arguments,
                                        frequency_demands, plot_path,
                                        print_csv, print_json)
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_mps, vehicle
-from ride_vibration.model.points import POINTS
 from ride_vibration.model.response import acceleration_psd, band_rms
+from ride_vibration.params import POINTS
 from ride_vibration.plotting import plot_curves
 from ride_vibration.track.spatial_psd import MeasuredSpectrum, band_note, survey_fit
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum

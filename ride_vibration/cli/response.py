@@ -12,8 +12,8 @@ from ride_vibration.cli.common import (add_command, add_frequency_arguments,
                                        frequency_demands, plot_path,
                                        print_csv, print_json)
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_mps, vehicle
-from ride_vibration.model.points import POINTS
 from ride_vibration.model.response import acceleration_response
+from ride_vibration.params import POINTS
 from ride_vibration.plotting import plot_curves
 
 

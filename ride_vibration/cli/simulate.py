@@ -14,19 +14,19 @@ import datetime
 import sys
 import time
 
-from ride_vibration.analysis.session import (PROFILE_FORMS, START_NS, SessionOptions, SpeedProfile,
-                                             generate_session, survey_start)
+from ride_vibration.analysis.session import (PROFILE_FORMS, START_NS, SessionOptions,
+                                             SpeedProfile, generate_session, survey_start)
 from ride_vibration.analysis.session_bag import CHAINAGE_RATE_HZ, write_session
-from ride_vibration.cli.common import (add_command, bounded_float, finite_float, positive_float,
-                                       print_json, rate_hz)
+from ride_vibration.cli.common import (add_command, bounded_float, finite_float,
+                                       positive_float, print_json, rate_hz)
+from ride_vibration.limits import BAG_MESSAGES, MODEL_STEPS, PROFILE_SAMPLES, Demand
 from ride_vibration.cli.measured_options import add_measured_arguments, measurement
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_kmh, vehicle
 from ride_vibration.comfort.digital import MAX_FS_HZ
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.limits import BAG_MESSAGES, MODEL_STEPS, PROFILE_SAMPLES, Demand
 from ride_vibration.live.pipeline import PipelineConfig
-from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.spectra import TRACK_NAMES
+from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.survey import read_survey
 from ride_vibration.units import NS
 

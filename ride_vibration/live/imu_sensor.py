@@ -14,7 +14,7 @@ import numpy as np
 
 from ride_vibration import topics as tp
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.model.points import POINTS
+from ride_vibration.params import POINTS
 
 #: Default IMU rate (Hz), white noise r.m.s. (m/s², issue 10's test level) and the r.m.s. of
 #: each sensor's constant bias (m/s²).

@@ -56,8 +56,7 @@ from ride_vibration.live.pipeline import Block, PipelineConfig
 from ride_vibration.live.pipeline_status import Health
 from ride_vibration.live.suspension_health import (NOISE_BAND, STATUS_NAME, HealthConfig,
                                                    SuspensionHealth)
-from ride_vibration.model.points import POINTS
-from ride_vibration.params import VehicleParams
+from ride_vibration.params import POINTS, VehicleParams
 from ride_vibration.stopping import ignore_stop_signals, stop_signals_blocked
 from ride_vibration.units import NS
 

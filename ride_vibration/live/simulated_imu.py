@@ -19,9 +19,8 @@ import numpy as np
 from ride_vibration import topics as tp
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.live.imu_sensor import ImuOptions
-from ride_vibration.model.points import POINTS
 from ride_vibration.model.statespace import StreamingStepper
-from ride_vibration.params import VehicleParams
+from ride_vibration.params import POINTS, VehicleParams
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
 from ride_vibration.units import NS
 

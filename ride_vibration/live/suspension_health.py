@@ -48,9 +48,9 @@ import scipy.optimize
 from ride_vibration import topics as tp
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.live.imu_sensor import SATURATION, fault_message, sensor_fault
-from ride_vibration.model.points import POINTS, point_positions
+from ride_vibration.model.points import point_positions
 from ride_vibration.model.response import displacement_response
-from ride_vibration.params import VehicleParams
+from ride_vibration.params import POINTS, VehicleParams
 
 #: name -> (low, high) Hz; see the module docstring for the choice.
 BANDS = {'bounce': (0.8, 2.0), 'bogie': (5.5, 10.5)}

@@ -13,9 +13,6 @@ import numpy as np
 from ride_vibration.model.beam import CarbodyModes
 from ride_vibration.params import VehicleParams
 
-#: The reference points of the ride-comfort standards, in output order.
-POINTS = ('center', 'front', 'rear')
-
 #: Rows [η₁⁺, η₂⁺] (symmetric) and [η₁⁻, η₂⁻] (antisymmetric) from [η₁, η₂, η₃, η₄].
 SYMMETRIC_INPUTS = np.array([[1, 1, 1, 1], [1, -1, -1, 1]], dtype=float) / 4    # eqs 36, 37
 ANTISYMMETRIC_INPUTS = np.array([[1, 1, -1, -1], [1, -1, 1, -1]], dtype=float) / 4

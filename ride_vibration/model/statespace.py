@@ -24,9 +24,9 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.assembly import Subsystem, antisymmetric_system, symmetric_system
 from ride_vibration.model import coupled
 from ride_vibration.model.beam import carbody_modes
-from ride_vibration.model.points import (ANTISYMMETRIC_INPUTS, POINTS, SYMMETRIC_INPUTS,
-                                         point_positions, point_weights)
-from ride_vibration.params import VehicleParams
+from ride_vibration.model.points import (ANTISYMMETRIC_INPUTS, SYMMETRIC_INPUTS, point_positions,
+                                         point_weights)
+from ride_vibration.params import POINTS, VehicleParams
 
 __all__ = ['POINTS', 'ContinuousModel', 'DiscreteModel', 'continuous_model', 'discretise',
            'StreamingStepper', 'BlockSimulator']

@@ -9,8 +9,8 @@ from typing import Any
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 
-from ride_vibration.bag.qos import QosProfile
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.qos_profile import QosProfile
 from ride_vibration.ros import conversions
 
 _INFINITE_NS = 9223372036854775807

@@ -15,7 +15,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2, PointField
 
 from ride_vibration import topics
-from ride_vibration.bag.qos import INFINITE, QosProfile
+from ride_vibration.qos_profile import INFINITE, QosProfile
 from ride_vibration.topics import MessageError, key_value_text
 
 

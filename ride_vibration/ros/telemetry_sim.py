@@ -30,14 +30,15 @@ from ride_vibration.errors import RideVibrationError
 from ride_vibration.live.imu_sensor import IMU_BIAS, IMU_NOISE, ImuOptions
 from ride_vibration.live.simulated_imu import LiveImu, true_vehicle
 from ride_vibration.params import load_params
-from ride_vibration.ros import conversions as conv, print_json_line, run_node
+from ride_vibration.ros import conversions as conv
+from ride_vibration.ros import print_json_line, run_node
 from ride_vibration.ros.descriptors import float_range
-from ride_vibration.track.extension import (DEFAULT_CROSSFADE_M, ExtendedProfile, FixedProfile,
-                                            ProfileStream)
 from ride_vibration.track.profile import (DEFAULT_WAVELENGTH_BAND_M, axle_offsets,
                                           synthesize_profile)
-from ride_vibration.track.spatial_psd import band_note, survey_fit
+from ride_vibration.track.extension import (DEFAULT_CROSSFADE_M, ExtendedProfile, FixedProfile,
+                                            ProfileStream)
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
+from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.survey import read_survey
 
 NODE_NAME = topics.SIM_NODE_NAME

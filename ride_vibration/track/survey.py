@@ -374,8 +374,8 @@ def _check_values(path: pathlib.Path, x: np.ndarray, eta: np.ndarray, layout: _L
 
 
 def _read_bag(path: pathlib.Path) -> Survey:
-    from ride_vibration.analysis.session_bag import read_profile  # analysis builds on track
     from ride_vibration.bag import open_bag
+    from ride_vibration.track.recorded_profile import read_profile
 
     with open_bag(path) as reader:
         try:
