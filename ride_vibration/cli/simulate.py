@@ -24,10 +24,11 @@ from ride_vibration.cli.measured_options import add_measured_arguments, measurem
 from ride_vibration.cli.model_options import add_vehicle_arguments, speed_kmh, vehicle
 from ride_vibration.comfort.digital import MAX_FS_HZ
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.pipeline import NS, PipelineConfig
+from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.track.spectra import TRACK_NAMES
 from ride_vibration.track.spatial_psd import band_note, survey_fit
 from ride_vibration.track.survey import read_survey
+from ride_vibration.units import NS
 
 
 #: An argparse type: speed messages per second; below 1/speed_timeout the node would stop
