@@ -71,7 +71,10 @@ def test_ride_comfort_is_not_ok_over_a_30_s_gap_and_one_window_after(ros_env, ro
                 speed.publish(twist_from_speed(sim[0], SPEED))
         n.create_timer(0.01, tick)
         end = 100 * NS + int((HOLE[1] / SPEED + 15.0) * NS)
-        probe.spin_until(lambda: sim[0] > end, 60.0, 'the run past the gap')
+        # Until the node's model time (ride_comfort's stamps) is past the gap and a window
+        # after it, not only the clock: a starved node computes its steps late.
+        probe.spin_until(lambda: sim[0] > end and comfort and stamp_to_ns(
+            comfort[-1].header.stamp) > end - 5 * NS, 90.0, 'the run past the gap')
         assert node.poll() is None
         assert probe.status('model and clock')[2]['clock_jumps_forward'] == '0'  # no restart
     finally:
