@@ -18,6 +18,7 @@ import multiprocessing.resource_tracker
 import pathlib
 import resource
 import signal
+import os
 import subprocess
 import sys
 
@@ -437,3 +438,27 @@ def test_stop_resource_tracker_leaves_no_process_behind():
                           timeout=60)
     pid, exists = done.stdout.split()
     assert done.returncode == 0 and int(pid) > 0 and exists == 'False', done.stderr
+
+
+def test_the_tracker_stopped_at_exit_leaves_the_pools_semaphores_to_their_owners():
+    """
+    Stopped before the process's last semaphores are finalized, the tracker unlinks them as
+    leaked and their finalizers fail with a traceback (seen in a node's stderr at a stop).
+    """
+    code = (
+        'import multiprocessing, multiprocessing.resource_tracker as rt\n'
+        'from ride_vibration.live.imu_stage import {stop}\n'
+        'lock = multiprocessing.get_context("spawn").Lock()\n'
+        'rt.ensure_running(); print(rt._resource_tracker._pid)\n'
+        '{stop}()\n')
+
+    def run(stop: str) -> tuple[int, str]:
+        done = subprocess.run([sys.executable, '-c', code.format(stop=stop)],
+                              capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stderr
+        return int(done.stdout), done.stderr
+    _, err = run('stop_resource_tracker')  # the check can fail: the race, made certain
+    assert 'Traceback' in err and 'leaked semaphore' in err
+    pid, err = run('stop_resource_tracker_at_exit')
+    assert 'Traceback' not in err and 'leaked' not in err, err
+    assert not os.path.exists(f'/proc/{pid}')  # ended and waited for as the process exited

@@ -44,6 +44,7 @@ import gc
 import math
 import multiprocessing
 import multiprocessing.resource_tracker
+import multiprocessing.util
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
@@ -572,3 +573,14 @@ def stop_resource_tracker() -> None:
     stop = getattr(multiprocessing.resource_tracker._resource_tracker, '_stop', None)
     if stop is not None:
         stop()
+
+
+def stop_resource_tracker_at_exit() -> None:
+    """
+    Have :func:`stop_resource_tracker` run at this process's exit, after multiprocessing's own.
+
+    The pools' queues hold semaphores the tracker would unlink as leaked if it stopped first;
+    their own finalizers (exit priority 0) then fail to unlink them, with a traceback on
+    stderr. A finalizer of negative priority runs after every one of priority 0.
+    """
+    multiprocessing.util.Finalize(None, stop_resource_tracker, exitpriority=-1)

@@ -37,7 +37,8 @@ from sensor_msgs.msg import Imu, PointCloud2
 from ride_vibration import topics
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, RateLimitedLog
-from ride_vibration.live.imu_stage import MeasuredConfig, MeasuredInputs, stop_resource_tracker
+from ride_vibration.live.imu_stage import (MeasuredConfig, MeasuredInputs,
+                                           stop_resource_tracker_at_exit)
 from ride_vibration.live.node_parameters import BY_NAME, NODE_PARAMETERS, RUNTIME_NAMES
 from ride_vibration.live.pipeline import Pipeline, PipelineConfig
 from ride_vibration.live.suspension_health import HealthConfig
@@ -296,7 +297,7 @@ class RideVibrationNode(Node):
         finally:
             self._deliver_outputs()
             self.measured.close()
-            stop_resource_tracker()
+            stop_resource_tracker_at_exit()
             executor.remove_node(self)
             executor.shutdown(timeout_sec=0.0)
 
