@@ -10,8 +10,10 @@ from __future__ import annotations
 import argparse
 import importlib
 
-from ride_vibration.cli.common import add_command, bounded_int, print_json
+from ride_vibration.cli.common import add_command, bounded_float, bounded_int, print_json
 from ride_vibration.ros.bench_floods import FLOODS
+from ride_vibration.ros.bench_train import COACHES
+from ride_vibration.ros.train_load import MAX_COACHES
 
 #: name -> 'module:function' returning a dict of figures.
 BENCHES = {
@@ -32,10 +34,12 @@ LONG_BENCHES = {
     'demo-900': 'ride_vibration.cli.demo_bench:bench_demo_long',
     'stops': 'ride_vibration.ros.bench_stops:bench_stops',
     'floods': 'ride_vibration.ros.bench_floods:bench_floods',
+    'train': 'ride_vibration.ros.bench_train:bench_train',
 }
 #: group -> its keyword arguments from the command line.
 OPTIONS = {'stops': lambda args: {'cycles': args.cycles},
-           'floods': lambda args: {'runs': args.runs, 'floods': args.floods}}
+           'floods': lambda args: {'runs': args.runs, 'floods': args.floods},
+           'train': lambda args: {'coaches': args.coaches, 'seconds': args.seconds}}
 
 
 def _floods(text: str) -> tuple[str, ...]:
@@ -44,6 +48,17 @@ def _floods(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(f'expected names of {", ".join(FLOODS)}, got '
                                          f'{text!r}')
     return names
+
+
+def _coaches(text: str) -> tuple[int, ...]:
+    try:
+        counts = tuple(int(part) for part in text.split(',') if part.strip())
+    except ValueError:
+        counts = ()
+    if not counts or any(not 1 <= n <= MAX_COACHES for n in counts):
+        raise argparse.ArgumentTypeError(f'expected comma-separated coach counts in '
+                                         f'1..{MAX_COACHES}, got {text!r}')
+    return counts
 
 
 def add_parser(subparsers) -> None:
@@ -62,6 +77,11 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--floods', type=_floods, default=FLOODS, metavar='KINDS',
                         help=f'floods: comma-separated floods to run (default '
                              f'{",".join(FLOODS)})')
+    parser.add_argument('--coaches', type=_coaches, default=COACHES, metavar='N,N',
+                        help=f'train: coach counts, one run each (default '
+                             f'{",".join(map(str, COACHES))})')
+    parser.add_argument('--seconds', type=bounded_float(1.0, 3600.0, 'seconds'), default=20.0,
+                        metavar='S', help='train: measured seconds of each run (default 20)')
     parser.add_argument('--json', action='store_true', help='print JSON on stdout')
 
 
