@@ -22,8 +22,8 @@ every coach flow, ``warmup_s``, then a steady window of ``seconds``; figures ``t
   rear samples of every coach with the stamps the probe received in the window, and those the
   bag lacks;
 - ``recorder_cpu_percent``, ``load_cpu_percent`` (the generator), ``unclean_exits`` (processes
-  that did not exit 0 on SIGINT, or printed a traceback), ``load_average`` (1 min, at the end),
-  ``meets_targets`` (TARGETS).
+  that did not exit 0 on SIGINT, or printed a traceback; ``unclean``: which, ``log:code``),
+  ``load_average`` (1 min, at the end), ``meets_targets`` (TARGETS).
 
 A table row per N goes to stderr as each run ends.
 """
@@ -169,16 +169,20 @@ def _recorded(bag_dir: pathlib.Path, probe: _Probe,
             'recorder_outputs_probed': probed, 'recorder_outputs_missing': missing}
 
 
-def _stop_all(procs: Sequence, logs: Sequence[pathlib.Path]) -> int:
-    """SIGINT every process at once, wait for each; return how many ended unclean."""
+def _stop_all(procs: Sequence, logs: Sequence[pathlib.Path]) -> list[str]:
+    """SIGINT every process at once, wait for each; return how those unclean ended."""
     for proc in procs:
         if proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.pid, signal.SIGINT)
-    unclean = 0
+    unclean = []
     for proc, log in zip(procs, logs):
         code, _, _ = stop_process(proc, signal.SIGINT, timeout=30.0)
-        unclean += code != 0 or bool(_TRACE.search(log.read_text(errors='replace')))
+        text = log.read_text(errors='replace')
+        if code != 0 or _TRACE.search(text):
+            unclean.append(f'{log.stem}:{code}')
+            tail = '\n  '.join(text.strip().splitlines()[-6:])
+            sys.stderr.write(f'train bench: {log.stem} exited {code}; its log ends:\n  {tail}\n')
     return unclean
 
 
@@ -233,7 +237,8 @@ def run_train(coaches: int, seconds: float, warmup_s: float, context,
                    'node_cpu_percent_max': max(cpu[:coaches]), **_figures(probe),
                    **_recorded(bag_dir, probe, sent),
                    'recorder_cpu_percent': cpu[coaches], 'load_cpu_percent': cpu[coaches + 1],
-                   'unclean_exits': unclean, 'seconds': round(t1 - t0, 1),
+                   'unclean_exits': len(unclean), 'unclean': ' '.join(unclean) or 'none',
+                   'seconds': round(t1 - t0, 1),
                    'load_average': round(os.getloadavg()[0], 2)}
     finally:
         if unclean is None:
