@@ -18,9 +18,10 @@ every coach flow, ``warmup_s``, then a steady window of ``seconds``; figures ``t
   samples in the window (largest over the coaches);
 - ``recorder_inputs_sent`` / ``_received`` / ``_lost``: the generator's messages (its own
   counts over the whole run) against the bag's count of each input topic; ``recorder_lost_on``
-  names the topics that lost; ``recorder_outputs_probed`` / ``_missing``: centre, front and
-  rear samples of every coach with the stamps the probe received in the window, and those the
-  bag lacks;
+  names the topics that lost (the counts cover the whole run, the recorder's drain at the stop
+  included); ``recorder_imu_missing_in_window``: holes in the bag's IMU stamps (a 5 ms grid)
+  inside the window; ``recorder_outputs_probed`` / ``_missing``: centre, front and rear samples
+  of every coach with the stamps the probe received in the window, and those the bag lacks;
 - ``recorder_cpu_percent``, ``load_cpu_percent`` (the generator), ``unclean_exits`` (processes
   that did not exit 0 on SIGINT, or printed a traceback; ``unclean``: which, ``log:code``),
   ``load_average`` (1 min, at the end), ``meets_targets`` (TARGETS).
@@ -66,7 +67,8 @@ OUTPUTS = (*topics.ACCEL.values(), topics.UNCOVERED, topics.CHAINAGE, topics.RID
 _TRACE = re.compile(r'Traceback|Exception ignored|terminate called')
 _STAMP = struct.Struct('<iI')
 ROW = ('coaches', 'node_cpu_percent_max', 'lag_median_ms', 'lag_p99_ms', 'gap_max_ms',
-       'recorder_inputs_received', 'recorder_inputs_sent', 'recorder_outputs_missing',
+       'recorder_inputs_received', 'recorder_inputs_sent', 'recorder_imu_missing_in_window',
+       'recorder_outputs_missing',
        'recorder_cpu_percent', 'load_cpu_percent', 'unclean_exits', 'load_average')
 
 
@@ -139,12 +141,19 @@ def _figures(probe: _Probe) -> dict[str, object]:
             'gap_max_ms': round(max(gaps), 1)}
 
 
+def _grid_holes(stamps: np.ndarray, start: int, end: int) -> int:
+    """Return the IMU samples missing between ``start`` and ``end`` (ns) of a 1/IMU_RATE grid."""
+    inside = np.unique(stamps[(stamps >= start) & (stamps <= end)])
+    steps = np.rint(np.diff(inside) * IMU_RATE / 1e9).astype(np.int64)
+    return int(np.sum(steps - 1))
+
+
 def _recorded(bag_dir: pathlib.Path, probe: _Probe,
               sent: dict[str, dict[str, int]]) -> dict[str, object]:
     """Return the recorder's figures: its bag against the generator's counts and the probe."""
     from ride_vibration.bag.reader import open_bag
 
-    lost_on, sent_total, received_total, probed, missing = [], 0, 0, 0, 0
+    lost_on, sent_total, received_total, probed, missing, imu_missing = [], 0, 0, 0, 0, 0
     with open_bag(bag_dir, recover=False) as bag:
         for k, samples in enumerate(probe.samples, start=1):
             counts = sent.get(namespace(k), {})
@@ -157,6 +166,11 @@ def _recorded(bag_dir: pathlib.Path, probe: _Probe,
                 if got != counts.get(key, 0):
                     lost_on.append(f'{name}={counts.get(key, 0) - got}')
             stamps = np.unique(np.array([s for s, _ in samples], dtype=np.int64))
+            for topic in topics.IMU.values():
+                name = f'{namespace(k)}{topic}'
+                if stamps.size and name in bag.topics:
+                    imu_missing += _grid_holes(bag.read_arrays(name, ['header.stamp'])[
+                        'header.stamp'], stamps[0], stamps[-1])
             for topic in topics.ACCEL.values():
                 name = f'{namespace(k)}{topic}'
                 held = bag.read_arrays(name, ['header.stamp'])['header.stamp'] \
@@ -166,6 +180,7 @@ def _recorded(bag_dir: pathlib.Path, probe: _Probe,
     return {'recorder_inputs_sent': sent_total, 'recorder_inputs_received': received_total,
             'recorder_lost': sent_total - received_total,
             'recorder_lost_on': ' '.join(lost_on) or 'none',
+            'recorder_imu_missing_in_window': imu_missing,
             'recorder_outputs_probed': probed, 'recorder_outputs_missing': missing}
 
 
