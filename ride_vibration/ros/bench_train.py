@@ -23,7 +23,8 @@ every coach flow, ``warmup_s``, then a steady window of ``seconds``; figures ``t
   inside the window; ``recorder_outputs_probed`` / ``_missing``: centre, front and rear samples
   of every coach with the stamps the probe received in the window, and those the bag lacks;
 - ``recorder_cpu_percent``, ``load_cpu_percent`` (the generator), ``unclean_exits`` (processes
-  that did not exit 0 on SIGINT, or printed a traceback; ``unclean``: which, ``log:code``),
+  that did not exit 0 on SIGINT, or printed a traceback; ``nonzero_exits`` those of them that
+  did not exit 0; ``unclean``: which, ``log:code``),
   ``load_average`` (1 min, at the end), ``meets_targets`` (TARGETS).
 
 A table row per N goes to stderr as each run ends.
@@ -184,8 +185,8 @@ def _recorded(bag_dir: pathlib.Path, probe: _Probe,
             'recorder_outputs_probed': probed, 'recorder_outputs_missing': missing}
 
 
-def _stop_all(procs: Sequence, logs: Sequence[pathlib.Path]) -> list[str]:
-    """SIGINT every process at once, wait for each; return how those unclean ended."""
+def _stop_all(procs: Sequence, logs: Sequence[pathlib.Path]) -> list[tuple[str, int]]:
+    """SIGINT every process at once, wait for each; return (log name, exit code) of the unclean."""
     for proc in procs:
         if proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
@@ -195,7 +196,7 @@ def _stop_all(procs: Sequence, logs: Sequence[pathlib.Path]) -> list[str]:
         code, _, _ = stop_process(proc, signal.SIGINT, timeout=30.0)
         text = log.read_text(errors='replace')
         if code != 0 or _TRACE.search(text):
-            unclean.append(f'{log.stem}:{code}')
+            unclean.append((log.stem, code))
             tail = '\n  '.join(text.strip().splitlines()[-6:])
             sys.stderr.write(f'train bench: {log.stem} exited {code}; its log ends:\n  {tail}\n')
     return unclean
@@ -252,7 +253,9 @@ def run_train(coaches: int, seconds: float, warmup_s: float, context,
                    'node_cpu_percent_max': max(cpu[:coaches]), **_figures(probe),
                    **_recorded(bag_dir, probe, sent),
                    'recorder_cpu_percent': cpu[coaches], 'load_cpu_percent': cpu[coaches + 1],
-                   'unclean_exits': len(unclean), 'unclean': ' '.join(unclean) or 'none',
+                   'unclean_exits': len(unclean),
+                   'nonzero_exits': sum(code != 0 for _, code in unclean),
+                   'unclean': ' '.join(f'{name}:{code}' for name, code in unclean) or 'none',
                    'seconds': round(t1 - t0, 1),
                    'load_average': round(os.getloadavg()[0], 2)}
     finally:
