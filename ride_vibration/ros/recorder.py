@@ -6,7 +6,9 @@ Topics are found in the ROS graph with their types and keep being looked for whi
 so a publisher that starts later is recorded from its first message. Subscriptions are raw
 (CDR bytes, no deserialization), with a QoS that connects to every publisher: reliable when
 all publishers offer it, otherwise best effort; transient local when all offer it. Messages
-are written from the subscription callbacks; on SIGINT or SIGTERM the recorder keeps taking
+are written from the subscription callbacks and, after each wake-up of the executor, in one
+pass over what every subscription holds (a recorder behind takes its backlog without a wake-up
+per message); on SIGINT or SIGTERM the recorder keeps taking
 what the middleware already received until the queues are empty, then closes the bag
 (metadata.yaml included) and exits 0. Chunks reach the disk at least once a second, so a
 SIGKILL loses at most about a second; ``ride_vibration.bag.recover_bag`` repairs such a bag.
@@ -50,6 +52,8 @@ DEFAULT_TOPICS = tuple(contract.ros_name(t) for t in (
 QUEUE_DEPTH = 10000
 #: Chunk size of the recorder's bag; chunks are also written at least once a second.
 CHUNK_SIZE = 256 * 1024
+#: Most messages of one topic written per pass over the subscriptions.
+TAKE_MAX = 1000
 DISCOVERY_PERIOD_S = 0.25
 STATUS_PERIOD_S = 1.0
 #: On a stop signal, keep taking what the middleware holds that was published before the
@@ -124,6 +128,24 @@ class Recorder(Node):
             bag.write(topic, clock.now().nanoseconds, data)
             self.received += 1
         return write
+
+    def take_pending(self) -> None:
+        """
+        Write everything the subscriptions hold now, without the executor.
+
+        The executor runs one callback per wake-up, and a wake-up over every subscription costs
+        more than the write: a recorder that fell behind (many coaches on a busy machine)
+        takes its backlog here in one pass instead.
+        """
+        clock = self.get_clock()
+        for topic, sub in self._recording.items():
+            with sub.handle:
+                for _ in range(TAKE_MAX):  # bounded: the loop still sees a stop in time
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
+                    self.bag.write(topic, clock.now().nanoseconds, taken[0])
+                    self.received += 1
 
     def drain(self, published_before_ns: int) -> None:
         """
@@ -240,6 +262,7 @@ def main(args: Sequence[str] | None = None) -> int:
                 _status(node.status())
                 next_status = now + STATUS_PERIOD_S
             executor.spin_once(timeout_sec=0.05)
+            node.take_pending()
         node.drain(stop.at_ns)
     except BagWriteError:
         pass  # the disk refused a write: close what is on disk, say so below
