@@ -26,9 +26,11 @@ def test_one_coach_figures_are_consistent(ros_env):
         timeout=RUN_TIMEOUT_S)
     assert done.returncode == 0, done.stderr[-3000:]
     figures = json.loads(done.stdout)
-    header, row = done.stderr.strip().splitlines()[-2:]
-    assert header.split() == list(ROW)
-    assert row.split()[0] == '1'
+    lines = [line.split() for line in done.stderr.splitlines()]
+    assert list(ROW) in lines, done.stderr[-3000:]
+    # One row, for the one coach (a process's log may be quoted around it).
+    rows = [cells for cells in lines if len(cells) == len(ROW) and cells[0].isdigit()]
+    assert [cells[0] for cells in rows] == ['1']
     for key in ROW[1:]:
         assert f'train_N1_{key}' in figures, key
     assert len(figures['train_N1_node_cpu_percent']) == 1

@@ -218,7 +218,6 @@ def run_train(coaches: int, seconds: float, warmup_s: float, context,
                         f'__ns:={namespace(k)}') for k in range(1, coaches + 1))]
     procs = []
     probe = _Probe(context, coaches)
-    unclean = None
     try:
         for command, log in zip(commands, logs):
             procs.append(start_process(command, env, log=log))
@@ -258,9 +257,10 @@ def run_train(coaches: int, seconds: float, warmup_s: float, context,
                    'unclean': ' '.join(f'{name}:{code}' for name, code in unclean) or 'none',
                    'seconds': round(t1 - t0, 1),
                    'load_average': round(os.getloadavg()[0], 2)}
-    finally:
-        if unclean is None:
-            _stop_all(procs, logs)
+    finally:  # after a failure, whatever still runs
+        alive = [(proc, log) for proc, log in zip(procs, logs) if proc.poll() is None]
+        if alive:
+            _stop_all(*zip(*alive))
         probe.close()
     figures['meets_targets'] = bool(
         figures['recorder_lost'] <= TARGETS['recorder_lost']
