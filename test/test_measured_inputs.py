@@ -442,8 +442,10 @@ def test_stop_resource_tracker_leaves_no_process_behind():
 
 def test_the_tracker_stopped_at_exit_leaves_the_pools_semaphores_to_their_owners():
     """
-    Stopped before the process's last semaphores are finalized, the tracker unlinks them as
-    leaked and their finalizers fail with a traceback (seen in a node's stderr at a stop).
+    The tracker stops after the process's last semaphores are finalized, not before.
+
+    Stopped first, it unlinks them as leaked and their finalizers fail with a traceback
+    (seen in a node's stderr at a stop).
     """
     code = (
         'import multiprocessing, multiprocessing.resource_tracker as rt\n'
