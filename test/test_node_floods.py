@@ -200,7 +200,13 @@ def test_dense_scattered_clouds_stay_within_the_memory_bound(ros_env, ros_contex
         values = session.values('track profile input')
         assert int(values['stored_samples']) <= int(values['max_stored_samples']) == \
             PipelineConfig(**config).max_profile_samples()
-        assert int(values['received']) >= 10 ** 6, values  # the flood arrived, and it merged:
-        assert int(values['rejected_duplicate']) + int(values['replaced']) > 4 * 10 ** 5
+        assert int(values['received']) >= 10 ** 6, values  # the flood arrived
+        # Every sample is accounted for: stored, or rejected with its reason.
+        rejected = sum(int(v) for k, v in values.items() if k.startswith('rejected_'))
+        assert int(values['received']) == int(values['accepted']) + rejected, values
+        # And it merged: far more than the buffer holds (10 002 samples) landed on samples
+        # already stored. How many depends on how far the train ran during the flood (the
+        # rest fall behind it): 518 k quiet, 330 k in a loaded run.
+        assert int(values['rejected_duplicate']) + int(values['replaced']) > 10 ** 5, values
     finally:
         session.check(_bound_mb(**config))

@@ -51,6 +51,9 @@ def test_ride_comfort_is_not_ok_over_a_30_s_gap_and_one_window_after(ros_env, ro
         n.create_subscription(DiagnosticArray, 'ride_comfort', comfort.append, 200)
         n.create_subscription(PointStamped, 'carbody/accel/uncovered',
                               lambda m: uncovered.append(stamp_to_ns(m.header.stamp)), 20000)
+        stepped = []
+        n.create_subscription(PointStamped, 'chainage',
+                              lambda m: stepped.append(stamp_to_ns(m.header.stamp)), 50)
         clock = n.create_publisher(Clock, '/clock', 10)
         speed = n.create_publisher(TwistStamped, 'speed', 50)
         cloud_pub = n.create_publisher(PointCloud2, 'track/vertical_profile', 10)
@@ -71,10 +74,11 @@ def test_ride_comfort_is_not_ok_over_a_30_s_gap_and_one_window_after(ros_env, ro
                 speed.publish(twist_from_speed(sim[0], SPEED))
         n.create_timer(0.01, tick)
         end = 100 * NS + int((HOLE[1] / SPEED + 15.0) * NS)
-        # Until the node's model time (ride_comfort's stamps) is past the gap and a window
-        # after it, not only the clock: a starved node computes its steps late.
-        probe.spin_until(lambda: sim[0] > end and comfort and stamp_to_ns(
-            comfort[-1].header.stamp) > end - 5 * NS, 90.0, 'the run past the gap')
+        # Until the node's model time (the stamps of its chainage, its last step's time) is
+        # past the gap and a window after it, not only the clock: a starved node computes
+        # its steps late, and was stopped before its last uncovered ones.
+        probe.spin_until(lambda: sim[0] > end and stepped and stepped[-1] > end - 5 * NS,
+                         90.0, 'the model past the gap')
         assert node.poll() is None
         assert probe.status('model and clock')[2]['clock_jumps_forward'] == '0'  # no restart
     finally:
