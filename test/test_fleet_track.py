@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from cli_testing import quiet_main
 from ride_vibration.analysis.fleet_bag import FleetOptions, analyze_fleet_bag
 from ride_vibration.analysis.fleet_report import fleet_report, write_fleet_outputs
 from ride_vibration.analysis.fleet_track import (MONTH_S, NO_IMUS, combine_track,
@@ -49,13 +50,6 @@ BANDS = {'d1': (3.0, 25.0), 'd2': (25.0, 70.0)}
 RUN_ERROR = 0.05
 
 
-def _quiet_main(argv: list[str]) -> tuple[int, str]:
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        code = main(argv)
-    return code, out.getvalue()
-
-
 @pytest.fixture(scope='module')
 def line(tmp_path_factory):
     """Write the runs' bags; return root, bag paths, the base profile and the no-IMU bag."""
@@ -70,13 +64,13 @@ def line(tmp_path_factory):
         start = datetime.datetime(2026, 3, 1, 8, tzinfo=datetime.timezone.utc) \
             + datetime.timedelta(days=day)
         bag = root / f'run{i}'
-        assert _quiet_main(['simulate', '--speed-kmh', str(KMH), '--duration', str(DURATION_S),
-                            '--track-file', str(survey), '--measured', '--seed', str(i + 1),
-                            '--start-time', start.isoformat(), '--out', str(bag)])[0] == 0
+        assert quiet_main(['simulate', '--speed-kmh', str(KMH), '--duration', str(DURATION_S),
+                           '--track-file', str(survey), '--measured', '--seed', str(i + 1),
+                           '--start-time', start.isoformat(), '--out', str(bag)])[0] == 0
         bags.append(str(bag))
     no_imus = root / 'no_imus'
-    assert _quiet_main(['simulate', '--speed-kmh', '144', '--duration', '20',
-                        '--out', str(no_imus)])[0] == 0
+    assert quiet_main(['simulate', '--speed-kmh', '144', '--duration', '20',
+                       '--out', str(no_imus)])[0] == 0
     return root, bags, (x, z), str(no_imus)
 
 
@@ -106,7 +100,7 @@ def test_the_fleet_median_is_the_median_of_the_track_estimates(line, results):
     root, bags, _, _ = line
     per_bag = []
     for i, bag in enumerate(bags):
-        code, out = _quiet_main(['track-estimate', bag, '--out', str(root / f'te{i}'), '--json'])
+        code, out = quiet_main(['track-estimate', bag, '--out', str(root / f'te{i}'), '--json'])
         assert code == 0
         per_bag.append({s['start_m']: s for s in json.loads(out)['sections']})
     table = _report(results)['track']['sections']

@@ -15,9 +15,7 @@ reporting nothing. Sessions, bags and estimates are built once per module and sh
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import io
 import json
 import pathlib
 
@@ -25,6 +23,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from cli_testing import quiet_main
 from ride_vibration.analysis.measured import measure
 from ride_vibration.analysis.session import (SessionOptions, SpeedProfile, generate_session,
                                              survey_start)
@@ -75,14 +74,6 @@ def _duration(kmh: float, length_m: float) -> str:
     return f'{length_m / (kmh / 3.6):.1f}'
 
 
-def _quiet_main(argv: list[str]) -> tuple[int, str]:
-    """Run the command line in-process; return its exit code and stdout."""
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        code = main(argv)
-    return code, out.getvalue()
-
-
 @pytest.fixture(scope='module')
 def measured(line):
     """Return name -> (session, IMU samples) of a RUNS entry, as simulate --measured makes them."""
@@ -119,13 +110,13 @@ def runs(line, measured, tmp_path_factory):
                     session, imu = measured(name)
                     write_session(session, bag, measured=imu)
                 else:
-                    assert _quiet_main(['simulate', '--track-file', str(line[2]), '--measured',
-                                        '--seed', str(SEED), '--out', str(bag),
-                                        *simulate])[0] == 0
+                    assert quiet_main(['simulate', '--track-file', str(line[2]), '--measured',
+                                       '--seed', str(SEED), '--out', str(bag),
+                                       *simulate])[0] == 0
             if name == PLOTTED:
                 estimate = [*estimate, '--plot', str(root / f'{name}.png')]
-            code, out = _quiet_main(['track-estimate', str(bag), '--out',
-                                     str(root / f'{name}_out'), '--json', *estimate])
+            code, out = quiet_main(['track-estimate', str(bag), '--out',
+                                    str(root / f'{name}_out'), '--json', *estimate])
             assert code == 0
             cache[name] = json.loads(out)
         return cache[name]
@@ -189,8 +180,8 @@ def test_a_worn_damper_is_read_right_with_the_identified_vehicle(runs, line):
     nominal = runs('worn_nominal')
     bag = runs.root / 'worn_nominal'
     vehicle = runs.root / 'worn.yaml'
-    assert _quiet_main(['identify', str(bag), '--segment', '20.48', '--write-config',
-                        str(vehicle)])[0] == 0
+    assert quiet_main(['identify', str(bag), '--segment', '20.48', '--write-config',
+                       str(vehicle)])[0] == 0
     identified = runs('worn_identified', estimate=['--config', str(vehicle)], bag=bag)
     # The nominal vehicle is off, by what its notes state for a zeta_c 0.7 times the model's:
     # the bounce resonance (1.2 Hz) lies in D1 at 80 km/h (18 m).
