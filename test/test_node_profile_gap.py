@@ -51,9 +51,9 @@ def test_ride_comfort_is_not_ok_over_a_30_s_gap_and_one_window_after(ros_env, ro
         n.create_subscription(DiagnosticArray, 'ride_comfort', comfort.append, 200)
         n.create_subscription(PointStamped, 'carbody/accel/uncovered',
                               lambda m: uncovered.append(stamp_to_ns(m.header.stamp)), 20000)
-        stepped = []
-        n.create_subscription(PointStamped, 'chainage',
-                              lambda m: stepped.append(stamp_to_ns(m.header.stamp)), 50)
+        stepped = []  # the node's chainage: (its last step's time, ns; centre chainage, m)
+        n.create_subscription(PointStamped, 'chainage', lambda m: stepped.append(
+            (stamp_to_ns(m.header.stamp), m.point.x)), 50)
         clock = n.create_publisher(Clock, '/clock', 10)
         speed = n.create_publisher(TwistStamped, 'speed', 50)
         cloud_pub = n.create_publisher(PointCloud2, 'track/vertical_profile', 10)
@@ -77,10 +77,11 @@ def test_ride_comfort_is_not_ok_over_a_30_s_gap_and_one_window_after(ros_env, ro
         # Until the node's model time (the stamps of its chainage, its last step's time) is
         # past the gap and a window after it, not only the clock: a starved node computes
         # its steps late, and was stopped before its last uncovered ones.
-        probe.spin_until(lambda: sim[0] > end and stepped and stepped[-1] > end - 5 * NS,
+        probe.spin_until(lambda: sim[0] > end and stepped and stepped[-1][0] > end - 5 * NS,
                          90.0, 'the model past the gap')
         assert node.poll() is None
         assert probe.status('model and clock')[2]['clock_jumps_forward'] == '0'  # no restart
+        steps_uncovered = int(probe.status('track profile input')[2]['steps_uncovered'])
     finally:
         code, _, err = stop_process(node, signal.SIGINT)
         probe.close()
@@ -92,15 +93,24 @@ def test_ride_comfort_is_not_ok_over_a_30_s_gap_and_one_window_after(ros_env, ro
             if status.hardware_id == 'carbody_center':
                 levels.append((stamp_to_ns(msg.header.stamp), level_of(status),
                                status.message, values_of(status)))
-    assert uncovered, 'no sample named as predicted without profile'
-    first, last = min(uncovered), max(uncovered)
-    assert np.all(np.diff(np.sort(uncovered)) == NS // 200)  # every output sample in it named
+    # The train is over the hole from the leading axle's entry to the rear axle's exit: when,
+    # read off the node's own chainage against its step times (linear: constant speed).
     offsets = axle_offsets(load_params().a_c, load_params().a_b)
+    t_ns, x = np.array([t for t, _ in stepped], float), np.array([c for _, c in stepped])
+    enter, leave = HOLE[0] - offsets[0], HOLE[1] - offsets[-1]
+    first, last = (int(np.interp(c, x, t_ns)) for c in (enter, leave))
+    gap_s = (HOLE[1] - HOLE[0] + offsets[0] - offsets[-1]) / SPEED
+    # The node counted every step of it (1000 Hz model) as uncovered.
+    assert steps_uncovered / 1000.0 == pytest.approx(gap_s, abs=0.1)
+    # And named each output sample it published there: each one inside the gap, none twice
+    # or out of the 5-ms grid. How many reach this reader is the middleware's: a burst of a
+    # starved node at 4x sim time can outrun its publisher's 500-sample history (printed).
+    assert uncovered, 'no sample named as predicted without profile'
+    named = np.sort(uncovered)
+    assert first - 20_000_000 <= named[0] and named[-1] <= last + 20_000_000
+    assert np.all(np.diff(named) % (NS // 200) == 0) and np.all(np.diff(named) > 0)
+    print(f'uncovered: {named.size} of {round(gap_s * 200)} output samples named arrived')
     t0 = next(t for t, _, m, _ in levels if 'no carbody acceleration' not in m)  # started
-    gap_s = (last - first) / NS
-    # The train is over the hole from the leading axle's entry to the rear axle's exit.
-    assert gap_s == np.clip(gap_s, (HOLE[1] - HOLE[0] + offsets[0] - offsets[-1]) / SPEED
-                            - 0.1, (HOLE[1] - HOLE[0] + offsets[0] - offsets[-1]) / SPEED + 0.1)
     during = [lv for t, lv, _, _ in levels if first < t <= last + WINDOW_S * NS]
     before = [lv for t, lv, _, _ in levels if t0 + 6 * NS < t < first]
     after = [lv for t, lv, _, _ in levels if t > last + (WINDOW_S + 0.5) * NS]
