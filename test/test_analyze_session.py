@@ -9,7 +9,6 @@ where density ratios are meaningless; band powers average over them.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import pathlib
 
@@ -102,19 +101,6 @@ def test_files_and_comfort(analysed):
 def test_resimulate_same_damping_reproduces(bag):
     summary = analyze_bag(str(bag), AnalysisOptions(resimulate=True, zeta_b=0.22,
                                                     zeta_c=0.12)).summary
-    for point in POINTS:
-        assert summary['resimulation']['points'][point]['rms_difference_to_recorded_pct'] < 1.0
-
-
-def test_resimulate_reproduces_a_recording_that_began_after_the_node(tmp_path):
-    """The first 1.5 s of speed were not recorded: the outputs then ran on the first one."""
-    session = generate_session(load_params(), SessionOptions(
-        duration_s=30.0, speed=SpeedProfile.constant(V), seed=12))
-    late = session.speed_ns >= session.speed_ns[0] + 1_500_000_000
-    write_session(dataclasses.replace(session, speed_ns=session.speed_ns[late],
-                                      speed_mps=session.speed_mps[late]), tmp_path / 'late')
-    summary = analyze_bag(str(tmp_path / 'late'), AnalysisOptions(
-        resimulate=True, zeta_b=0.22, zeta_c=0.12)).summary
     for point in POINTS:
         assert summary['resimulation']['points'][point]['rms_difference_to_recorded_pct'] < 1.0
 

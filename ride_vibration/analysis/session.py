@@ -203,10 +203,9 @@ def step_chainage(steps_ns: np.ndarray, speed_ns: np.ndarray, speed_mps: np.ndar
     Return the carbody-centre chainage at each model step (speed held, zero-order).
 
     s_0 = origin, s_(k+1) = s_k + v_k/model_rate with v_k the last speed stamped at or before
-    t_k. Steps before the first speed are those of a recording that began after the node (the
-    node does not step before a speed): they ran on a speed not recorded, taken as the first.
+    t_k (0 before the first one: the node does not start before a speed).
     """
-    run = np.cumsum(held_speed(speed_ns, speed_mps, steps_ns, first_held_back=True) / model_rate)
+    run = np.cumsum(held_speed(speed_ns, speed_mps, steps_ns) / model_rate)
     return origin_m + np.concatenate(([0.0], run[:-1]))
 
 
