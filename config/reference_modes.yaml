@@ -1,5 +1,5 @@
 # The ten undamped natural frequencies the paper reports for its vehicle (Dumitriu, Table of
-# model-notes.md, "What this parameter set must reproduce"), as a modes file for
+# docs/model-notes.md, "What this parameter set must reproduce"), as a modes file for
 # `ride-vibration calibrate --modes`: the reference vehicle's EI, k_zc, k_xc, k_zb and i_b were
 # fitted to these. Uncertainties: half a unit of the last printed digit, widened to 0.01 Hz
 # (an assumption: the paper states none).

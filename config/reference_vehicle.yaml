@@ -1,7 +1,7 @@
 # Reference vehicle of ride_vibration: a UIC-Z1 passenger coach on Y 32 bogies, running on a
 # one-mass-per-wheelset track (Dumitriu, "Influence of the vertical suspension on the vibration
 # behavior in the railway vehicles", Fig. 1). The paper prints no parameter table: the values
-# below and their provenance are those of shared/model-notes.md.
+# below and their provenance are those of docs/model-notes.md.
 #
 # Every entry: value (SI), unit (checked on load), provenance (free text).
 # "per" follows the paper: 2*k_zc is the secondary stiffness of one bogie (so k_zc is per side),

@@ -34,26 +34,26 @@ PROFILE_SAMPLES = '/track/vertical_irregularity'
 PROFILE_SEGMENTS = '/track/vertical_profile'
 ACCEL = {point: f'/carbody/accel/{point}' for point in POINTS}
 #: One message per output sample predicted without profile under an axle (zero excitation
-#: there, issue 14): header.stamp = that sample's stamp on carbody/accel/*, point.x = its
+#: there): header.stamp = that sample's stamp on carbody/accel/*, point.x = its
 #: carbody-centre chainage (m), frame ``track``. Published (so recorded) even when empty: a
 #: bag that has the topic and no message on it was covered throughout.
 UNCOVERED = '/carbody/accel/uncovered'
-#: Measured carbody accelerometers (optional inputs, issue 10): vertical is
+#: Measured carbody accelerometers (optional inputs): vertical is
 #: ``linear_acceleration.z``, z up, and it includes gravity, as REP 145 says an accelerometer
 #: reports it (``GRAVITY`` is removed unless the sensor already removes it).
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 IMU = {point: f'/carbody/imu/{point}' for point in POINTS}
 IMU_FRAMES = {point: f'carbody_{point}_imu' for point in POINTS}
 GRAVITY = 9.80665
-#: The node's chainage estimate of the carbody centre (issue 9): ``point.x`` in m, stamped
+#: The node's chainage estimate of the carbody centre: ``point.x`` in m, stamped
 #: with the model time of the step, frame ``track``, every 1/``chainage_rate`` s (≥ 10 Hz).
 #: ``track_server`` follows it; ``record`` stores it, so a bag knows where each sample was.
 CHAINAGE = '/chainage'
-#: Position fixes (input, issue 9): ``point.x`` = carbody-centre chainage (m) at the stamp.
+#: Position fixes (input): ``point.x`` = carbody-centre chainage (m) at the stamp.
 POSITION_FIX = '/position_fix'
 RIDE_COMFORT = '/ride_comfort'
 DIAGNOSTICS = '/diagnostics'
-#: The node's suspension_health status alone (also on /diagnostics), issue 10.
+#: The node's suspension_health status alone (also on /diagnostics).
 SUSPENSION_HEALTH = '/suspension_health'
 CLOCK = '/clock'
 #: Topics that stay absolute under a namespace (ROS conventions).

@@ -258,9 +258,9 @@ class Coverage:
     """
     Which output samples of a session were predicted with track profile under every axle.
 
-    ``recorded`` is False for a bag without ``carbody/accel/uncovered`` (made before issue 14):
-    then every sample counts as covered. ``stretches`` are the maximal runs of covered samples
-    as [start, stop) indices into the output samples.
+    ``recorded`` is False for a bag without ``carbody/accel/uncovered`` (its node did not
+    publish it): then every sample counts as covered. ``stretches`` are the maximal runs of
+    covered samples as [start, stop) indices into the output samples.
     """
 
     recorded: bool

@@ -116,7 +116,7 @@ def _line(t: float, rows: list[dict[str, str]]) -> str:
                      f'{row["en12299_class"] or "-"}')
     warm = '  (warming up)' if any(row['warming_up'] == 'true' for row in rows) else ''
     covered = min((_fraction(row['covered_fraction']) for row in rows), default=1.0)
-    if covered < 1.0:  # issue 14: the window holds samples predicted without profile
+    if covered < 1.0:  # the window holds samples predicted without profile
         withheld = all(_num(row['Cc_z'], 3) == '-' for row in rows)
         warm += (f'  NO TRACK PROFILE under an axle for {100 * (1 - covered):.0f} % of the '
                  'window: comfort ' + ('withheld' if withheld

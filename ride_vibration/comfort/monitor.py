@@ -226,7 +226,7 @@ class ComfortMonitor:
 
 class CoveredComfortMonitor:
     """
-    Comfort of the samples predicted with track profile under every axle (issue 14).
+    Comfort of the samples predicted with track profile under every axle.
 
     A sample the model computed over a profile gap (zero excitation, ``covered`` False) is no
     measurement of the ride, so it is **excluded**: the indices are those of a

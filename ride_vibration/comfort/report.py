@@ -127,7 +127,7 @@ def comfort_report_stretches(a: np.ndarray, fs: float, stretches: list[tuple[int
                              weighting: str = 'wb-en12299', window_s: float = 5.0,
                              step_s: float = 1.0, **options: Any) -> ComfortReport:
     """
-    Return the comfort of the stretches [start, stop) of ``a`` only, as one report (issue 14).
+    Return the comfort of the stretches [start, stop) of ``a`` only, as one report.
 
     Each stretch is a record of its own (:func:`comfort_report`: its filters start from rest,
     its warm-up is flagged, its 5-min blocks start at its first sample), so nothing is

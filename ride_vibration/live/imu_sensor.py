@@ -16,12 +16,12 @@ from ride_vibration import topics as tp
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.params import POINTS
 
-#: Default IMU rate (Hz), white noise r.m.s. (m/s², issue 10's test level) and the r.m.s. of
+#: Default IMU rate (Hz), white noise r.m.s. (m/s², the level the tests use) and the r.m.s. of
 #: each sensor's constant bias (m/s²).
 IMU_RATE = 500
 IMU_NOISE = 0.02
 IMU_BIAS = 0.05
-#: Rates the node accepts for a measured input (issue 10), Hz.
+#: Rates the node accepts for a measured input, Hz.
 IMU_RATE_RANGE = (100.0, 2000.0)
 #: Default range of the sensor: ±16 g, the largest range of common MEMS accelerometers, m/s².
 SATURATION = 16.0 * tp.GRAVITY

@@ -1,7 +1,7 @@
 """
 An independent second assembly of the model from its elements, in physical coordinates.
 
-A cross-check of the printed equations 14-34 (issue 2). The vehicle-track model is written in
+A cross-check of the printed equations 14-34. The vehicle-track model is written in
 the 22 physical generalised coordinates ``COORDS``. Every spring/damper is an element whose
 elongation is linear in q and in the axle irregularities η = [η₁..η₄] (eq 2):
 e = g·q − h·η. With V = ½Σ n·k·e², the Rayleigh function D = ½Σ n·c·(g·q̇)² and the kinetic

@@ -1,7 +1,7 @@
 """
 Track profiles that do not end: a synthetic profile extended seamlessly, served by chainage.
 
-A simulated run longer than its track used to run off the end into zero excitation (issue 14).
+A simulated run longer than its track must not run off its end into zero excitation.
 :class:`ExtendedProfile` continues a synthetic profile for as long as it is asked: realisation
 0 is exactly :func:`synthesize_profile` with the given seed; realisation j ≥ 1 is another
 independent realisation of the same spectrum and band, seeded from (seed, j), so the
@@ -10,8 +10,8 @@ and the two are blended over that overlap with power-complementary weights cos �
 (θ from 0 to π/2): two independent profiles of one spectrum blended so keep the variance
 exactly and the spectrum to within the slow modulation of the weights (a correlation factor
 cos(π/2·τ/crossfade) at lag τ, 0.99 at the 200-m longest default wavelength over 2 km). There
-is no step and no repetition. The first ``length_m − crossfade_m`` metres are today's bounded
-profile sample for sample.
+is no step and no repetition. The first ``length_m − crossfade_m`` metres are the bounded profile
+(:func:`synthesize_profile`) sample for sample.
 
 :class:`ProfileStream` serves any profile (an extended one, or fixed arrays such as a survey
 file, which end) to a publisher by global sample index, extending ahead and trimming behind so
