@@ -44,7 +44,7 @@ from ride_vibration.processes import (python_module, requested_domain, ros_domai
 SPEED_KMH = 200.0
 TRACK = 'ore-good'
 #: Frame ids of the points, the hardware ids of their ride_comfort statuses.
-POINTS = tuple(topics.FRAMES.values())
+POINT_FRAMES = tuple(topics.FRAMES.values())
 #: Children, in the order they are stopped (the recorder last: it closes the bag on the
 #: node's last outputs, and stops draining once nothing comes any more).
 CHILDREN = (topics.NODE_NAME, topics.SIM_NODE_NAME, 'record')
@@ -313,11 +313,11 @@ class _Live:
             self._spin()
             while self.inbox:
                 statuses = {s.hardware_id: values_of(s) for s in self.inbox.pop(0).status}
-                if not all(point in statuses and statuses[point] for point in POINTS):
+                if not all(point in statuses and statuses[point] for point in POINT_FRAMES):
                     continue  # the model has not produced output yet
                 start = start if start is not None else time.monotonic()
                 t = time.monotonic() - start
-                batch = [_row(t, point, statuses[point]) for point in POINTS]
+                batch = [_row(t, point, statuses[point]) for point in POINT_FRAMES]
                 self.rows.extend(batch)
                 health = '' if self.health is None else f' | health {self.health_text()}'
                 print(_line(t, batch) + health, flush=True)
