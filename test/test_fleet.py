@@ -12,15 +12,19 @@ for three coaches (one folder each), coach C with a third of the secondary dampi
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
 import os
 import pathlib
+import re
 import signal
 import socket
 import subprocess
 import sys
 import time
+import urllib.request
 
 import numpy as np
 import pytest
@@ -34,6 +38,7 @@ from ride_vibration.analysis.fleet_report import fleet_report
 from ride_vibration.analysis.report import analyze_bag
 from ride_vibration.bag import BagWriter, encode_rows, open_bag
 from ride_vibration.cli import main
+from ride_vibration.cli.fleet import _Progress
 from ride_vibration.params import POINTS, load_params
 from ride_vibration.processes import python_module, start_process, stop_process
 from ride_vibration.track.profile import synthesize_profile
@@ -368,3 +373,21 @@ def test_measured_coach_with_a_worn_damper_is_named(tmp_path, cluster):
     assert zeta_c and all(0.3 < o['ratio'] < 0.75 for o in zeta_c), zeta_c
     over_time = coaches['coaches']['coachC']['damping_over_time']
     assert len(over_time) == 1 and over_time[0]['start_utc'].startswith('2024-01-01')
+
+
+@pytest.mark.slow  # a local cluster started and stopped: a few seconds
+def test_the_printed_dashboard_address_answers_while_the_cluster_is_up():
+    """The address ``fleet`` prints is served (bokeh is a requirement): GET gives 200."""
+    printed, answers = io.StringIO(), []
+
+    def started(cluster: dict) -> None:
+        with contextlib.redirect_stderr(printed):
+            _Progress().started(cluster)
+        found = re.search(r'dashboard: (http://\S+)', printed.getvalue())
+        assert found, printed.getvalue()
+        with urllib.request.urlopen(found.group(1), timeout=30) as answer:
+            answers.append((answer.status, len(answer.read())))
+
+    run = run_fleet([], FleetOptions(), workers=1, started=started)
+    assert not run.interrupted and run.cluster['dashboard'] in printed.getvalue()
+    assert len(answers) == 1 and answers[0][0] == 200 and answers[0][1] > 0, answers

@@ -24,8 +24,9 @@ returns a small result (summary row and section table).
   of), read through ``Client.run_on_scheduler`` while this run still holds the futures
   (every few seconds; finished ones are then let go, so the workers do not keep a whole
   fleet's results).
-- The dashboard address is printed when the scheduler has one (it needs ``bokeh``: without
-  it the run says there is no dashboard).
+- The dashboard address is printed when the scheduler serves one (with ``bokeh``, a
+  requirement, where the scheduler runs; a local cluster's on a free port); else the run
+  says why there is none.
 """
 
 from __future__ import annotations
@@ -284,15 +285,17 @@ def _quiet() -> None:
 
 
 def _describe(client: Client, scheduler: str, workers: int) -> dict:
-    """Return the scheduler, its workers and its dashboard link (None without bokeh)."""
-    def has_bokeh(dask_scheduler):  # defined here: pickled by value, for any scheduler
-        import importlib.util
-        return importlib.util.find_spec('bokeh') is not None
+    """Return the scheduler, its workers and its dashboard link (None where none is served)."""
+    def serves_dashboard(dask_scheduler):  # defined here: pickled by value, for any scheduler
+        # The HTTP server (services['dashboard']) runs without a dashboard too; the bokeh
+        # application is added to it only with bokeh installed and the dashboard not refused.
+        web = getattr(dask_scheduler, 'http_application', None)
+        return bool(getattr(web, 'applications', None))
 
     info = client.scheduler_info()
-    served = 'dashboard' in info.get('services', {})
-    dashboard = client.dashboard_link if served and client.run_on_scheduler(has_bokeh) else None
+    served = 'dashboard' in info.get('services', {}) and client.run_on_scheduler(
+        serves_dashboard)
     return {'scheduler': scheduler, 'address': info.get('address'), 'workers': workers,
-            'dashboard': dashboard,
-            'dashboard_note': None if dashboard else 'none (bokeh is not installed where the '
-                                                     'scheduler runs)'}
+            'dashboard': client.dashboard_link if served else None,
+            'dashboard_note': None if served else 'none (the scheduler serves no dashboard: '
+                                                  'no bokeh where it runs, or --no-dashboard)'}

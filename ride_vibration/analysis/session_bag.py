@@ -31,6 +31,8 @@ from ride_vibration.units import NS
 SESSION_KEY = 'ride_vibration.simulate'
 #: custom_data key of the true vehicle and sensors behind simulated IMU topics (JSON).
 MEASURED_KEY = 'ride_vibration.measured'
+#: custom_data key naming the line a bag ran on (``simulate --line``; fleet groups by it).
+LINE_KEY = 'line'
 #: Rate of the chainage topic of a simulated session (the node's chainage_rate default), Hz.
 CHAINAGE_RATE_HZ = 20
 #: Seconds of session written per slice.
@@ -53,11 +55,13 @@ def session_description(session: Session) -> dict:
 
 
 def write_session(session: Session, path: os.PathLike | str,
-                  compression: str | None = 'zstd', measured=None) -> dict[str, int]:
+                  compression: str | None = 'zstd', measured=None,
+                  line: str | None = None) -> dict[str, int]:
     """
     Write a session as the rosbag2 bag that recording telemetry_sim and the node would give.
 
-    ``measured`` (an ``analysis.measured.MeasuredImu``) adds its ``carbody/imu/*`` topics.
+    ``measured`` (an ``analysis.measured.MeasuredImu``) adds its ``carbody/imu/*`` topics;
+    ``line`` names the line in the metadata (custom_data ``LINE_KEY``).
     Return the message count per topic.
     """
     opt = session.options
@@ -67,6 +71,8 @@ def write_session(session: Session, path: os.PathLike | str,
     custom = {SESSION_KEY: json.dumps(session_description(session))}
     if measured is not None:
         custom[MEASURED_KEY] = json.dumps(measured.description())
+    if line is not None:
+        custom[LINE_KEY] = line
     with BagWriter(path, compression=compression, custom_data=custom) as bag:
         for name in names:
             qos = tp.INPUT_QOS if name in (tp.SPEED, profile_topic) else (

@@ -66,6 +66,20 @@ sample_rate_hz = bounded_float(MIN_FS_HZ, MAX_FS_HZ, 'Hz')
 rate_hz = bounded_int(int(MIN_FS_HZ), int(MAX_FS_HZ), 'Hz')
 
 
+#: The longest line name (``simulate --line``, ``fleet --line``): a label, not a document.
+MAX_LINE_NAME = 200
+
+
+def line_name(text: str) -> str:
+    """Parse a line's name: not blank, printable (one line), at most MAX_LINE_NAME characters."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a line, got ''")
+    if len(text) > MAX_LINE_NAME or not text.isprintable():
+        raise argparse.ArgumentTypeError(f'must be a printable name of at most {MAX_LINE_NAME} '
+                                         f'characters, got {text[:40]!r}')
+    return text
+
+
 def float_list(text: str) -> list[float]:
     """Parse comma-separated frequencies in Hz, e.g. ``1,2.5,8`` (an argparse type)."""
     items = [item.strip() for item in text.split(',') if item.strip()]

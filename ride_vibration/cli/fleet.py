@@ -25,8 +25,8 @@ from ride_vibration.analysis.fleet_report import FILES, fleet_report, write_flee
 from ride_vibration.analysis.report import AnalysisOptions
 from ride_vibration.analysis.report_files import json_safe
 from ride_vibration.cli.track_estimate import section_m
-from ride_vibration.cli.common import (add_command, bounded_float, bounded_int, output_folder,
-                                       print_json)
+from ride_vibration.cli.common import (add_command, bounded_float, bounded_int, line_name,
+                                       output_folder, print_json)
 from ride_vibration.limits import LOCAL_WORKERS, SECTIONS, Demand
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.errors import RideVibrationError
@@ -44,6 +44,8 @@ MAX_MIN_RUNS = 100_000
 MAX_WORKERS = 10_000
 #: The longest --group-by key (a metadata.yaml custom_data key).
 MAX_KEY_LENGTH = 200
+#: The longest --line pattern (a path pattern: PATH_MAX).
+MAX_LINE_GLOB = 4096
 #: The longest --timeout: an hour (a scheduler that takes longer to answer is not there).
 MAX_TIMEOUT_S = 3600.0
 #: --timeout's default (analysis.fleet.CONNECT_TIMEOUT_S, which imports Dask).
@@ -68,6 +70,18 @@ def metadata_key(text: str) -> str:
         raise argparse.ArgumentTypeError(f'must be a printable key of at most {MAX_KEY_LENGTH} '
                                          f'characters, got {text[:40]!r}')
     return text
+
+
+def line_glob(text: str) -> tuple[str, str]:
+    """Parse ``--line NAME=GLOB``: a line's name and a shell pattern of its bags' paths."""
+    name, sep, pattern = text.partition('=')
+    if not sep or not pattern.strip():
+        raise argparse.ArgumentTypeError(f'must be NAME=GLOB, e.g. north=/data/north/*, got '
+                                         f'{text[:80]!r}')
+    if len(pattern) > MAX_LINE_GLOB or not pattern.isprintable():
+        raise argparse.ArgumentTypeError(f'the pattern must be printable and at most '
+                                         f'{MAX_LINE_GLOB} characters, got {pattern[:40]!r}')
+    return line_name(name), pattern
 
 
 def scheduler_address(text: str) -> str:
@@ -120,6 +134,12 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--group-by', type=metadata_key, default=COACH_KEY, metavar='KEY',
                         help='metadata.yaml custom_data key naming the coach (default '
                              f'{COACH_KEY!r}; bags without it: their folder\'s name)')
+    parser.add_argument('--line', type=line_glob, action='append', default=[],
+                        metavar='NAME=GLOB', dest='lines',
+                        help='bags whose path (or a folder above it) matches the shell pattern '
+                             'GLOB ran on line NAME (repeatable, the first match wins; else a '
+                             'bag\'s metadata "line", else one unnamed line): the track map '
+                             'is per line')
     parser.add_argument('--drift-ratio', type=_ratio, default=DRIFT_RATIO, metavar='R',
                         help='a coach stands out above R or below 1/R times the fleet on '
                              f'the same sections (default {DRIFT_RATIO:g})')
@@ -190,7 +210,8 @@ def _run(args: argparse.Namespace, paths: list[str], stop: StopSignals) -> int:
                 'startup_s': fleet.startup_s, 'wall_s': fleet.wall_s,
                 'bags_per_s': len(fleet.results) / fleet.wall_s if fleet.wall_s else None}
         reports.append(fleet_report(fleet.results, info, fleet.retries, options,
-                                    args.min_runs, args.worst, args.drift_ratio))
+                                    args.min_runs, args.worst, args.drift_ratio,
+                                    tuple(args.lines)))
         write_fleet_outputs(reports[-1], args.out)
 
     progress = _Progress()
@@ -250,24 +271,31 @@ def _print_report(report: dict, out: str) -> None:
 
 
 def _print_track(track: dict) -> None:
-    """Print the worst track sections by median D1 (then D2), with spread and trend."""
+    """Print per line the worst track sections by median D1 (then D2), with spread and trend."""
     if not track['runs']:
         print(f'track: no estimate ({track["bags_without_imus"]} bags without IMUs, '
               f'{track["runs_failed"]} estimates failed)')
         return
-    print(f'worst {track["section_m"]:g}-m track sections by median D1 (mm; min-max over the '
-          f'runs; trend mm/month) of {track["runs"]} runs with IMUs '
-          f'({track["bags_without_imus"]} bags without, {track["runs_failed"]} failed):')
-    for w in track['worst_sections'][:5]:
-        cells = []
-        for band in ('d1', 'd2'):
-            median = w[f'{band}_median_mm']
-            if median is None:
-                cells.append(f'{band.upper()} -')
-                continue
-            trend = w[f'{band}_trend_mm_per_month']
-            cells.append(f'{band.upper()} {median:.2f} ({w[f"{band}_min_mm"]:.2f}-'
-                         f'{w[f"{band}_max_mm"]:.2f}, {w[f"{band}_runs"]} runs, trend '
-                         + (f'{trend:+.3f})' if trend is not None
-                            else f'none: {w[f"{band}_trend_reason"]})'))
-        print(f'  {w["start_m"]:.0f}-{w["end_m"]:.0f} m  ' + '  '.join(cells))
+    print(f'track: {track["runs"]} runs with IMUs on {len(track["lines"])} line(s) '
+          f'({track["bags_without_imus"]} bags without, {track["runs_failed"]} failed)'
+          + (f'; {track["unnamed_line"]}' if track['unnamed_line'] else ''))
+    for entry in track['lines']:
+        name = 'the unnamed line' if entry['line'] is None else f'line {entry["line"]}'
+        print(f'worst {track["section_m"]:g}-m track sections of {name} by median D1 (mm; '
+              f'min-max over the runs; trend ± standard error, mm/month), {entry["runs"]} '
+              'runs:')
+        for w in entry['worst_sections'][:5]:
+            print(f'  {w["start_m"]:.0f}-{w["end_m"]:.0f} m  '
+                  + '  '.join(_track_cell(w, band) for band in track['bands']))
+
+
+def _track_cell(w: dict, band: str) -> str:
+    """Return one band of a worst section: median (min-max, runs, trend), or why none."""
+    median = w[f'{band}_median_mm']
+    if median is None:
+        return f'{band.upper()} -'
+    trend = w[f'{band}_trend_mm_per_month']
+    return (f'{band.upper()} {median:.2f} ({w[f"{band}_min_mm"]:.2f}-{w[f"{band}_max_mm"]:.2f}'
+            f', {w[f"{band}_runs"]} runs, trend '
+            + (f'{trend:+.3f} ± {w[f"{band}_trend_se_mm_per_month"]:.3f})' if trend is not None
+               else f'none: {w[f"{band}_trend_reason"]})'))

@@ -17,7 +17,7 @@ import time
 from ride_vibration.analysis.session import (PROFILE_FORMS, START_NS, SessionOptions,
                                              SpeedProfile, generate_session, survey_start)
 from ride_vibration.analysis.session_bag import CHAINAGE_RATE_HZ, write_session
-from ride_vibration.cli.common import (add_command, bounded_float, finite_float,
+from ride_vibration.cli.common import (add_command, bounded_float, finite_float, line_name,
                                        positive_float, print_json, rate_hz)
 from ride_vibration.limits import BAG_MESSAGES, MODEL_STEPS, PROFILE_SAMPLES, Demand
 from ride_vibration.cli.measured_options import add_measured_arguments, measurement
@@ -98,6 +98,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--start-time', type=start_time, default=START_NS, metavar='ISO8601',
                         help='stamp of the first speed message, e.g. 2024-03-01T08:00:00Z '
                              '(UTC unless an offset is given; default 2024-01-01T00:00:00Z)')
+    parser.add_argument('--line', type=line_name, metavar='NAME',
+                        help='the line\'s name, written into the bag\'s metadata (custom_data '
+                             '"line"), by which fleet groups its track map')
     parser.add_argument('--start-chainage', type=finite_float, metavar='M',
                         help='carbody-centre chainage on the line at the start, m (default: '
                              'the first with every axle on the survey)')
@@ -143,7 +146,8 @@ def run(args: argparse.Namespace) -> int:
             if survey is not None else None)
     measured = measurement(args, session, params)
     counts = write_session(session, args.out,
-                           None if args.compression == 'none' else args.compression, measured)
+                           None if args.compression == 'none' else args.compression, measured,
+                           args.line)
     elapsed = time.perf_counter() - start
     if args.json:
         print_json({'bag': args.out, 'duration_s': args.duration, 'elapsed_s': elapsed,
