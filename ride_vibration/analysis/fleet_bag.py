@@ -181,7 +181,7 @@ def track_row(track: dict | None) -> str:
         return f'no track estimate: {track["error"]}'
     reported = sum(any(sec[f'{b}_std_mm'] is not None for b in TRACK_BANDS)
                    for sec in track['sections'])
-    return f'{reported} sections with D1 or D2 estimated'
+    return f'{reported} sections with D1, D2 or D3 estimated'
 
 
 def analysed_stretches(summary: dict, rate_hz: float) -> list[tuple[int, int]]:

@@ -137,7 +137,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument('--line', type=line_glob, action='append', default=[],
                         metavar='NAME=GLOB', dest='lines',
                         help='bags whose path (or a folder above it) matches the shell pattern '
-                             'GLOB ran on line NAME (repeatable, the first match wins; else a '
+                             'GLOB (relative: from the current folder) ran on line NAME '
+                             '(repeatable, the first match wins; else a '
                              'bag\'s metadata "line", else one unnamed line): the track map '
                              'is per line')
     parser.add_argument('--drift-ratio', type=_ratio, default=DRIFT_RATIO, metavar='R',
@@ -284,13 +285,18 @@ def _print_track(track: dict) -> None:
         print(f'worst {track["section_m"]:g}-m track sections of {name} by median D1 (mm; '
               f'min-max over the runs; trend ± standard error, mm/month), {entry["runs"]} '
               'runs:')
-        for w in entry['worst_sections'][:5]:
+        worst = entry['worst_sections'][:5]
+        for w in worst:
             print(f'  {w["start_m"]:.0f}-{w["end_m"]:.0f} m  '
                   + '  '.join(_track_cell(w, band) for band in track['bands']))
+        why = dict.fromkeys(w[f'{b}_trend_reason'] for w in worst for b in track['bands']
+                            if w[f'{b}_median_mm'] is not None and w[f'{b}_trend_reason'])
+        if why:
+            print(f'  no trend where -: {"; ".join(why)}')
 
 
 def _track_cell(w: dict, band: str) -> str:
-    """Return one band of a worst section: median (min-max, runs, trend), or why none."""
+    """Return one band of a worst section: median (min-max, runs, trend), or - without one."""
     median = w[f'{band}_median_mm']
     if median is None:
         return f'{band.upper()} -'
@@ -298,4 +304,4 @@ def _track_cell(w: dict, band: str) -> str:
     return (f'{band.upper()} {median:.2f} ({w[f"{band}_min_mm"]:.2f}-{w[f"{band}_max_mm"]:.2f}'
             f', {w[f"{band}_runs"]} runs, trend '
             + (f'{trend:+.3f} ± {w[f"{band}_trend_se_mm_per_month"]:.3f})' if trend is not None
-               else f'none: {w[f"{band}_trend_reason"]})'))
+               else '-)'))
