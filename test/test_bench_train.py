@@ -12,7 +12,7 @@ import json
 import subprocess
 import sys
 
-from ride_vibration.ros.bench_train import ROW
+from ride_vibration.bench.train import ROW
 
 #: Wall-clock bound of the one-coach run: the node's start on a loaded machine is most of it.
 RUN_TIMEOUT_S = 300

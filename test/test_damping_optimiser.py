@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from ride_vibration.analysis.damping import (Objective, bench_damping, carbody_transfer,
-                                             interior_minimum, objective_map, optimise_damping,
-                                             point_responses)
+from ride_vibration.analysis.damping import (Objective, carbody_transfer, interior_minimum,
+                                             objective_map, optimise_damping, point_responses)
+from ride_vibration.bench.damping import bench_damping
 from ride_vibration.comfort.weighting import weighting_response
 from ride_vibration.model.response import acceleration_psd, band_rms, displacement_response
 from ride_vibration.params import reference_params

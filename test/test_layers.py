@@ -3,8 +3,9 @@ Layers import down only (docs/architecture.md), checked on the source: no rclpy 
 
 From the bottom: the foundations (the package's top-level modules), then bag and comfort (on
 the foundations alone), track (on bag: a survey may be a bag), model (on track's profile),
-then live, analysis, ros and cli. Each module imports only its own layer and those below;
-nothing below ``ros`` imports ROS. Every import counts, one inside a function too (a lazy
+then live, analysis, ros, bench (the benchmarks: they start ros's processes, some use rclpy
+themselves) and cli. Each module imports only its own layer and those below; nothing below
+``ros`` imports ROS. Every import counts, one inside a function too (a lazy
 import is still a dependency), so the layers have no cycle.
 """
 
@@ -25,7 +26,8 @@ BELOW['model'] = BELOW['track'] + ('track',)
 BELOW['live'] = BELOW['model'] + ('model', 'comfort')
 BELOW['analysis'] = BELOW['live'] + ('live',)
 BELOW['ros'] = BELOW['analysis'] + ('analysis',)
-BELOW['cli'] = BELOW['ros'] + ('ros',)
+BELOW['bench'] = BELOW['ros'] + ('ros',)
+BELOW['cli'] = BELOW['bench'] + ('bench',)
 ROS = ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
        'sensor_msgs', 'nav_msgs', 'diagnostic_msgs')
 
@@ -110,3 +112,8 @@ def test_the_check_can_fail(tmp_path):
     assert _upward('ride_vibration.ros.node', ['ride_vibration.cli.common', 'rclpy']) == \
         ['ride_vibration.cli.common']
     assert _upward('ride_vibration.cli.common', ['ride_vibration.ros.node', 'rclpy']) == []
+    assert _upward('ride_vibration.ros.node', ['ride_vibration.bench.common']) == \
+        ['ride_vibration.bench.common']
+    assert _upward('ride_vibration.bench.node', ['ride_vibration.cli.common', 'rclpy']) == \
+        ['ride_vibration.cli.common']
+    assert _upward('ride_vibration.cli.bench', ['ride_vibration.bench.train']) == []

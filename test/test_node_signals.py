@@ -52,7 +52,7 @@ def test_every_executable_survives_repeated_and_racing_signals(tmp_path, ros_env
     Each pattern's six cycles run at once (each executable in its own namespace). The bench
     takes its own domains; ``ros_env`` puts the test in the process tier.
     """
-    from ride_vibration.ros.bench_stops import bench_stops
+    from ride_vibration.bench.stops import bench_stops
 
     figures = bench_stops(cycles=1, patterns=('startup_twice', 'sigint_sigterm',
                                               'launch_ctrl_c'), keep=tmp_path, together=True)

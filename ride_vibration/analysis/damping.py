@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from typing import Sequence
 
 import numpy as np
@@ -44,7 +43,7 @@ from ride_vibration.model.assembly import antisymmetric_system, symmetric_system
 from ride_vibration.model.beam import carbody_modes
 from ride_vibration.model.points import harmonic_system_inputs, point_positions, point_weights
 from ride_vibration.model.response import band_rms, system_transfer
-from ride_vibration.params import POINTS, VehicleParams, reference_params
+from ride_vibration.params import POINTS, VehicleParams
 from ride_vibration.plotting import figure, save_figure
 from ride_vibration.track.spectra import track_spectrum
 
@@ -323,13 +322,3 @@ def plot_damping_map(study: DampingStudy, path: str) -> None:
            title=f'{objective.kind}, {objective.track}, {low:g}–{high:g} Hz, {held}')
     ax.legend(loc='upper right', fontsize=8)
     save_figure(fig, path, dpi=110)
-
-
-def bench_damping() -> dict:
-    """Time a 14-speed × 50-ζ_c centre r.m.s. map of the reference vehicle (seconds)."""
-    params = reference_params()
-    speeds = np.linspace(80, 210, 14) / 3.6
-    zeta_c = np.linspace(*DEFAULT_ZETA_C_RANGE, 50)
-    start = time.perf_counter()
-    objective_map(params, speeds, zeta_c)
-    return {'damping_map_14x50_s': time.perf_counter() - start}

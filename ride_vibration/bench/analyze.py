@@ -23,6 +23,7 @@ from ride_vibration.analysis.session import (START_NS, SessionOptions, SpeedProf
                                              step_times)
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.bag import BagWriter, encode_rows
+from ride_vibration.bench.common import timed
 from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.params import POINTS, load_params
 from ride_vibration.track.profile import ProfileBuffer, synthesize_profile
@@ -31,12 +32,6 @@ from ride_vibration.units import NS
 
 SPEED = 200 / 3.6
 HOUR_S = 3600.0
-
-
-def _timed(func) -> tuple[float, float]:
-    wall, cpu = time.perf_counter(), time.process_time()
-    func()
-    return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def write_hour_bag(path: pathlib.Path, duration_s: float = HOUR_S, rate: int = 1000,
@@ -77,11 +72,11 @@ def bench_analysis() -> dict:
         generate_session(params, SessionOptions(duration_s=5.0,
                                                 speed=SpeedProfile.constant(SPEED)))  # warm
         options = SessionOptions(duration_s=600.0, speed=SpeedProfile.constant(SPEED))
-        wall, cpu = _timed(lambda: write_session(generate_session(params, options),
-                                                 root / 'ten_minutes'))
+        wall, cpu = timed(lambda: write_session(generate_session(params, options),
+                                                root / 'ten_minutes'))
         figures['simulate_10min_s'] = wall
         figures['simulate_10min_cpu_s'] = cpu
-        wall, cpu = _timed(lambda: write_hour_bag(root / 'hour'))
+        wall, cpu = timed(lambda: write_hour_bag(root / 'hour'))
         figures['bench_bag_write_s'] = wall
         figures['bench_bag_mb'] = sum(f.stat().st_size for f in (root / 'hour').iterdir()) / 1e6
         stages: dict[str, float] = {}
@@ -90,8 +85,8 @@ def bench_analysis() -> dict:
         def note(fraction: float, stage: str) -> None:
             stages.setdefault(stage, time.perf_counter() - start)
 
-        wall, cpu = _timed(lambda: write_outputs(analyze_bag(str(root / 'hour'), progress=note),
-                                                 root / 'hour_analysis'))
+        wall, cpu = timed(lambda: write_outputs(analyze_bag(str(root / 'hour'), progress=note),
+                                                root / 'hour_analysis'))
         figures['analyze_hour_s'] = wall
         figures['analyze_hour_cpu_s'] = cpu
         figures['analyze_hour_read_s'] = stages.get('PSD', math.nan)

@@ -78,6 +78,61 @@ def _recorder_process(directory: pathlib.Path, count: int, rate_hz: float) -> di
             'record_process_acked': acked}
 
 
+def _write_paths(directory: pathlib.Path, count: int) -> dict:
+    """Time the recorder's write path, rosbags' writer and ``write_rows`` on ``count``."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from ride_vibration.bag.msgdefs import jazzy_typestore
+    results: dict = {}
+    stamps, rows = _messages(count)
+    payloads = [row.tobytes() for row in rows]
+    times = stamps.tolist()
+    start = time.perf_counter()
+    with BagWriter(directory / 'ours', chunk_size=RECORDER_CHUNK) as bag:
+        bag.add_topic(POINTS[0], ACCEL)
+        write = bag.write
+        for stamp, data in zip(times, payloads):
+            write(POINTS[0], stamp, data)
+    results['record_msgs_per_s'] = _rate(count, time.perf_counter() - start)
+
+    start = time.perf_counter()
+    with Writer(directory / 'rosbags', version=9,
+                storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection(POINTS[0], ACCEL, typestore=jazzy_typestore())
+        for stamp, data in zip(times, payloads):
+            writer.write(connection, stamp, data)
+    results['rosbags_writer_msgs_per_s'] = _rate(count, time.perf_counter() - start)
+
+    start = time.perf_counter()
+    _, fresh = _messages(count)
+    with BagWriter(directory / 'rows') as bag:
+        bag.add_topic(POINTS[0], ACCEL)
+        bag.write_rows(POINTS[0], stamps, fresh)
+    results['write_rows_msgs_per_s'] = _rate(count, time.perf_counter() - start)
+    return results
+
+
+def _read_hour(directory: pathlib.Path, hour_fraction: float) -> dict:
+    """Time ``read_arrays`` of ``hour_fraction`` of an hour at three points, scaled to 1 h."""
+    per_point = int(HOUR_MESSAGES * hour_fraction) // len(POINTS)
+    stamps, rows = _messages(per_point)
+    with BagWriter(directory / 'hour') as bag:
+        for topic in POINTS:
+            bag.add_topic(topic, ACCEL)
+        block = 100_000
+        for i in range(0, per_point, block):
+            for topic in POINTS:
+                bag.write_rows(topic, stamps[i:i + block], rows[i:i + block])
+    del rows
+    start = time.perf_counter()
+    with open_bag(directory / 'hour') as bag:
+        read = sum(bag.read_arrays(topic, ['header.stamp', 'accel.linear.z'])[
+            'accel.linear.z'].size for topic in POINTS)
+    elapsed = time.perf_counter() - start
+    return {'read_accel_hour_measured_messages': read,
+            'read_accel_hour_s': round(elapsed * HOUR_MESSAGES / read, 2)}
+
+
 def bench_bag(count: int = 1_000_000, hour_fraction: float = 0.1,
               process_count: int = 15_000, process_rate_hz: float = 3000.0) -> dict:
     """
@@ -94,56 +149,11 @@ def bench_bag(count: int = 1_000_000, hour_fraction: float = 0.1,
       messages that a publisher process sends reliably at ``process_rate_hz`` (0 skips it),
       from the bag's log times; ``record_process_received`` tells whether it kept up.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    from ride_vibration.bag.msgdefs import jazzy_typestore
     results: dict = {'bag_messages': count}
-    stamps, rows = _messages(count)
-    payloads = [row.tobytes() for row in rows]
-    times = stamps.tolist()
     with tempfile.TemporaryDirectory(prefix='ride_vibration_bench_bag_') as tmp:
         directory = pathlib.Path(tmp)
-        start = time.perf_counter()
-        with BagWriter(directory / 'ours', chunk_size=RECORDER_CHUNK) as bag:
-            bag.add_topic(POINTS[0], ACCEL)
-            write = bag.write
-            for stamp, data in zip(times, payloads):
-                write(POINTS[0], stamp, data)
-        results['record_msgs_per_s'] = _rate(count, time.perf_counter() - start)
-
-        start = time.perf_counter()
-        with Writer(directory / 'rosbags', version=9,
-                    storage_plugin=StoragePlugin.MCAP) as writer:
-            connection = writer.add_connection(POINTS[0], ACCEL, typestore=jazzy_typestore())
-            for stamp, data in zip(times, payloads):
-                writer.write(connection, stamp, data)
-        results['rosbags_writer_msgs_per_s'] = _rate(count, time.perf_counter() - start)
-
-        start = time.perf_counter()
-        _, fresh = _messages(count)
-        with BagWriter(directory / 'rows') as bag:
-            bag.add_topic(POINTS[0], ACCEL)
-            bag.write_rows(POINTS[0], stamps, fresh)
-        results['write_rows_msgs_per_s'] = _rate(count, time.perf_counter() - start)
-        del payloads, times, fresh
-
-        per_point = int(HOUR_MESSAGES * hour_fraction) // len(POINTS)
-        stamps, rows = _messages(per_point)
-        with BagWriter(directory / 'hour') as bag:
-            for topic in POINTS:
-                bag.add_topic(topic, ACCEL)
-            block = 100_000
-            for i in range(0, per_point, block):
-                for topic in POINTS:
-                    bag.write_rows(topic, stamps[i:i + block], rows[i:i + block])
-        del rows
-        start = time.perf_counter()
-        with open_bag(directory / 'hour') as bag:
-            read = sum(bag.read_arrays(topic, ['header.stamp', 'accel.linear.z'])[
-                'accel.linear.z'].size for topic in POINTS)
-        elapsed = time.perf_counter() - start
-        results['read_accel_hour_measured_messages'] = read
-        results['read_accel_hour_s'] = round(elapsed * HOUR_MESSAGES / read, 2)
+        results.update(_write_paths(directory, count))
+        results.update(_read_hour(directory, hour_fraction))
         if process_count:
             try:
                 results.update(_recorder_process(directory, process_count, process_rate_hz))

@@ -2,21 +2,11 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
+from ride_vibration.bench.common import best_of
 from ride_vibration.comfort.monitor import ComfortMonitor
 from ride_vibration.comfort.report import comfort_report
-
-
-def _best(function, repeats: int) -> float:
-    best = float('inf')
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def bench_comfort(repeats: int = 3) -> dict[str, float]:
@@ -34,8 +24,8 @@ def bench_comfort(repeats: int = 3) -> dict[str, float]:
     t = np.arange(int(3600 * fs)) / fs
     hour = 0.2 * rng.standard_normal(len(t)) + 0.3 * np.sin(2 * np.pi * 1.1 * t)
     figures = {
-        'comfort_hour_s': _best(lambda: comfort_report(hour, fs), repeats),
-        'comfort_hour_per_component_s': _best(
+        'comfort_hour_s': best_of(lambda: comfort_report(hour, fs), repeats),
+        'comfort_hour_per_component_s': best_of(
             lambda: comfort_report(hour, fs, sperling_method='per-component'), repeats),
     }
     node_fs, block = 200.0, 5
@@ -47,5 +37,5 @@ def bench_comfort(repeats: int = 3) -> dict[str, float]:
             monitor.update(stream[start:start + block])
         monitor.snapshot()
 
-    figures['comfort_update_us'] = _best(run_node, repeats) / (len(stream) / block) * 1e6
+    figures['comfort_update_us'] = best_of(run_node, repeats) / (len(stream) / block) * 1e6
     return figures

@@ -44,6 +44,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ride_vibration.bench.common import join_ros_domain
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
                                       ros_environment, start_process, stop_process)
 from ride_vibration.stall_witness import StallWitness
@@ -290,8 +291,7 @@ def bench_floods(runs: int = 10, floods: Sequence[str] = FLOODS) -> dict[str, ob
     with tempfile.TemporaryDirectory(prefix='ride_vibration_floods_') as log_dir, \
             ros_domain(requested_domain()) as domain:
         env = ros_environment(domain, log_dir)
-        for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
-            os.environ[key] = env[key]
+        join_ros_domain(env)
         context = rclpy.Context()
         rclpy.init(context=context)
         try:

@@ -2,28 +2,16 @@
 
 from __future__ import annotations
 
-import time
-from typing import Callable
-
 import numpy as np
 import scipy.signal
 
+from ride_vibration.bench.common import best_of
 from ride_vibration.model.response import acceleration_response
 from ride_vibration.model.statespace import BlockSimulator, StreamingStepper, continuous_model
 from ride_vibration.params import reference_params
 
 HOUR_S = 3600.0
 MODEL_RATE_HZ = 1000.0
-
-
-def best_of(func: Callable[[], object], repeats: int) -> float:
-    """Return the shortest wall time of ``repeats`` calls of ``func``, s."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def bench_model(lsim_seconds: float = 60.0) -> dict[str, float | str]:

@@ -279,7 +279,7 @@ def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m ride_vibration.ros.bench_stops``: the stops bench with its own options."""
+    """``python -m ride_vibration.bench.stops``: the stops bench with its own options."""
     parser = argparse.ArgumentParser(prog='bench_stops', description=__doc__.splitlines()[1])
     parser.add_argument('--cycles', type=int, default=3)
     parser.add_argument('--executables', nargs='+', choices=EXECUTABLES, default=EXECUTABLES)

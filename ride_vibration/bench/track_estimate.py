@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import pathlib
 import tempfile
-import time
 
 from ride_vibration.analysis.measured import measure
 from ride_vibration.analysis.report import analyze_bag
@@ -19,16 +18,11 @@ from ride_vibration.analysis.session import SessionOptions, SpeedProfile, genera
 from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.analysis.track_estimate import estimate_track, write_profile
 from ride_vibration.bag import open_bag
+from ride_vibration.bench.common import timed
 from ride_vibration.live.imu_sensor import ImuOptions
 from ride_vibration.params import load_params
 
 DURATION_S = 3600.0
-
-
-def _timed(func) -> tuple[float, float]:
-    wall, cpu = time.perf_counter(), time.process_time()
-    func()
-    return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def bench_track_estimate() -> dict:
@@ -44,7 +38,7 @@ def bench_track_estimate() -> dict:
                 duration_s=DURATION_S, speed=SpeedProfile.constant(200 / 3.6), seed=7))
             write_session(session, bag, measured=measure(session, params, ImuOptions(seed=7)))
 
-        figures['track_estimate_bag_write_s'] = _timed(write)[0]
+        figures['track_estimate_bag_write_s'] = timed(write)[0]
 
         def estimate() -> None:
             with open_bag(bag) as reader:
@@ -52,10 +46,10 @@ def bench_track_estimate() -> dict:
             write_profile(result, root / 'profile.csv', str(bag))
             figures['track_estimate_hour_sections'] = len(result.sections)
 
-        wall, cpu = _timed(estimate)
+        wall, cpu = timed(estimate)
         figures['track_estimate_hour_s'], figures['track_estimate_hour_cpu_s'] = wall, cpu
         figures['track_estimate_target_s'] = 10.0
-        wall, cpu = _timed(lambda: write_outputs(analyze_bag(str(bag)), root / 'analysis'))
+        wall, cpu = timed(lambda: write_outputs(analyze_bag(str(bag)), root / 'analysis'))
         figures['track_estimate_peer_analyze_hour_s'] = wall
         figures['track_estimate_peer_analyze_hour_cpu_s'] = cpu
     return figures

@@ -33,6 +33,7 @@ A table row per N goes to stderr as each run ends.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import pathlib
@@ -43,14 +44,14 @@ import struct
 import sys
 import tempfile
 import time
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from ride_vibration import topics
+from ride_vibration.bench.common import cpu_seconds, join_ros_domain
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
                                       ros_environment, start_process, stop_process)
-from ride_vibration.ros.bench import cpu_seconds
 from ride_vibration.ros.train_load import namespace
 
 COACHES = (1, 2, 4, 8)
@@ -202,13 +203,10 @@ def _stop_all(procs: Sequence, logs: Sequence[pathlib.Path]) -> list[tuple[str, 
     return unclean
 
 
-def run_train(coaches: int, seconds: float, warmup_s: float, context,
-              env: dict[str, str], where: pathlib.Path) -> dict[str, object]:
-    """Run one train of ``coaches`` coaches; return its figures (see the module doc)."""
-    bag_dir = where / f'bag{coaches}'
+def _commands(coaches: int, bag_dir: pathlib.Path) -> tuple[list[str], list[list[str]]]:
+    """Return the names and command lines of the recorder, the generator and the nodes."""
     wanted = [f'{namespace(k)}{t}' for k in range(1, coaches + 1) for t in (*INPUTS, *OUTPUTS)]
     names = ['record', 'train_load', *(f'node{k}' for k in range(1, coaches + 1))]
-    logs = [where / f'{name}-{coaches}.log' for name in names]
     commands = [
         python_module('ride_vibration.ros.recorder', '--out', str(bag_dir), '--topics',
                       *wanted, topics.DIAGNOSTICS),
@@ -216,21 +214,55 @@ def run_train(coaches: int, seconds: float, warmup_s: float, context,
                       str(IMU_RATE), '--subscribers', '2'),
         *(python_module('ride_vibration.ros.node', '--ros-args', '-r',
                         f'__ns:={namespace(k)}') for k in range(1, coaches + 1))]
+    return names, commands
+
+
+def _spin(probe: _Probe, names: Sequence[str], procs: Sequence, where: pathlib.Path,
+          until: float, condition: Callable[[], bool] = lambda: False) -> None:
+    """Poll the probe until ``until`` or ``condition``; a process that exits is an error."""
+    while time.monotonic() < until and not condition():
+        probe.poll()
+        dead = [n for n, p in zip(names, procs) if p.poll() is not None]
+        if dead:
+            raise RuntimeError(f'train bench: {", ".join(dead)} exited early (logs '
+                               f'in {where})')
+        time.sleep(POLL_S)
+
+
+def _stop_train(procs: Sequence, logs: Sequence[pathlib.Path]) -> tuple[dict, list]:
+    """Stop the train; return the generator's counts and the unclean exits."""
+    recorder, load, nodes = procs[0], procs[1], procs[2:]
+    # The generator first (its counts), then the nodes, last the recorder (it drains).
+    unclean = _stop_all([load], logs[1:2])
+    sent = _sent_by_generator(logs[1])
+    unclean += _stop_all(nodes, logs[2:])
+    unclean += _stop_all([recorder], logs[:1])
+    return sent, unclean
+
+
+def _meets_targets(figures: dict[str, object]) -> bool:
+    """Return whether a run's figures meet TARGETS (and no output is missing)."""
+    return bool(
+        figures['recorder_lost'] <= TARGETS['recorder_lost']
+        and figures['recorder_outputs_missing'] == 0
+        and figures['lag_p99_ms'] is not None
+        and figures['lag_p99_ms'] <= TARGETS['lag_p99_ms']
+        and figures['gap_max_ms'] <= TARGETS['gap_max_ms'])
+
+
+def run_train(coaches: int, seconds: float, warmup_s: float, context,
+              env: dict[str, str], where: pathlib.Path) -> dict[str, object]:
+    """Run one train of ``coaches`` coaches; return its figures (see the module doc)."""
+    bag_dir = where / f'bag{coaches}'
+    names, commands = _commands(coaches, bag_dir)
+    logs = [where / f'{name}-{coaches}.log' for name in names]
     procs = []
     probe = _Probe(context, coaches)
     try:
         for command, log in zip(commands, logs):
             procs.append(start_process(command, env, log=log))
         recorder, load, nodes = procs[0], procs[1], procs[2:]
-
-        def spin(until: float, condition=lambda: False) -> None:
-            while time.monotonic() < until and not condition():
-                probe.poll()
-                dead = [n for n, p in zip(names, procs) if p.poll() is not None]
-                if dead:
-                    raise RuntimeError(f'train bench: {", ".join(dead)} exited early (logs '
-                                       f'in {where})')
-                time.sleep(POLL_S)
+        spin = functools.partial(_spin, probe, names, procs, where)
         spin(time.monotonic() + START_TIMEOUT_S, lambda: all(probe.seen))
         if not all(probe.seen):
             raise RuntimeError(f'train bench: no output from every coach within '
@@ -243,11 +275,7 @@ def run_train(coaches: int, seconds: float, warmup_s: float, context,
         cpu1, t1 = [cpu_seconds(p.pid) for p in watched], time.monotonic()
         probe.measuring = False
         cpu = [round(100.0 * (b - a) / (t1 - t0), 1) for a, b in zip(cpu0, cpu1)]
-        # The generator first (its counts), then the nodes, last the recorder (it drains).
-        unclean = _stop_all([load], logs[1:2])
-        sent = _sent_by_generator(logs[1])
-        unclean += _stop_all(nodes, logs[2:])
-        unclean += _stop_all([recorder], logs[:1])
+        sent, unclean = _stop_train(procs, logs)
         figures = {'coaches': coaches, 'node_cpu_percent': cpu[:coaches],
                    'node_cpu_percent_max': max(cpu[:coaches]), **_figures(probe),
                    **_recorded(bag_dir, probe, sent),
@@ -262,12 +290,7 @@ def run_train(coaches: int, seconds: float, warmup_s: float, context,
         if alive:
             _stop_all(*zip(*alive))
         probe.close()
-    figures['meets_targets'] = bool(
-        figures['recorder_lost'] <= TARGETS['recorder_lost']
-        and figures['recorder_outputs_missing'] == 0
-        and figures['lag_p99_ms'] is not None
-        and figures['lag_p99_ms'] <= TARGETS['lag_p99_ms']
-        and figures['gap_max_ms'] <= TARGETS['gap_max_ms'])
+    figures['meets_targets'] = _meets_targets(figures)
     return figures
 
 
@@ -285,8 +308,7 @@ def bench_train(coaches: Sequence[int] = COACHES, seconds: float = 20.0,
     try:
         with ros_domain(requested_domain()) as domain:
             env = ros_environment(domain, where / 'ros_log')
-            for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR'):
-                os.environ[key] = env[key]
+            join_ros_domain(env)
             context = rclpy.Context()
             rclpy.init(context=context)
             sys.stderr.write(' '.join(ROW) + '\n')

@@ -1,41 +1,20 @@
 """
 ``ride-vibration bench``: the project's performance figures, as a table or JSON.
 
-A benchmark, not a timed test: these machines are shared and noisy, so each figure comes with
-the peer it should be compared against, measured in the same run.
+The options and the output only; the groups and what they measure are
+:mod:`ride_vibration.bench`'s.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 
+from ride_vibration.bench import BENCHES, LONG_BENCHES, run_benches
+from ride_vibration.bench.floods import FLOODS
+from ride_vibration.bench.train import COACHES
 from ride_vibration.cli.common import add_command, bounded_float, bounded_int, print_json
-from ride_vibration.ros.bench_floods import FLOODS
-from ride_vibration.ros.bench_train import COACHES
 from ride_vibration.ros.train_load import MAX_COACHES
 
-#: name -> 'module:function' returning a dict of figures.
-BENCHES = {
-    'model': 'ride_vibration.model.bench:bench_model',
-    'comfort': 'ride_vibration.comfort.bench:bench_comfort',
-    'damping': 'ride_vibration.analysis.damping:bench_damping',
-    'bag': 'ride_vibration.bag.bench:bench_bag',
-    'node': 'ride_vibration.ros.bench:bench_node_variants',
-    'analysis': 'ride_vibration.analysis.bench:bench_analysis',
-    'track': 'ride_vibration.track.bench:bench_track',
-    'track_server': 'ride_vibration.ros.bench_track_server:bench_track_server',
-    'fleet': 'ride_vibration.analysis.fleet_bench:bench_fleet',
-    'identify': 'ride_vibration.analysis.identify_bench:bench_identify',
-    'track_estimate': 'ride_vibration.analysis.track_estimate_bench:bench_track_estimate',
-}
-#: Groups run only when named with --only: they take many minutes of real time.
-LONG_BENCHES = {
-    'demo-900': 'ride_vibration.cli.demo_bench:bench_demo_long',
-    'stops': 'ride_vibration.ros.bench_stops:bench_stops',
-    'floods': 'ride_vibration.ros.bench_floods:bench_floods',
-    'train': 'ride_vibration.ros.bench_train:bench_train',
-}
 #: group -> its keyword arguments from the command line.
 OPTIONS = {'stops': lambda args: {'cycles': args.cycles},
            'floods': lambda args: {'runs': args.runs, 'floods': args.floods},
@@ -87,11 +66,9 @@ def add_parser(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the selected benchmarks and print their figures."""
-    figures: dict[str, object] = {}
-    for name in args.only or BENCHES:
-        module, function = {**BENCHES, **LONG_BENCHES}[name].split(':')
-        kwargs = OPTIONS[name](args) if name in OPTIONS else {}
-        figures.update(getattr(importlib.import_module(module), function)(**kwargs))
+    names = args.only or list(BENCHES)
+    figures = run_benches(names, {name: OPTIONS[name](args) for name in names
+                                  if name in OPTIONS})
     if args.json:
         print_json(figures)
     else:

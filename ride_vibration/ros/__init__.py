@@ -1,4 +1,4 @@
-"""ROS 2 shell of ride_vibration: the node, the telemetry simulator, conversions, bench."""
+"""ROS 2 shell of ride_vibration: the node, the telemetry simulator, conversions."""
 
 from __future__ import annotations
 
