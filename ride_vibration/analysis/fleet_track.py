@@ -23,9 +23,10 @@ import math
 
 import numpy as np
 
-from ride_vibration.analysis.track_estimate import EstimateOptions, estimate_track
+from ride_vibration.analysis.track_estimate import estimate_track
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.model.track_sections import EstimateOptions
 from ride_vibration.params import VehicleParams
 from ride_vibration.units import NS
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ride_vibration.analysis.track_estimate import TrackEstimate
-from ride_vibration.analysis.track_inverse import band_pass
+from ride_vibration.model.track_inverse import band_pass
 from ride_vibration.plotting import figure, save_figure
 
 #: Illustrative upper limits (mm) of classes A-D per band (E beyond), EN 13848-6 style.

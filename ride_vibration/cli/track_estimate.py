@@ -17,12 +17,12 @@ import time
 
 from ride_vibration import strict_json
 from ride_vibration.analysis.report_files import output_dir
-from ride_vibration.analysis.track_estimate import EstimateOptions, estimate_track, \
-    write_profile
+from ride_vibration.analysis.track_estimate import estimate_track, write_profile
 from ride_vibration.analysis.track_estimate_plot import plot_track_estimate
-from ride_vibration.analysis.track_inverse import BANDS
 from ride_vibration.bag import open_bag
 from ride_vibration.cli.common import add_command, bounded_float, plot_path, print_json
+from ride_vibration.model.track_inverse import BANDS
+from ride_vibration.model.track_sections import EstimateOptions
 from ride_vibration.output_file import write_output_text
 from ride_vibration.params import load_params
 
