@@ -38,4 +38,5 @@
     health_min_observation: 60.0  # suspension_health raises nothing before this much running [s] 10..3600
     health_window: 60.0           # suspension_health compares band energies over this [s] 10..3600
     health_hold: 10.0             # its evidence holds this long to raise or clear a level [s] 0..600
+    track_section_m: 200.0        # track_quality sections, multiples of this in chainage [m] 50..2000
     use_sim_time: false           # true: follow /clock (e.g. a replayed bag)

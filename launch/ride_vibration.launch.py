@@ -19,7 +19,7 @@ TOPICS = ('speed', 'track/vertical_irregularity', 'track/vertical_profile', 'pos
           'carbody/imu/center', 'carbody/imu/front', 'carbody/imu/rear',
           'carbody/accel/center', 'carbody/accel/front', 'carbody/accel/rear',
           'carbody/accel/uncovered', 'chainage', 'ride_comfort', '/diagnostics',
-          'suspension_health', '/clock')
+          'suspension_health', 'track_quality', '/clock')
 ARGUMENTS = {
     'coaches': ('', 'comma-separated coach namespaces (empty: one coach, no namespace)'),
     'simulate': ('false', 'true: a telemetry_sim per coach (speed and simulated track)'),

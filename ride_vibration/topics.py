@@ -55,13 +55,15 @@ RIDE_COMFORT = '/ride_comfort'
 DIAGNOSTICS = '/diagnostics'
 #: The node's suspension_health status alone (also on /diagnostics), issue 10.
 SUSPENSION_HEALTH = '/suspension_health'
+#: The line's level from the IMUs, one status per section once the carbody centre left it.
+TRACK_QUALITY = '/track_quality'
 CLOCK = '/clock'
 #: Topics that stay absolute under a namespace (ROS conventions).
 GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)
 #: The node's inputs and outputs (what ``record`` records by default, with /clock).
 NODE_INPUTS = (SPEED, PROFILE_SAMPLES, PROFILE_SEGMENTS, POSITION_FIX, *IMU.values())
 NODE_OUTPUTS = (*ACCEL.values(), UNCOVERED, CHAINAGE, RIDE_COMFORT, DIAGNOSTICS,
-                SUSPENSION_HEALTH)
+                SUSPENSION_HEALTH, TRACK_QUALITY)
 
 #: topic -> message type, every topic of a session.
 TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD_TYPE,
@@ -69,7 +71,7 @@ TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD
          **{topic: IMU_TYPE for topic in IMU.values()},
          UNCOVERED: POINT_TYPE, CHAINAGE: POINT_TYPE, POSITION_FIX: POINT_TYPE,
          RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE,
-         SUSPENSION_HEALTH: DIAGNOSTIC_TYPE}
+         SUSPENSION_HEALTH: DIAGNOSTIC_TYPE, TRACK_QUALITY: DIAGNOSTIC_TYPE}
 
 #: Frame ids (ros/conversions.py): speed, profile, and the AccelStamped of each point.
 SPEED_FRAME = 'base_link'
@@ -91,7 +93,8 @@ SUBSCRIPTION_QOS = {SPEED: QosProfile(depth=100, reliability='best_effort'),
 #: QoS the node's publishers offer.
 PUBLISHER_QOS = {**{topic: ACCEL_QOS for topic in ACCEL.values()}, UNCOVERED: ACCEL_QOS,
                  CHAINAGE: QosProfile(depth=50), RIDE_COMFORT: STATUS_QOS,
-                 DIAGNOSTICS: STATUS_QOS, SUSPENSION_HEALTH: STATUS_QOS}
+                 DIAGNOSTICS: STATUS_QOS, SUSPENSION_HEALTH: STATUS_QOS,
+                 TRACK_QUALITY: QosProfile(depth=50)}
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3

@@ -28,9 +28,9 @@ import scipy.signal
 
 from ride_vibration import topics as tp
 from ride_vibration.events import Event
-from ride_vibration.live.imu_stage import (ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER, STAMP_AGE_S,
-                                           STAMP_LEAD_S, MeasuredConfig, MeasuredInputs,
-                                           StreamingResampler)
+from ride_vibration.live.imu_resampler import (ANTI_ALIAS_FRACTION, ANTI_ALIAS_ORDER,
+                                               StreamingResampler)
+from ride_vibration.live.imu_stage import STAMP_AGE_S, STAMP_LEAD_S, MeasuredConfig, MeasuredInputs
 from ride_vibration.live.pipeline import Block, PipelineConfig
 from ride_vibration.params import reference_params
 from ride_vibration.units import NS
@@ -417,7 +417,7 @@ def test_the_worker_never_takes_a_ctrl_c_and_close_leaves_no_process_behind(make
     inputs, _ = make_inputs()
     assert inputs.health_config is not None
     inputs._start_worker()
-    (worker,) = inputs._workers
+    (worker,) = inputs.worker.processes
     assert worker.pid in _children() - before
     assert _stop_signals_held_off(worker.pid)
     inputs.close()
@@ -430,7 +430,7 @@ def test_stop_resource_tracker_leaves_no_process_behind():
     """The tracker a pool's spawn starts is ended and waited for (no orphan of an executable)."""
     code = (
         'import multiprocessing, multiprocessing.resource_tracker as rt, os\n'
-        'from ride_vibration.live.imu_stage import stop_resource_tracker\n'
+        'from ride_vibration.live.estimation_worker import stop_resource_tracker\n'
         'rt.ensure_running(); pid = rt._resource_tracker._pid\n'
         'stop_resource_tracker()\n'
         'print(pid, os.path.exists(f"/proc/{pid}"))\n')
@@ -449,7 +449,7 @@ def test_the_tracker_stopped_at_exit_leaves_the_pools_semaphores_to_their_owners
     """
     code = (
         'import multiprocessing, multiprocessing.resource_tracker as rt\n'
-        'from ride_vibration.live.imu_stage import {stop}\n'
+        'from ride_vibration.live.estimation_worker import {stop}\n'
         'lock = multiprocessing.get_context("spawn").Lock()\n'
         'rt.ensure_running(); print(rt._resource_tracker._pid)\n'
         '{stop}()\n')

@@ -14,16 +14,7 @@ already removes it. The rate is found from the first ``RATE_SAMPLES`` intervals 
 ``RATE_CHANGE`` is a rate change (counted): the rate is found again, and refused if out of
 range.
 
-Resampling onto the model's output grid t_j = t0 + j/output_rate (the stamps of
-``carbody/accel/*``): an IMU faster than the grid is low-passed first by a causal Butterworth
-(``ANTI_ALIAS_ORDER``, corner ``ANTI_ALIAS_FRACTION`` of the output rate; over 40 dB down
-where it would fold below 80 Hz), its state kept across messages, then linearly interpolated
-at the grid stamps (jitter costs nothing at the comfort and suspension frequencies; the
-interpolation loses at most 1 - cos(π f / rate): < 0.2 % below 10.5 Hz, 2 % at 40 Hz
-from 500 Hz). The
-filter delays by a few ms, which neither the comfort indices nor the band energies of the
-health monitor see. A gap longer than ``GAP_INTERVALS`` intervals restarts the filter and
-leaves the grid stamps inside it without a value (counted, Event.IMU_GAP).
+Resampling onto the model's output grid: :mod:`ride_vibration.live.imu_resampler`.
 
 Per measured point the same comfort monitor as the predicted one gives Cc_z, N_MV,z and Wz
 (``ride_comfort``, status ``ride comfort measured: <frame>``); predicted and measured samples
@@ -37,28 +28,25 @@ naming it until it measures again (a frozen one the monitor finds itself).
 
 from __future__ import annotations
 
-import concurrent.futures
 import copy
 import dataclasses
-import gc
 import math
-import multiprocessing
-import multiprocessing.resource_tracker
-import multiprocessing.util
+from concurrent.futures import Future
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
-import scipy.signal
 
 from ride_vibration import topics as tp
 from ride_vibration.events import IMU_REJECTIONS, Event
+from ride_vibration.live.estimation_worker import EstimationWorker
+from ride_vibration.live.imu_resampler import GAP_INTERVALS, StreamingResampler
 from ride_vibration.live.imu_sensor import IMU_RATE_RANGE, SATURATION, fault_message, sensor_fault
 from ride_vibration.live.pipeline import Block, PipelineConfig
 from ride_vibration.live.pipeline_status import Health
 from ride_vibration.live.suspension_health import (NOISE_BAND, STATUS_NAME, HealthConfig,
                                                    SuspensionHealth)
+from ride_vibration.live.track_quality import LiveTrackQuality
 from ride_vibration.params import POINTS, VehicleParams
-from ride_vibration.stopping import ignore_stop_signals, stop_signals_blocked
 from ride_vibration.units import NS
 
 #: Intervals that set a sensor's rate (their median).
@@ -74,78 +62,21 @@ STAMP_LEAD_S = 1.0
 STAMP_AGE_S = 10.0
 #: Characters of a rejected frame_id quoted in the log.
 FRAME_QUOTE = 60
-#: Anti-alias low-pass: order and corner as a fraction of the output rate.
-ANTI_ALIAS_ORDER = 12
-ANTI_ALIAS_FRACTION = 0.4
-#: An IMU up to this much faster than the grid is interpolated without the low-pass.
-NO_FILTER_MARGIN = 1.01
-#: A silence longer than this many sample intervals is a gap (filter restarted).
-GAP_INTERVALS = 10
 #: A sensor silent for this long leaves the health monitor, s.
 SILENT_S = 2.0
 #: Predicted samples wait this long for the measured ones of their stamps, s.
 PAIR_WAIT_S = 1.0
 
 
-class StreamingResampler:
-    """
-    One sensor onto the output grid, message by message (anti-aliased, see the module).
-
-    ``push`` returns the grid indices j and values of the grid stamps the samples reached.
-    """
-
-    def __init__(self, rate_hz: float, output_rate: int, t0_ns: int) -> None:
-        """Design the low-pass for ``rate_hz`` (none if the IMU is not faster than the grid)."""
-        self.rate_hz, self.output_rate, self.t0_ns = float(rate_hz), int(output_rate), t0_ns
-        self._sos = (scipy.signal.butter(ANTI_ALIAS_ORDER, ANTI_ALIAS_FRACTION * output_rate,
-                                         fs=rate_hz, output='sos')
-                     if rate_hz > NO_FILTER_MARGIN * output_rate else None)
-        self._gap_ns = int(GAP_INTERVALS * NS / rate_hz)
-        self._zi: np.ndarray | None = None
-        self._last: tuple[int, float] | None = None
-        self._next_j = 0
-
-    def _filter(self, z: np.ndarray) -> np.ndarray:
-        if self._sos is None:
-            return z
-        if self._zi is None:  # start in the steady state of the first value (no transient)
-            self._zi = scipy.signal.sosfilt_zi(self._sos) * z[0]
-        y, self._zi = scipy.signal.sosfilt(self._sos, z, zi=self._zi)
-        return y
-
-    def push(self, stamps_ns: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-        """Take samples (stamps increasing); return (grid j, values, whether a gap preceded)."""
-        gap = self._last is not None and int(stamps_ns[0]) - self._last[0] > self._gap_ns
-        if gap:
-            self._zi, self._last = None, None
-        y = self._filter(np.asarray(z, dtype=float))
-        t = np.asarray(stamps_ns, dtype=np.int64)
-        if self._last is not None:
-            t = np.concatenate(([self._last[0]], t))
-            y = np.concatenate(([self._last[1]], y))
-        self._last = (int(t[-1]), float(y[-1]))
-        out = self.output_rate
-        first = max(self._next_j, -((-(int(t[0]) - self.t0_ns) * out) // NS))
-        last = ((int(t[-1]) - self.t0_ns) * out) // NS
-        if last < first:
-            return np.zeros(0, np.int64), np.zeros(0), gap
-        j = np.arange(first, last + 1, dtype=np.int64)
-        grid = self.t0_ns + (j * NS) // out
-        inside = (grid >= t[0]) & (grid <= t[-1])
-        j, grid = j[inside], grid[inside]
-        if j.size:
-            self._next_j = int(j[-1]) + 1
-        values = np.interp((grid - t[0]).astype(float), (t - t[0]).astype(float), y)
-        return j, values, gap
-
-
 @dataclasses.dataclass(frozen=True)
 class MeasuredConfig:
-    """The measured inputs' settings: gravity, range (m/s²) and the health monitor's times."""
+    """The measured inputs' settings: gravity, range (m/s²), health monitor, track sections."""
 
     gravity_removed: bool = False
     saturation: float = SATURATION
     health: HealthConfig | None = None
+    #: Length of the sections of the live track estimate, m (:mod:`.track_quality`).
+    track_section_m: float = 200.0
 
 
 class _Sensor:
@@ -214,20 +145,24 @@ class MeasuredInputs:
                                                        estimate_period_s=math.inf)
         self.sensors: dict[str, _Sensor] = {}
         self._t0: int | None = None
-        self._executor: concurrent.futures.ProcessPoolExecutor | None = None
-        self._workers: set[multiprocessing.process.BaseProcess] = set()
-        self._estimating: tuple[SuspensionHealth, concurrent.futures.Future] | None = None
+        self.worker = EstimationWorker()
+        #: The live track estimate (None where the health monitor is off: no pairs).
+        self.track = None if self.health_config is None else LiveTrackQuality(
+            params, rate, measured.track_section_m, self.worker.submit)
+        self._estimating: tuple[SuspensionHealth, Future] | None = None
         self._restart_grid(None)
 
     # -- grid -------------------------------------------------------------------------------
     def _restart_grid(self, t0: int | None) -> None:
-        """Follow a new model start: resamplers, pairs, comfort and health start afresh."""
+        """Follow a new model start: resamplers, pairs, comfort, health, track stretch afresh."""
         self._t0 = t0
+        if getattr(self, 'track', None) is not None:
+            self.track.end_stretch()
         for sensor in self.sensors.values():
             sensor.restart()
         cap = int(4 * PAIR_WAIT_S * self.config.output_rate) + 1
         self._cap = cap
-        self._pred = np.full((cap, 5), np.nan)   # accel x3, speed, covered
+        self._pred = np.full((cap, 6), np.nan)   # accel x3, speed, covered, chainage
         self._meas = {point: np.full(cap, np.nan) for point in POINTS}
         self._j_pred = -1                        # newest predicted grid index
         self._j_pair = 0                         # next grid index to pair
@@ -373,8 +308,9 @@ class MeasuredInputs:
             return
         if block is not None and block.stamps.size:
             j = ((block.stamps - self._t0) * self.config.output_rate + NS // 2) // NS
+            chainage = block.chainage if block.chainage is not None else np.full(j.size, np.nan)
             rows = np.column_stack([block.accel, np.full(j.size, speed_mps or 0.0),
-                                    block.covered.astype(float)])
+                                    block.covered.astype(float), chainage])
             self._store(self._pred, j, rows)
             self._j_pred = max(self._j_pred, int(j[-1]))
         self._pair(now_ns)
@@ -417,6 +353,8 @@ class MeasuredInputs:
         if take.any():
             self.health.update(pred[:end][take, :3], meas[:end][take], pred[:end][take, 3],
                                pred[:end][take, 4] > 0.5)
+            self.track.add(span[:end][take], meas[:end][take], pred[:end][take, 3],
+                           pred[:end][take, 5], points)
         self._pred[idx[:end]] = np.nan
         for p in POINTS:
             self._meas[p][idx[:end]] = np.nan
@@ -427,9 +365,8 @@ class MeasuredInputs:
         """
         Estimate the effective damping beside the node's loop, in a worker process.
 
-        The estimate (~1 s of Python and small numpy calls) in a thread would hold the GIL
-        against the node's tick (p99 lag 120 ms in the bench); a process runs on its own, on a
-        copy of the monitor.
+        The worker (:mod:`~ride_vibration.live.estimation_worker`) runs on a copy of the
+        monitor.
         """
         health, cfg = self.health, self.health_config
         if health is None or health.observed_s < cfg.min_observation_s:
@@ -443,43 +380,21 @@ class MeasuredInputs:
                 cfg.estimate_period_s:
             self._start_worker()
             self._estimate_at = health.observed_s
-            self._estimating = (health, self._executor.submit(_estimate, copy.deepcopy(health)))
+            self._estimating = (health, self.worker.submit(_estimate, copy.deepcopy(health)))
 
     def _start_worker(self) -> None:
         """Start the estimation process at the first IMU sample (its imports take seconds)."""
-        if self._executor is None and self.health_config is not None:
-            before = set(multiprocessing.active_children())
-            # Started with SIGINT/SIGTERM blocked, it ignores them from its first instruction
-            # (a Ctrl-C reaches the whole process group): its parent alone stops it. The
-            # resource tracker is started first: starting it unblocks both signals in the
-            # calling thread, and inside the block the worker's spawn would start it.
-            multiprocessing.resource_tracker.ensure_running()
-            with stop_signals_blocked():
-                self._executor = concurrent.futures.ProcessPoolExecutor(
-                    1, mp_context=multiprocessing.get_context('spawn'),
-                    initializer=ignore_stop_signals)
-                self._executor.submit(_estimate, None)
-            self._workers = set(multiprocessing.active_children()) - before
+        if self.health_config is not None:
+            self.worker.start(_warm_up)
 
     def close(self) -> None:
-        """
-        Stop the estimation process now and wait until it and the pool's thread are gone.
+        """Stop the estimation process now (:meth:`EstimationWorker.close`)."""
+        self._estimating = None
+        self.worker.close()
 
-        The worker holds nothing but a copy of the monitor, so it is killed rather than left
-        to finish an estimate; the pool then has nothing left for its exit hook to wake.
-        (The resource tracker the spawn started beside it is the process's, shared with any
-        other pool: an exiting executable stops it with :func:`stop_resource_tracker`.)
-        """
-        if self._executor is None:
-            return
-        pool, self._executor, self._estimating = self._executor, None, None
-        pool.shutdown(wait=False, cancel_futures=True)
-        for worker in self._workers:
-            worker.kill()
-            worker.join()
-        pool.shutdown(wait=True)
-        del pool
-        gc.collect()  # the pool's semaphores are unlinked and unregistered: nothing to warn of
+    def take_track_sections(self) -> list[dict]:
+        """Return the live track estimate's sections finished since the last call."""
+        return self.track.take() if self.track is not None else []
 
     # -- status -----------------------------------------------------------------------------
     def comfort_points(self) -> list[tuple[str, object]]:
@@ -519,6 +434,8 @@ class MeasuredInputs:
             parts.append(text)
         values['gravity_removed_by_sensor'] = self.measured.gravity_removed
         values['saturation_mps2'] = self.measured.saturation
+        if self.track is not None:
+            values.update({f'track_sections_{k}': n for k, n in self.track.counts.items()})
         statuses = [Health('measured inputs', level, '; '.join(parts), values)]
         statuses.append(self._health_status())
         return statuses
@@ -556,31 +473,10 @@ def _detail(point: str, event: Event, stamp: int, value: float, now_ns: int, fra
     return text
 
 
-def _estimate(monitor: SuspensionHealth | None) -> dict[str, float]:
-    """Return the monitor's effective damping (run in the worker process; None: warm up)."""
-    return monitor.effective_damping() if monitor is not None else {}
+def _estimate(monitor: SuspensionHealth) -> dict[str, float]:
+    """Return the monitor's effective damping (run in the worker process)."""
+    return monitor.effective_damping()
 
 
-def stop_resource_tracker() -> None:
-    """
-    Stop multiprocessing's resource tracker of this process and wait for it (at its exit).
-
-    The spawn start method starts it beside the estimation worker: a process of the group
-    that ignores SIGINT/SIGTERM and ends only when its pipe closes, so it would outlive an
-    executable by a second or more. Only a process that is ending calls this: the tracker
-    serves every pool of the process.
-    """
-    stop = getattr(multiprocessing.resource_tracker._resource_tracker, '_stop', None)
-    if stop is not None:
-        stop()
-
-
-def stop_resource_tracker_at_exit() -> None:
-    """
-    Have :func:`stop_resource_tracker` run at this process's exit, after multiprocessing's own.
-
-    The pools' queues hold semaphores the tracker would unlink as leaked if it stopped first;
-    their own finalizers (exit priority 0) then fail to unlink them, with a traceback on
-    stderr. A finalizer of negative priority runs after every one of priority 0.
-    """
-    multiprocessing.util.Finalize(None, stop_resource_tracker, exitpriority=-1)
+def _warm_up() -> None:
+    """Do nothing: the worker imports this module (the estimates' code) to run it."""

@@ -110,6 +110,9 @@ NODE_PARAMETERS: tuple[NodeParameter, ...] = (
                   'suspension_health compares band energies over this much running'),
     NodeParameter('health_hold', HealthConfig.hold_s, 0.0, 600.0, 's',
                   'suspension_health evidence must hold this long to raise or clear a level'),
+    NodeParameter('track_section_m', MeasuredConfig.track_section_m, 50.0, 2000.0, 'm',
+                  'length of the track_quality sections (multiples of it in line chainage), '
+                  'estimated from the IMUs once the carbody centre has left each'),
 )
 
 #: rclpy's own parameters of the node, documented beside its own (rclpy declares them).

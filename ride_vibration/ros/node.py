@@ -8,7 +8,8 @@ Subscribes ``speed`` (geometry_msgs/TwistStamped), ``track/vertical_irregularity
 ``chainage`` (geometry_msgs/PointStamped), ``ride_comfort`` and ``/diagnostics``
 (diagnostic_msgs/DiagnosticArray). Optional measured inputs
 ``carbody/imu/{center,front,rear}`` (sensor_msgs/Imu) add measured comfort on ``ride_comfort``
-and the ``suspension_health`` status (also alone on ``suspension_health``):
+and the ``suspension_health`` status (also alone on ``suspension_health``), and each track
+section's level on ``track_quality`` once the carbody centre has left it:
 :mod:`ride_vibration.live.imu_stage`. A steady timer ticks at ``tick_rate`` and advances the
 model by exactly as many steps as the node's clock (``use_sim_time`` works) has moved; all the
 numbers are computed by :mod:`ride_vibration.live.pipeline` and the core.
@@ -25,10 +26,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, TwistStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import CallbackGroup
 from rclpy.duration import Duration
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.exceptions import InvalidHandle
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -37,16 +36,18 @@ from sensor_msgs.msg import Imu, PointCloud2
 from ride_vibration import topics
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, RateLimitedLog
-from ride_vibration.live.imu_stage import (MeasuredConfig, MeasuredInputs,
-                                           stop_resource_tracker_at_exit)
+from ride_vibration.live.estimation_worker import stop_resource_tracker_at_exit
+from ride_vibration.live.imu_stage import MeasuredConfig, MeasuredInputs
 from ride_vibration.live.node_parameters import BY_NAME, NODE_PARAMETERS, RUNTIME_NAMES
 from ride_vibration.live.pipeline import Pipeline, PipelineConfig
 from ride_vibration.live.suspension_health import HealthConfig
+from ride_vibration.live.track_quality import section_status
 from ride_vibration.model.statespace import POINTS
 from ride_vibration.params import load_params
 from ride_vibration.ros import conversions as conv, run_node
 from ride_vibration.ros.descriptors import describe
 from ride_vibration.ros.diagnostics import comfort_factory, comfort_status
+from ride_vibration.ros.polled_input import PolledInput
 from ride_vibration.stopping import STOP
 from ride_vibration.units import NS
 
@@ -71,70 +72,6 @@ RUNTIME_PARAMETERS = RUNTIME_NAMES
 TYPE_DESCRIPTION_PARAM = 'start_type_description_service'
 #: name -> descriptor of every parameter the node declares (node_parameters.py).
 DESCRIPTORS = {parameter.name: describe(parameter) for parameter in NODE_PARAMETERS}
-
-
-class PolledCallbackGroup(CallbackGroup):
-    """A callback group the executor never waits on: the node takes its messages itself."""
-
-    def can_execute(self, entity) -> bool:
-        """Never: keeps the entity out of the executor's wait set."""
-        return False
-
-    def beginning_execution(self, entity) -> bool:
-        """Never: the executor must not run these callbacks."""
-        return False
-
-    def ending_execution(self, entity) -> None:
-        """Do nothing."""
-
-
-class PolledInput:
-    """
-    A subscription the node drains at each tick, at most ``limit`` messages a tick.
-
-    Inputs are taken at the tick instead of one executor wake-up per message (each wake-up of
-    the Python executor costs more than the model step). What the middleware's history
-    overwrote because more came than the node takes (a flood) shows as a gap in the
-    publisher's sequence numbers: :meth:`take` returns it as ``lost`` when the topic has one
-    publisher (with several, their numbers interleave and the loss is not known).
-    """
-
-    def __init__(self, node: Node, msg_type: type, topic: str, qos, limit: int,
-                 raw: bool = False) -> None:
-        """Subscribe ``topic`` (relative name) outside the executor's wait set."""
-        self.sub = node.create_subscription(
-            msg_type, topic, _ignore, qos, raw=raw, callback_group=PolledCallbackGroup(),
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-        self.limit = limit
-        self._last_seq: int | None = None
-
-    def take(self, limit: int | None = None) -> tuple[list, int]:
-        """Return (messages taken, messages lost before them)."""
-        sub, taken, gap = self.sub, [], 0
-        last = self._last_seq
-        try:
-            with sub.handle:
-                for _ in range(self.limit if limit is None else limit):
-                    result = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if result is None:
-                        break
-                    msg, info = result
-                    seq = info.get('publication_sequence_number')
-                    if seq is not None:
-                        if last is not None and seq > last + 1:
-                            gap += seq - last - 1
-                        last = seq
-                    taken.append(msg)
-        except InvalidHandle:  # shutting down
-            return [], 0
-        self._last_seq = last
-        if gap and sub.get_publisher_count() != 1:
-            gap = 0
-        return taken, gap
-
-
-def _ignore(msg: object) -> None:
-    """Do nothing: a polled subscription's callback is never called."""
 
 
 def user_type_description_setting(args: Sequence[str] | None) -> bool | None:
@@ -221,7 +158,8 @@ class RideVibrationNode(Node):
                               min_observation_s=self._param('health_min_observation'),
                               hold_s=self._param('health_hold'))
         return MeasuredConfig(gravity_removed=bool(self._param('imu_gravity_removed')),
-                              saturation=self._param('imu_saturation'), health=health)
+                              saturation=self._param('imu_saturation'), health=health,
+                              track_section_m=self._param('track_section_m'))
 
     def _create_outputs(self) -> None:
         """Create the publishers of the contract (topics.PUBLISHER_QOS)."""
@@ -240,6 +178,7 @@ class RideVibrationNode(Node):
         self._comfort_pub = publisher(DiagnosticArray, topics.RIDE_COMFORT)
         self._diag_pub = publisher(DiagnosticArray, topics.DIAGNOSTICS)
         self._health_pub = publisher(DiagnosticArray, topics.SUSPENSION_HEALTH)
+        self._track_pub = publisher(DiagnosticArray, topics.TRACK_QUALITY)
 
     def _create_inputs(self) -> None:
         """Create the polled subscriptions of the contract (topics.SUBSCRIPTION_QOS)."""
@@ -305,7 +244,7 @@ class RideVibrationNode(Node):
         """Wait, at most DELIVER_TIMEOUT_NS in all, until every output was acknowledged."""
         deadline = time.monotonic_ns() + DELIVER_TIMEOUT_NS
         for pub in (*self._accel_pubs, self._uncovered_pub, self._chainage_pub,
-                    self._comfort_pub, self._diag_pub, self._health_pub):
+                    self._comfort_pub, self._diag_pub, self._health_pub, self._track_pub):
             left = deadline - time.monotonic_ns()
             if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=left)):
                 return
@@ -399,6 +338,9 @@ class RideVibrationNode(Node):
             self.pipeline.note_lag(self._now())
         self.measured.follow(self.pipeline.model_start_ns)
         self.measured.take_block(block, self.pipeline.speed, now)
+        sections = self.measured.take_track_sections()
+        if sections:
+            self._publish_statuses(self._track_pub, [section_status(s) for s in sections], now)
         for notice in self.pipeline.take_notices():
             self._log.report(notice)
         if steady >= self._comfort_due:
@@ -479,16 +421,22 @@ class RideVibrationNode(Node):
                 *topics.comfort_content(monitor.snapshot()), topics.IMU_FRAMES[point]))
         self._comfort_pub.publish(msg)
 
-    def _publish_diagnostics(self) -> None:
-        now = self._now()
+    def _publish_statuses(self, pub, statuses, now: int) -> DiagnosticArray:
+        """Publish statuses named and identified as the node's (``node: status``); return it."""
         msg = DiagnosticArray()
         msg.header.stamp = conv.ns_to_stamp(now)
         name = self.get_fully_qualified_name()
-        for health in [*self.pipeline.health(now), *self.measured.statuses(now)]:
+        for health in statuses:
             msg.status.append(conv.diagnostic_status(
                 topics.node_status_name(name, health.name), health.level, health.message,
                 health.values, hardware_id=self._hardware_id))
-        self._diag_pub.publish(msg)
+        pub.publish(msg)
+        return msg
+
+    def _publish_diagnostics(self) -> None:
+        now = self._now()
+        msg = self._publish_statuses(
+            self._diag_pub, [*self.pipeline.health(now), *self.measured.statuses(now)], now)
         own = [s for s in msg.status if s.name.endswith(': suspension_health')]
         if own:
             alone = DiagnosticArray(header=msg.header, status=own)
