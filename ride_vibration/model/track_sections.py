@@ -180,47 +180,51 @@ def section_values(stretches: list[Stretch], opt: EstimateOptions) -> list[dict]
     out = [{'start_m': (first + k) * opt.section_m, 'end_m': (first + k + 1) * opt.section_m,
             'coverage': min(1.0, float(seen[k]) / per_section),
             'speed_kmh': 3.6 * float(mean_speed[k])} for k in range(count)]
-    for band, (lo, hi) in EN13848_BANDS_M.items():
+    for band, (_, hi) in EN13848_BANDS_M.items():
         ok = column('band_ok', band)
         value = column('bands', band)
-        n = sums(np.ones(ok.size), ok)
-        s1, s2 = sums(value, ok), sums(value ** 2, ok)
-        noise, share = sums(column('noise_var', band), ok), sums(column('observed', band), ok)
-        noise_sq, cross = sums(column('noise_sq', band), ok), sums(column('cross', band), ok)
+        totals = {'n': sums(np.ones(ok.size), ok), 's1': sums(value, ok),
+                  's2': sums(value ** 2, ok), 'noise': sums(column('noise_var', band), ok),
+                  'share': sums(column('observed', band), ok),
+                  'noise_sq': sums(column('noise_sq', band), ok),
+                  'cross': sums(column('cross', band), ok)}
+        key = band.lower()
         for k, sec in enumerate(out):
-            key = band.lower()
-            sec.update({f'{key}_std_mm': None, f'{key}_uncertainty_mm': None,
-                        f'{key}_reason': None})
-            if seen[k] == 0:
-                sec[f'{key}_reason'] = 'not run over'
-                continue
-            covered = n[k] / per_section
-            if covered < MIN_COVERAGE:
-                sec[f'{key}_reason'] = (f'{covered:.0%} of the section observed clear of '
-                                        f'stretch ends (needs {MIN_COVERAGE:.0%}; the band '
-                                        f'needs {hi:g} m beyond the carbody reach and memory)')
-                continue
-            f = share[k] / n[k]
-            if f < MIN_OBSERVED:
-                sec[f'{key}_reason'] = (f'at {sec["speed_kmh"]:.0f} km/h only {f:.0%} of the '
-                                        'band\'s expected (ORE) power is above the IMU noise '
-                                        f'(needs {MIN_OBSERVED:.0%})')
-                continue
-            nv = noise[k] / n[k]
-            raw = s2[k] / n[k] - (s1[k] / n[k]) ** 2
-            var = (raw - nv) / f
-            if var <= 0:
-                sec[f'{key}_reason'] = 'below the IMU noise (noise variance exceeds the power)'
-                continue
-            length = n[k] * opt.spacing_m
-            spread = math.sqrt((2.0 * var * f * cross[k] + noise_sq[k]) / n[k] / length) / f
-            std = math.sqrt(var)
-            uncertainty = math.hypot(spread / (2.0 * std), (1.0 - f) * std / 2.0)
-            if uncertainty > MAX_UNCERTAINTY * std:
-                sec[f'{key}_reason'] = (f'{1e3 * std:.2f} ± {1e3 * uncertainty:.2f} mm: the '
-                                        f'uncertainty exceeds {MAX_UNCERTAINTY:.0%} (the IMU '
-                                        'noise dominates the band here)')
-                continue
-            sec[f'{key}_std_mm'] = 1e3 * std
-            sec[f'{key}_uncertainty_mm'] = 1e3 * uncertainty
+            std, uncertainty, reason = _band_level(
+                {name: float(x[k]) for name, x in totals.items()}, int(seen[k]), hi,
+                sec['speed_kmh'], opt)
+            sec.update({f'{key}_std_mm': None if std is None else 1e3 * std,
+                        f'{key}_uncertainty_mm': None if std is None else 1e3 * uncertainty,
+                        f'{key}_reason': reason})
     return out
+
+
+def _band_level(t: dict[str, float], seen: int, hi_m: float, speed_kmh: float,
+                opt: EstimateOptions) -> tuple[float | None, float | None, str | None]:
+    """Return one section's band std and uncertainty (m), or why not, from its sums ``t``."""
+    if seen == 0:
+        return None, None, 'not run over'
+    n = t['n']
+    covered = n / (opt.section_m / opt.spacing_m)
+    if covered < MIN_COVERAGE:
+        return None, None, (f'{covered:.0%} of the section observed clear of stretch ends '
+                            f'(needs {MIN_COVERAGE:.0%}; the band needs {hi_m:g} m beyond the '
+                            'carbody reach and memory)')
+    f = t['share'] / n
+    if f < MIN_OBSERVED:
+        return None, None, (f'at {speed_kmh:.0f} km/h only {f:.0%} of the band\'s expected '
+                            f'(ORE) power is above the IMU noise (needs {MIN_OBSERVED:.0%})')
+    nv = t['noise'] / n
+    raw = t['s2'] / n - (t['s1'] / n) ** 2
+    var = (raw - nv) / f
+    if var <= 0:
+        return None, None, 'below the IMU noise (noise variance exceeds the power)'
+    length = n * opt.spacing_m
+    spread = math.sqrt((2.0 * var * f * t['cross'] + t['noise_sq']) / n / length) / f
+    std = math.sqrt(var)
+    uncertainty = math.hypot(spread / (2.0 * std), (1.0 - f) * std / 2.0)
+    if uncertainty > MAX_UNCERTAINTY * std:
+        return None, None, (f'{1e3 * std:.2f} ± {1e3 * uncertainty:.2f} mm: the uncertainty '
+                            f'exceeds {MAX_UNCERTAINTY:.0%} (the IMU noise dominates the band '
+                            'here)')
+    return std, uncertainty, None
