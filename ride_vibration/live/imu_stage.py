@@ -23,7 +23,10 @@ that stays silent for ``SILENT_S`` is left out of the health monitor (which then
 the sensors that remain); one that never sent anything is absent from every output. A sensor
 whose last message held no reading in range (all saturated or not finite, each rejected) is a
 fault: it leaves the health monitor as a silent one does, and ``suspension_health`` is ERROR
-naming it until it measures again (a frozen one the monitor finds itself).
+naming it until it measures again (a frozen one the monitor finds itself). The same pairs,
+with their speed and chainage, feed the live track estimate
+(:mod:`~ride_vibration.live.track_quality`); its inversions and the damping estimate run in
+one worker process (:mod:`~ride_vibration.live.estimation_worker`).
 """
 
 from __future__ import annotations
@@ -122,10 +125,11 @@ class _Sensor:
 
 class MeasuredInputs:
     """
-    The IMUs beside the model: measured comfort per point, and the suspension health.
+    The IMUs beside the model: measured comfort per point, suspension health, track quality.
 
     ``note(event, count, detail)`` is the pipeline's counter (Pipeline.note). Call
-    :meth:`offer` with each point's samples, :meth:`take_block` with each predicted block.
+    :meth:`offer` with each point's samples, :meth:`take_block` with each predicted block,
+    :meth:`take_track_sections` for the track sections finished.
     """
 
     def __init__(self, params: VehicleParams, config: PipelineConfig,
