@@ -216,3 +216,49 @@ def test_without_imus_nothing_is_estimated(session):
         assert inputs.take_track_sections() == []
     assert inputs.track.held == 0 and not inputs.worker.started
     inputs.close()
+
+
+class _Jobs:
+    """A worker stand-in that keeps the jobs (the stretch logic alone, no inversion)."""
+
+    def __init__(self):
+        self.jobs = []
+
+    def __call__(self, fn, job):
+        from concurrent.futures import Future
+        self.jobs.append(job)
+        done = Future()
+        done.set_result([])
+        return done
+
+
+def _drive(stage, speeds_and_seconds, start_m=0.0, j0=0):
+    """Feed zero accelerations at 200 Hz over legs of (speed m/s, seconds); return the end."""
+    s, j = start_m, j0
+    for speed, seconds in speeds_and_seconds:
+        for _ in range(int(seconds * 20)):            # 50 ms feeds
+            n = np.arange(1, CHUNK + 1)
+            stage.add(j + n, np.zeros((CHUNK, 3)), np.full(CHUNK, speed), s + n * speed / 200,
+                      POINTS)
+            s, j = s + CHUNK * speed / 200, j + CHUNK
+    return s, j
+
+
+def test_low_speed_and_a_re_anchor_end_the_stretch_each_section_once_per_pass():
+    from ride_vibration.live.track_quality import LiveTrackQuality
+    jobs = _Jobs()
+    stage = LiveTrackQuality(load_params(), 200.0, 200.0, jobs)
+    s, j = _drive(stage, [(40.0, 30.0), (5.0, 4.0)])    # 1200 m, then below 8 m/s
+    submitted = [k for job in jobs.jobs for k in job.sections]
+    assert submitted == list(range(6))     # all it ran over completely, at the slowdown
+    assert jobs.jobs[-1].chainage[-1] == pytest.approx(1200.0, abs=0.5)
+    assert stage.held == 0
+    s, j = _drive(stage, [(40.0, 20.0)], s, j)       # from 1220 m: section 6 from here
+    stage.end_stretch()                    # a re-anchor restarts the model ...
+    _drive(stage, [(40.0, 20.0)], s - 600.0, j + 1)  # ... 600 m back: run over again
+    # At 40 m/s a section is due 352 m past its end (10 m reach, 5 s memory, 140 m for D2,
+    # 2 m slack): from 1220 m to 2020 m sections 6 and 7, then 8 and 9 at the restart (both
+    # run over completely); from 1420 m to 2220 m sections 7 and 8 again.
+    assert [k for job in jobs.jobs for k in job.sections][6:] == [6, 7, 8, 9, 7, 8]
+    for job in jobs.jobs:                  # each window lies within one stretch, increasing
+        assert np.all(np.diff(job.chainage) > 0) and np.all(job.speed >= 8.0)
