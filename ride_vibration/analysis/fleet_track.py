@@ -33,9 +33,10 @@ import pathlib
 import numpy as np
 
 from ride_vibration.analysis.session_bag import LINE_KEY
-from ride_vibration.analysis.track_estimate import EstimateOptions, estimate_track
+from ride_vibration.analysis.track_estimate import estimate_track
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.model.track_sections import EstimateOptions
 from ride_vibration.params import VehicleParams
 from ride_vibration.units import NS
 
