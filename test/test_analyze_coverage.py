@@ -73,7 +73,7 @@ def test_a_bag_with_a_gap_analyses_as_its_covered_part_alone(ended):
     # Two simulations of different lengths are blocked differently by the block-lifted
     # recursion and round differently (~1e-15 of the signal per step); a PSD bin 10^5 below
     # the peak (the centre's geometric-filtering notches) magnifies that up to 10^5 times.
-    np.testing.assert_allclose(got.welch.psd, want.welch.psd, rtol=1e-9)
+    np.testing.assert_allclose(got.spectra.welch.psd, want.spectra.welch.psd, rtol=1e-9)
     s, t = got.summary, want.summary
     for point in POINTS:
         p, q = s['points'][point], t['points'][point]
@@ -87,6 +87,12 @@ def test_a_bag_with_a_gap_analyses_as_its_covered_part_alone(ended):
     assert s['coverage']['uncovered_s'] > 55.0
     assert any('without track profile' in w and 'covered stretch' in w for w in s['warnings'])
     assert t['coverage']['uncovered_s'] == 0.0
+    # summary.json's keys as analyze wrote them before its result became typed: a cut record
+    # adds what was cut.
+    whole = ['recorded', 'duration_s', 'covered_s', 'uncovered_s', 'covered_fraction',
+             'analysed_s', 'stretches_s']
+    assert list(t['coverage']) == whole
+    assert list(s['coverage']) == whole + ['skipped_stretches', 'min_stretch_s']
     assert not any('profile' in w for w in t['warnings'])
 
 
@@ -97,14 +103,14 @@ def test_a_gap_inside_the_run_leaves_two_stretches_each_its_own_welch(tmp_path):
         outputs = read_outputs(reader)
         stretches = read_coverage(reader, outputs).stretches
     assert len(stretches) == 2
-    nperseg = analysis.welch.nperseg
+    nperseg = analysis.spectra.welch.nperseg
     total, count = 0.0, 0
     for lo, hi in stretches:
         x = outputs.accel[lo:hi, 0]
         f, g = scipy.signal.welch(x - x.mean(), FS, nperseg=nperseg, detrend=False)
         segments = (hi - lo - nperseg // 2) // (nperseg // 2)
         total, count = total + g * segments, count + segments
-    np.testing.assert_allclose(analysis.welch.psd[0], total / count, rtol=1e-9)
+    np.testing.assert_allclose(analysis.spectra.welch.psd[0], total / count, rtol=1e-9)
     rep = analysis.comfort['center']
     for lo, hi in stretches:
         alone = comfort_report(outputs.accel[lo:hi, 0], FS)

@@ -129,9 +129,8 @@ def _one_line(text: str) -> str:
 
 def _analyze_into(result: BagResult, options: FleetOptions) -> None:
     analysis = analyze_bag(result.path, options.analysis)
-    summary = analysis.summary
     if not analysis.comfort:
-        reason = next((w for w in summary['warnings'] if w.startswith('no comfort')),
+        reason = next((w for w in analysis.warnings if w.startswith('no comfort')),
                       'no comfort indices')
         raise RideVibrationError(f'{result.path}: {reason}')
     with open_bag(result.path) as reader:
@@ -152,13 +151,14 @@ def _analyze_into(result: BagResult, options: FleetOptions) -> None:
                                      options.track_section_m)
     lever = params.L / 2 - point_positions(params)      # centre 0, front +a_c, rear -a_c
     outputs, fs = analysis.outputs, analysis.outputs.rate_hz
-    speed = held_speed(*analysis.speed, outputs.stamps_ns)
-    stretches = analysed_stretches(summary, fs)
+    speed = held_speed(*analysis.speed_samples, outputs.stamps_ns)
     for i, point in enumerate(POINTS):
         rep = analysis.comfort[point]
         weighted = np.zeros(outputs.accel.shape[0])
         settled = np.zeros(outputs.accel.shape[0], bool)
-        for lo, hi in stretches:        # each stretch filtered from rest, as analyze does
+        # Each covered stretch filtered from rest, as analyze does; samples predicted over a
+        # profile gap (zero excitation) belong to no section: they count in no comfort figure.
+        for lo, hi in analysis.coverage.stretches:
             weighted[lo:hi] = weighting_filter(options.analysis.weighting, fs).process(
                 outputs.accel[lo:hi, i])
             settled[lo:hi] = np.arange(hi - lo) >= rep.warmup_s * fs
@@ -169,7 +169,7 @@ def _analyze_into(result: BagResult, options: FleetOptions) -> None:
             chainage + lever[i], weighted, settled, speed, rep.cc_z[~rep.cc_z_warmup],
             centre_s, options.section_m)
     finite = chainage[np.isfinite(chainage)]
-    result.row = _row(summary, analysis, source, finite)
+    result.row = _row(analysis, source, finite)
     result.row['track'] = track_row(result.track)
 
 
@@ -182,19 +182,6 @@ def track_row(track: dict | None) -> str:
     reported = sum(any(sec[f'{b}_std_mm'] is not None for b in TRACK_BANDS)
                    for sec in track['sections'])
     return f'{reported} sections with D1 or D2 estimated'
-
-
-def analysed_stretches(summary: dict, rate_hz: float) -> list[tuple[int, int]]:
-    """
-    Return the [start, stop) sample ranges analyze used (its covered stretches, issue 14).
-
-    Samples predicted over a profile gap (zero excitation) belong to no section, as they
-    count in no comfort figure; a summary without coverage means the whole record.
-    """
-    spans = (summary.get('coverage') or {}).get('stretches_s')
-    if not spans:
-        return [(0, int(summary['samples']))]
-    return [(int(round(a * rate_hz)), int(round(b * rate_hz))) for a, b in spans]
 
 
 def identified_damping(reader: BagReader, params, analysis: Analysis) -> dict:
@@ -229,27 +216,27 @@ def sample_chainage(reader: BagReader, analysis: Analysis) -> tuple[np.ndarray, 
         inside = (stamps >= at[0]) & (stamps <= at[-1])
         return np.where(inside, analysis.chainage_m, np.nan), CHAINAGE_RECORDED
     origin = float(simulated_settings(reader).get('chainage_origin_m', 0.0))
-    held = held_speed(*analysis.speed, stamps)
+    held = held_speed(*analysis.speed_samples, stamps)
     return origin + np.concatenate(([0.0], np.cumsum(held[:-1] * np.diff(stamps) / 1e9))), \
         CHAINAGE_INTEGRATED
 
 
-def _row(summary: dict, analysis: Analysis, source: str, chainage: np.ndarray) -> dict:
+def _row(analysis: Analysis, source: str, chainage: np.ndarray) -> dict:
     """Return the bag's summary row: duration, distance, speed, comfort per point."""
-    speed = summary['speed']
-    row = {'duration_s': summary['duration_s'], 'output_rate_hz': summary['output_rate_hz'],
-           'speed_mean_kmh': speed['mean_kmh'], 'speed_min_kmh': speed['min_kmh'],
-           'speed_max_kmh': speed['max_kmh'], 'chainage_source': source,
+    speed, theory = analysis.speed, analysis.theory
+    row = {'duration_s': analysis.duration_s, 'output_rate_hz': analysis.outputs.rate_hz,
+           'speed_mean_kmh': speed.mean_kmh, 'speed_min_kmh': speed.min_kmh,
+           'speed_max_kmh': speed.max_kmh, 'chainage_source': source,
            'chainage_start_m': float(chainage[0]) if chainage.size else None,
            'chainage_end_m': float(chainage[-1]) if chainage.size else None,
-           'zeta_b': summary['theory']['zeta_b'], 'zeta_c': summary['theory']['zeta_c'],
-           'damping_source': summary['theory']['damping_source'],
-           'warnings': summary['warnings'], 'points': {}}
+           'zeta_b': theory.zeta_b, 'zeta_c': theory.zeta_c,
+           'damping_source': theory.damping_source,
+           'warnings': list(analysis.warnings), 'points': {}}
     for point in POINTS:
-        p, c = summary['points'][point], summary['points'][point]['comfort']
-        n = c['n_mv_z'][-1] if c['n_mv_z'] else c['n_mv_z_partial']
+        p = analysis.points[point]
+        c = p.comfort
         row['points'][point] = {
-            'weighted_rms_mps2': c['weighted_rms_mps2'], 'cc_z_max_mps2': c['cc_z_max_mps2'],
-            'n_mv_z': n, 'en12299_class': c['en12299_class'], 'sperling_wz': c['sperling_wz'],
-            'band_rms_db_vs_theory': p.get('band_rms_db')}
+            'weighted_rms_mps2': c.weighted_rms_mps2, 'cc_z_max_mps2': c.cc_z_max_mps2,
+            'n_mv_z': c.n_mv_z_last, 'en12299_class': c.en12299_class,
+            'sperling_wz': c.sperling_wz, 'band_rms_db_vs_theory': p.band_rms_db}
     return row

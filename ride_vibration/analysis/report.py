@@ -19,6 +19,11 @@ from typing import Callable
 import numpy as np
 
 from ride_vibration.analysis import psd as psdmod
+from ride_vibration.analysis.report_summary import (Analysis, ChainageSummary, ComfortBlock,
+                                                    ComfortSummary, CoveredPart, PointResult,
+                                                    ResimulatedPoint, ResimulationResult,
+                                                    SpectralComparison, SpeedSummary,
+                                                    TheorySummary)
 from ride_vibration.analysis.resimulate import Resimulation, resimulate
 from ride_vibration.analysis.session_bag import (Coverage, RecordedOutputs, model_settings,
                                                  read_coverage, read_outputs,
@@ -31,7 +36,7 @@ from ride_vibration.comfort.report import merge_reports
 from ride_vibration.comfort.sperling import sperling_estimator
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.response import acceleration_psd
-from ride_vibration.params import POINTS, load_params
+from ride_vibration.params import POINTS, VehicleParams, load_params
 from ride_vibration.track.profile import axle_offsets
 from ride_vibration.track.spectra import TRACK_NAMES, track_spectrum
 from ride_vibration.track.survey import read_survey
@@ -64,35 +69,66 @@ class AnalysisOptions:
     track_file: str | None = None
 
 
-@dataclasses.dataclass
-class Analysis:
-    """Everything ``analyze`` computed: the summary and the arrays behind the files."""
+@dataclasses.dataclass(frozen=True, eq=False)
+class Recording:
+    """What the analysis reads from the bag, and the what-if re-simulation run on it."""
 
-    summary: dict
-    welch: psdmod.WelchPSD
-    theory_psd: np.ndarray | None
-    resim_welch: psdmod.WelchPSD | None
-    comfort: dict[str, ComfortReport]
-    resim_comfort: dict[str, ComfortReport]
-    bands: tuple[np.ndarray, np.ndarray, np.ndarray]
-    band_powers: dict[str, np.ndarray]
-    blocks: list[dict]
-    t0_ns: int
-    #: The recorded accelerations and the speed (stamps ns, m/s) the figures came from.
     outputs: RecordedOutputs
-    speed: tuple[np.ndarray, np.ndarray]
-    #: The carbody-centre chainage of each output sample, m (:func:`session_chainage`).
+    coverage: Coverage
+    speed_ns: np.ndarray
+    speed_mps: np.ndarray
+    #: The recorded model settings (/diagnostics) and the simulated session's description.
+    settings: dict
+    described: dict
     chainage_m: np.ndarray
+    chainage_source: str
+    #: The vehicle with the recorded damping: the overlay's.
+    params: VehicleParams
+    resim: Resimulation | None
 
 
 def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
                 progress: Progress | None = None) -> Analysis:
     """Analyse the session bag at ``path`` (see the module docstring)."""
-    def report(fraction: float, stage: str) -> None:
-        if progress:
-            progress(fraction, stage)
-
+    report = progress or _no_progress
     warnings: list[str] = []
+    rec = read_recording(path, options, report, warnings)
+    a, fs = rec.outputs.accel, rec.outputs.rate_hz
+    covered = covered_part(rec.coverage, path, warnings)
+    used = covered.used(a.shape[0])
+    track = _track_name(options, rec.described)
+    held = held_speed(rec.speed_ns, rec.speed_mps, rec.outputs.stamps_ns, first_held_back=True)
+    speed = speed_summary(held[used], warnings)
+    report(0.6, 'PSD')
+    line = overlay_stretch(options, rec, used, track, speed.mean_mps, warnings)
+    spectra = compare_spectra(rec, list(covered.stretches), options.segment_s, speed.mean_mps,
+                              line, track, warnings)
+    report(0.75, 'comfort')
+    comfort, blocks = session_comfort(a, fs, options.weighting, warnings,
+                                      list(covered.stretches))
+    resim = (resimulation_result(rec.resim, a, fs, spectra, options.weighting, covered, used)
+             if rec.resim else None)
+    report(0.85, 'writing')
+    return Analysis(
+        bag=str(path), outputs=rec.outputs, speed_samples=(rec.speed_ns, rec.speed_mps),
+        chainage_m=rec.chainage_m,
+        chainage=ChainageSummary(rec.chainage_source, float(rec.chainage_m[0]),
+                                 float(rec.chainage_m[-1])),
+        coverage=covered, speed=speed,
+        theory=theory_summary(rec, options, track, speed.mean_mps, line), line=line,
+        spectra=spectra,
+        points={point: point_result(i, a[used], spectra, comfort.get(point))
+                for i, point in enumerate(POINTS)},
+        comfort=comfort, blocks=tuple(blocks), resimulation=resim, warnings=tuple(warnings))
+
+
+def _no_progress(fraction: float, stage: str) -> None:
+    """Report nothing: no ``progress`` was given."""
+
+
+def read_recording(path: str, options: AnalysisOptions, report: Progress,
+                   warnings: list[str]) -> Recording:
+    """Read the outputs, coverage, speed, settings and chainage; re-simulate if asked."""
     with open_bag(path) as reader:
         report(0.0, 'reading accelerations')
         outputs = read_outputs(reader, lambda f: report(0.45 * f, 'reading accelerations'))
@@ -112,86 +148,19 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
             rate = settings.get('model_rate_hz')
             resim = resimulate(reader, outputs, what_if, int(rate) if rate else None)
             warnings += resim.notes
-    fs, a = outputs.rate_hz, outputs.accel
-    stretches, coverage_info = _covered_part(coverage, path, warnings)
-    used = np.zeros(a.shape[0], bool)
-    for start, stop in stretches:
-        used[start:stop] = True
+    return Recording(outputs, coverage, speed_ns, speed, settings, described, chainage,
+                     chainage_source, params, resim)
+
+
+def _track_name(options: AnalysisOptions, described: dict) -> str:
+    """Return the spectrum the overlay assumes: --track, else the simulated one's, else ORE."""
     track = options.track or described.get('track') or DEFAULT_TRACK
-    if track not in TRACK_NAMES:
-        track = DEFAULT_TRACK
-    held = held_speed(speed_ns, speed, outputs.stamps_ns, first_held_back=True)
-    speed_info = _speed_summary(held[used], warnings)
-    report(0.6, 'PSD')
-    welch = psdmod.welch_psd(a, fs, options.segment_s, stretches)
-    centres, lo, hi = psdmod.third_octave_bands(*psdmod.COMPARISON_BAND_HZ)
-    band_lo, band_hi = np.array([psdmod.COMPARISON_BAND_HZ[0]]), np.array(
-        [min(psdmod.COMPARISON_BAND_HZ[1], fs / 2)])
-    powers = {'measured': psdmod.measured_band_power(welch, lo, hi)}
-    totals = {'measured': psdmod.measured_band_power(welch, band_lo, band_hi)[:, 0]}
-    mean_speed = speed_info['mean_mps']
-    theory_psd = None
-    line = _line_stretch(options, params, chainage[used] if used.any() else chainage,
-                         chainage_source)
-    if line is not None and line.note(mean_speed):
-        warnings.append(line.note(mean_speed))
-    if line is None and described.get('track_file'):
-        warnings.append(f'the session was simulated on the survey {described["track_file"]}, '
-                        f'but the overlay assumes the {track} spectrum: add --track-file '
-                        f'{described["track_file"]} to compare with the line\'s own')
-    if mean_speed > 0:
-        spectrum = line.spectrum if line is not None else track_spectrum(track)
-        positive = welch.f_hz > 0
-        theory_psd = np.full_like(welch.psd, np.nan)
-        theory_psd[:, positive] = acceleration_psd(params, mean_speed, welch.f_hz[positive],
-                                                   spectrum)
-        powers['theory'] = psdmod.theory_band_power(params, mean_speed, spectrum, lo, hi)
-        totals['theory'] = psdmod.theory_band_power(params, mean_speed, spectrum, band_lo,
-                                                    band_hi, per_band=4000)[:, 0]
-    else:
-        warnings.append('the train did not move: no theoretical PSD')
-    resim_welch = None
-    if resim is not None:
-        resim_welch = psdmod.welch_psd(resim.accel, fs, options.segment_s, stretches)
-        powers['resimulated'] = psdmod.measured_band_power(resim_welch, lo, hi)
-        totals['resimulated'] = psdmod.measured_band_power(resim_welch, band_lo, band_hi)[:, 0]
-    report(0.75, 'comfort')
-    comfort, blocks = _comfort(a, fs, options.weighting, warnings, stretches)
-    resim_comfort = (_comfort(resim.accel, fs, options.weighting, [], stretches)[0] if resim
-                     else {})
-    summary = {
-        'bag': str(path), 'duration_s': (outputs.stamps_ns[-1] - outputs.stamps_ns[0]) / 1e9,
-        'samples': int(a.shape[0]), 'output_rate_hz': fs,
-        'coverage': coverage_info,
-        'speed': speed_info,
-        'theory': _theory_summary(params, options, track, described, settings, mean_speed,
-                                  line),
-        'chainage': {'source': chainage_source, 'start_m': float(chainage[0]),
-                     'end_m': float(chainage[-1])},
-        'track_file': line.summary(mean_speed) if line is not None else None,
-        'psd': welch.settings(),
-        'band_hz': [float(band_lo[0]), float(band_hi[0])],
-        'points': {point: _point_summary(i, a[used], powers, totals, comfort.get(point))
-                   for i, point in enumerate(POINTS)},
-        'comfort_blocks': blocks,
-        'third_octave': {'centre_hz': centres.tolist(), 'lower_hz': lo.tolist(),
-                         'upper_hz': hi.tolist(),
-                         **{point: {key: value[i].tolist() for key, value in powers.items()}
-                            for i, point in enumerate(POINTS)}},
-        'resimulation': (_resim_summary(resim, a, totals, resim_comfort, used) if resim
-                         else None),
-        'warnings': warnings,
-    }
-    report(0.85, 'writing')
-    return Analysis(summary, welch, theory_psd, resim_welch, comfort, resim_comfort,
-                    (centres, lo, hi), powers, blocks, int(outputs.stamps_ns[0]), outputs,
-                    (speed_ns, speed), chainage)
+    return track if track in TRACK_NAMES else DEFAULT_TRACK
 
 
-def _covered_part(coverage: Coverage, path: str,
-                  warnings: list[str]) -> tuple[list[tuple[int, int]], dict]:
+def covered_part(coverage: Coverage, path: str, warnings: list[str]) -> CoveredPart:
     """
-    Return the stretches to analyse and the summary's ``coverage`` entry (issue 14).
+    Return the stretches to analyse and what they cover (summary.json's ``coverage``).
 
     Samples predicted without track profile under an axle (zero excitation) are no
     measurement: only covered stretches of at least MIN_STRETCH_S count, and less than
@@ -199,24 +168,21 @@ def _covered_part(coverage: Coverage, path: str,
     analysed whole, with a warning that says so.
     """
     n, rate = coverage.covered.size, coverage.rate_hz
-    whole = [(0, n)]
-    info = {'recorded': coverage.recorded, 'duration_s': n / rate,
-            'covered_s': coverage.covered_s, 'uncovered_s': coverage.uncovered_s,
-            'covered_fraction': coverage.covered_s * rate / n if n else 1.0}
+    seen = dict(recorded=coverage.recorded, duration_s=n / rate, covered_s=coverage.covered_s,
+                uncovered_s=coverage.uncovered_s,
+                covered_fraction=coverage.covered_s * rate / n if n else 1.0)
+    whole = CoveredPart(stretches=((0, n),), **seen, analysed_s=n / rate,
+                        stretches_s=((0.0, n / rate),))
     if not coverage.recorded:
         warnings.append('the bag does not record which samples were predicted over a profile '
                         'gap (no carbody/accel/uncovered topic: recorded before it existed?): '
                         'analysed as if the track profile covered every sample')
-        info.update(analysed_s=n / rate, stretches_s=[[0.0, n / rate]])
-        return whole, info
+        return whole
     if coverage.uncovered_s == 0:
-        info.update(analysed_s=n / rate, stretches_s=[[0.0, n / rate]])
-        return whole, info
+        return whole
     stretches = coverage.stretches_of(MIN_STRETCH_S)
     analysed = sum(b - a for a, b in stretches) / rate
     skipped = len(coverage.stretches) - len(stretches)
-    info.update(analysed_s=analysed, stretches_s=[[a / rate, b / rate] for a, b in stretches],
-                skipped_stretches=skipped, min_stretch_s=MIN_STRETCH_S)
     what = (f'{coverage.uncovered_s:.1f} s of the {n / rate:.1f} s '
             f'({100 * coverage.uncovered_s * rate / n:.0f} %) were predicted without track '
             'profile under an axle (zero excitation, carbody/accel/uncovered)')
@@ -229,25 +195,42 @@ def _covered_part(coverage: Coverage, path: str,
                     f'stretch(es) only, {analysed:.1f} s'
                     + (f' ({skipped} shorter than {MIN_STRETCH_S:g} s left out)'
                        if skipped else ''))
-    return stretches, info
+    return CoveredPart(stretches=tuple(stretches), **seen, analysed_s=analysed,
+                       stretches_s=tuple((a / rate, b / rate) for a, b in stretches),
+                       skipped_stretches=skipped, min_stretch_s=MIN_STRETCH_S)
 
 
-def _speed_summary(held: np.ndarray, warnings: list[str]) -> dict:
+def speed_summary(held: np.ndarray, warnings: list[str]) -> SpeedSummary:
     """Return mean/min/max speed over the output samples (speed held as the node holds it)."""
     if held.size == 0:
-        return {'mean_mps': 0.0, 'mean_kmh': 0.0, 'min_kmh': 0.0, 'max_kmh': 0.0,
-                'spread': 0.0}
+        return SpeedSummary(mean_mps=0.0, mean_kmh=0.0, min_kmh=0.0, max_kmh=0.0, spread=0.0)
     mean = float(held.mean())
     spread = float((held.max() - held.min()) / mean) if mean > 0 else 0.0
     if spread > SPEED_SPREAD_WARN:
         warnings.append(f'speed varies by {100 * spread:.0f} % of its mean '
                         f'({3.6 * held.min():.0f}-{3.6 * held.max():.0f} km/h): the theory '
                         f'overlay at the mean speed ({3.6 * mean:.0f} km/h) is approximate')
-    return {'mean_mps': mean, 'mean_kmh': 3.6 * mean, 'min_kmh': 3.6 * float(held.min()),
-            'max_kmh': 3.6 * float(held.max()), 'spread': spread}
+    return SpeedSummary(mean_mps=mean, mean_kmh=3.6 * mean, min_kmh=3.6 * float(held.min()),
+                        max_kmh=3.6 * float(held.max()), spread=spread)
 
 
-def _line_stretch(options: AnalysisOptions, params, chainage: np.ndarray,
+def overlay_stretch(options: AnalysisOptions, rec: Recording, used: np.ndarray, track: str,
+                    mean_speed: float, warnings: list[str]) -> Stretch | None:
+    """Return the surveyed stretch the overlay's spectrum comes from (None: ``track``'s)."""
+    line = _line_stretch(options, rec.params,
+                         rec.chainage_m[used] if used.any() else rec.chainage_m,
+                         rec.chainage_source)
+    if line is not None and line.note(mean_speed):
+        warnings.append(line.note(mean_speed))
+    survey = rec.described.get('track_file')
+    if line is None and survey:
+        warnings.append(f'the session was simulated on the survey {survey}, but the overlay '
+                        f'assumes the {track} spectrum: add --track-file {survey} to compare '
+                        'with the line\'s own')
+    return line
+
+
+def _line_stretch(options: AnalysisOptions, params: VehicleParams, chainage: np.ndarray,
                   source: str) -> Stretch | None:
     """Return the surveyed stretch the axles ran over (None without --track-file)."""
     if not options.track_file:
@@ -258,57 +241,100 @@ def _line_stretch(options: AnalysisOptions, params, chainage: np.ndarray,
                              float(chainage.max() + offsets[0]), source)
 
 
-def _theory_summary(params, options: AnalysisOptions, track: str, described: dict,
-                    settings: dict, mean_speed: float, line: Stretch | None = None) -> dict:
-    source = ('recorded (/diagnostics model status)' if 'zeta_b' in settings
-              else 'the vehicle file (not recorded in the bag)')
-    track_source = ('--track' if options.track else
-                    'the simulated session' if described.get('track') == track else 'default')
+def compare_spectra(rec: Recording, stretches: list[tuple[int, int]], segment_s: float,
+                    mean_speed: float, line: Stretch | None, track: str,
+                    warnings: list[str]) -> SpectralComparison:
+    """Return the Welch PSDs and band powers: recorded, eq 45 at the mean speed, re-run."""
+    fs, params = rec.outputs.rate_hz, rec.params
+    welch = psdmod.welch_psd(rec.outputs.accel, fs, segment_s, stretches)
+    centres, lo, hi = psdmod.third_octave_bands(*psdmod.COMPARISON_BAND_HZ)
+    band_lo, band_hi = np.array([psdmod.COMPARISON_BAND_HZ[0]]), np.array(
+        [min(psdmod.COMPARISON_BAND_HZ[1], fs / 2)])
+    powers = {'measured': psdmod.measured_band_power(welch, lo, hi)}
+    totals = {'measured': psdmod.measured_band_power(welch, band_lo, band_hi)[:, 0]}
+    theory_psd = None
+    if mean_speed > 0:
+        spectrum = line.spectrum if line is not None else track_spectrum(track)
+        positive = welch.f_hz > 0
+        theory_psd = np.full_like(welch.psd, np.nan)
+        theory_psd[:, positive] = acceleration_psd(params, mean_speed, welch.f_hz[positive],
+                                                   spectrum)
+        powers['theory'] = psdmod.theory_band_power(params, mean_speed, spectrum, lo, hi)
+        totals['theory'] = psdmod.theory_band_power(params, mean_speed, spectrum, band_lo,
+                                                    band_hi, per_band=4000)[:, 0]
+    else:
+        warnings.append('the train did not move: no theoretical PSD')
+    resim_welch = None
+    if rec.resim is not None:
+        resim_welch = psdmod.welch_psd(rec.resim.accel, fs, segment_s, stretches)
+        powers['resimulated'] = psdmod.measured_band_power(resim_welch, lo, hi)
+        totals['resimulated'] = psdmod.measured_band_power(resim_welch, band_lo, band_hi)[:, 0]
+    return SpectralComparison(welch, theory_psd, resim_welch, centres, lo, hi,
+                              (float(band_lo[0]), float(band_hi[0])), powers, totals)
+
+
+def theory_summary(rec: Recording, options: AnalysisOptions, track: str, mean_speed: float,
+                   line: Stretch | None) -> TheorySummary:
+    """Return what the overlay assumes: track and its source, vehicle, damping, speed."""
+    params = rec.params
+    common = dict(vehicle=params.name, config=options.config, zeta_b=params.zeta_b,
+                  zeta_c=params.zeta_c,
+                  damping_source=('recorded (/diagnostics model status)'
+                                  if 'zeta_b' in rec.settings
+                                  else 'the vehicle file (not recorded in the bag)'),
+                  speed_mps=mean_speed)
     vehicle = options.config or 'the packaged reference vehicle'
     if line is not None:
-        return {'track': f'{options.track_file} {line.start_m:.0f}-{line.end_m:.0f} m',
-                'track_source': f'--track-file (chainage: {line.chainage_source})',
-                'vehicle': params.name, 'config': options.config, 'zeta_b': params.zeta_b,
-                'zeta_c': params.zeta_c, 'damping_source': source, 'speed_mps': mean_speed,
-                'assumption': f'eq 45 at the mean speed on the spectrum estimated from the '
-                              f'survey over the stretch traversed, for {vehicle}'
-                              + (f'; {line.note(mean_speed)}' if line.note(mean_speed)
-                                 else '')}
-    return {'track': track, 'track_source': track_source, 'vehicle': params.name,
-            'config': options.config, 'zeta_b': params.zeta_b, 'zeta_c': params.zeta_c,
-            'damping_source': source, 'speed_mps': mean_speed,
-            'assumption': f'eq 45 at the mean speed on the {track} spectrum for {vehicle}; '
-                          'the measured PSD matches it only if the track really has that '
-                          'spectrum'}
+        note = line.note(mean_speed)
+        return TheorySummary(
+            track=f'{options.track_file} {line.start_m:.0f}-{line.end_m:.0f} m',
+            track_source=f'--track-file (chainage: {line.chainage_source})', **common,
+            assumption=f'eq 45 at the mean speed on the spectrum estimated from the survey '
+                       f'over the stretch traversed, for {vehicle}'
+                       + (f'; {note}' if note else ''))
+    track_source = ('--track' if options.track else
+                    'the simulated session' if rec.described.get('track') == track
+                    else 'default')
+    return TheorySummary(
+        track=track, track_source=track_source, **common,
+        assumption=f'eq 45 at the mean speed on the {track} spectrum for {vehicle}; the '
+                   'measured PSD matches it only if the track really has that spectrum')
 
 
-def _point_summary(i: int, a: np.ndarray, powers: dict, totals: dict,
-                   comfort: ComfortReport | None) -> dict:
-    out = {'rms_mps2': float(np.sqrt(np.mean((a[:, i] - a[:, i].mean()) ** 2))),
-           'band_rms_measured_mps2': float(math.sqrt(totals['measured'][i]))}
+def point_result(i: int, a: np.ndarray, spectra: SpectralComparison,
+                 comfort: ComfortReport | None) -> PointResult:
+    """Return point ``i``'s r.m.s. of ``a`` (the analysed samples), band figures, comfort."""
+    powers, totals = spectra.powers, spectra.totals
+    theory = db = worst = None
     if 'theory' in totals:
-        out['band_rms_theory_mps2'] = float(math.sqrt(totals['theory'][i]))
-        out['band_rms_db'] = float(psdmod.decibels(totals['measured'][i] / totals['theory'][i]))
-        db = psdmod.decibels(powers['measured'][i] / powers['theory'][i])
-        out['third_octave_max_abs_db'] = float(np.max(np.abs(db)))
-    out['comfort'] = _comfort_summary(comfort) if comfort else None
-    return out
+        theory = float(math.sqrt(totals['theory'][i]))
+        db = float(psdmod.decibels(totals['measured'][i] / totals['theory'][i]))
+        worst = float(np.max(np.abs(psdmod.decibels(powers['measured'][i]
+                                                    / powers['theory'][i]))))
+    return PointResult(
+        rms_mps2=float(np.sqrt(np.mean((a[:, i] - a[:, i].mean()) ** 2))),
+        band_rms_measured_mps2=float(math.sqrt(totals['measured'][i])),
+        band_rms_theory_mps2=theory, band_rms_db=db, third_octave_max_abs_db=worst,
+        comfort=comfort_summary(comfort) if comfort else None)
 
 
-def _comfort_summary(rep: ComfortReport) -> dict:
+def comfort_summary(rep: ComfortReport) -> ComfortSummary:
+    """Return the comfort figures summary.json gives (Cc_z over its settled windows)."""
     settled = rep.cc_z[~rep.cc_z_warmup]
-    return {'weighting': rep.weighting, 'weighted_rms_mps2': rep.weighted_rms,
-            'cc_z_max_mps2': float(settled.max()) if settled.size else None,
-            'cc_z_mean_mps2': float(settled.mean()) if settled.size else None,
-            'n_mv_z': list(rep.n_mv_z), 'n_mv_z_partial': rep.n_mv_z_partial,
-            'n_mv_z_partial_windows': rep.n_mv_z_partial_windows,
-            'en12299_class': rep.en12299_class, 'class_source': rep.class_source,
-            'sperling_wz': rep.sperling_wz, 'sperling_method': rep.sperling_method,
-            'sperling_class': rep.sperling_class, 'warmup_s': rep.warmup_s}
+    return ComfortSummary(
+        weighting=rep.weighting, weighted_rms_mps2=rep.weighted_rms,
+        cc_z_max_mps2=float(settled.max()) if settled.size else None,
+        cc_z_mean_mps2=float(settled.mean()) if settled.size else None,
+        n_mv_z=tuple(rep.n_mv_z), n_mv_z_partial=rep.n_mv_z_partial,
+        n_mv_z_partial_windows=rep.n_mv_z_partial_windows,
+        en12299_class=rep.en12299_class, class_source=rep.class_source,
+        sperling_wz=rep.sperling_wz, sperling_method=rep.sperling_method,
+        sperling_class=rep.sperling_class, warmup_s=rep.warmup_s)
 
 
-def _comfort(a: np.ndarray, fs: float, weighting: str, warnings: list[str],
-             stretches: list[tuple[int, int]]) -> tuple[dict[str, ComfortReport], list[dict]]:
+def session_comfort(a: np.ndarray, fs: float, weighting: str, warnings: list[str],
+                    stretches: list[tuple[int, int]]
+                    ) -> tuple[dict[str, ComfortReport], list[ComfortBlock]]:
     """
     Return the comfort report per point and the per-block table (N_MV,z, Wz).
 
@@ -336,29 +362,30 @@ def _comfort(a: np.ndarray, fs: float, weighting: str, warnings: list[str],
         warnings.append(f'no comfort indices: {err}')
         return {}, []
     reports = {point: rep for point, (rep, _) in results.items()}
-    blocks = []
-    for index, (start, stop, complete, _, _) in enumerate(results[POINTS[0]][1]):
-        row = {'block': index, 'start_s': start / fs, 'end_s': stop / fs, 'complete': complete}
-        for point, (_, rows) in results.items():
-            row[f'{point}_n_mv_z'] = rows[index][3]
-            row[f'{point}_sperling_wz'] = rows[index][4]
-        blocks.append(row)
+    blocks = [ComfortBlock(index, start / fs, stop / fs, complete,
+                           {point: rows[index][3] for point, (_, rows) in results.items()},
+                           {point: rows[index][4] for point, (_, rows) in results.items()})
+              for index, (start, stop, complete, _, _) in enumerate(results[POINTS[0]][1])]
     return reports, blocks
 
 
-def _resim_summary(resim: Resimulation, a: np.ndarray, totals: dict,
-                   comfort: dict[str, ComfortReport], used: np.ndarray) -> dict:
+def resimulation_result(resim: Resimulation, a: np.ndarray, fs: float,
+                        spectra: SpectralComparison, weighting: str, covered: CoveredPart,
+                        used: np.ndarray) -> ResimulationResult:
+    """Return the re-simulation against the recorded ``a`` over the analysed samples."""
+    comfort = session_comfort(resim.accel, fs, weighting, [], list(covered.stretches))[0]
+    totals = spectra.totals
     a, resim_accel = a[used], resim.accel[used]
     points = {}
     for i, point in enumerate(POINTS):
         recorded = float(np.sqrt(np.mean(a[:, i] ** 2)))
         diff = float(np.sqrt(np.mean((resim_accel[:, i] - a[:, i]) ** 2)))
-        points[point] = {
-            'rms_mps2': float(np.sqrt(np.mean(resim_accel[:, i] ** 2))),
-            'band_rms_mps2': float(math.sqrt(totals['resimulated'][i])),
-            'band_rms_db_vs_recorded': float(psdmod.decibels(totals['resimulated'][i]
-                                                             / totals['measured'][i])),
-            'rms_difference_to_recorded_pct': 100.0 * diff / recorded if recorded else None,
-            'comfort': _comfort_summary(comfort[point]) if point in comfort else None}
-    return {'zeta_b': resim.zeta_b, 'zeta_c': resim.zeta_c, 'model_rate_hz': resim.model_rate_hz,
-            'chainage_origin_m': resim.chainage_origin_m, 'points': points}
+        points[point] = ResimulatedPoint(
+            rms_mps2=float(np.sqrt(np.mean(resim_accel[:, i] ** 2))),
+            band_rms_mps2=float(math.sqrt(totals['resimulated'][i])),
+            band_rms_db_vs_recorded=float(psdmod.decibels(totals['resimulated'][i]
+                                                          / totals['measured'][i])),
+            rms_difference_to_recorded_pct=100.0 * diff / recorded if recorded else None,
+            comfort=comfort_summary(comfort[point]) if point in comfort else None)
+    return ResimulationResult(resim.zeta_b, resim.zeta_c, resim.model_rate_hz,
+                              resim.chainage_origin_m, points)

@@ -1,7 +1,8 @@
 """
 The files of ``analyze``: summary.json, CSV tables and PNG plots of an :class:`Analysis`.
 
-- ``summary.json``: the summary (what ``--json`` prints);
+- ``summary.json``: :func:`~.report_summary.to_summary` with the files (what ``--json``
+  prints);
 - ``psd.csv``: frequency_hz, then per point measured, theory (and resimulated) PSD,
   (m/s²)²/Hz one-sided;
 - ``third_octave.csv``: band centre and edges, per point the band powers, (m/s²)²;
@@ -21,7 +22,7 @@ import numpy as np
 from matplotlib.ticker import LogFormatter, NullLocator
 
 from ride_vibration import strict_json
-from ride_vibration.analysis.report import Analysis
+from ride_vibration.analysis.report_summary import Analysis, to_summary
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.output_file import open_output
 from ride_vibration.params import POINTS
@@ -49,7 +50,6 @@ def write_outputs(analysis: Analysis, out_dir: str | pathlib.Path) -> dict[str, 
     files = {name: str(out / name) for name in (
         'summary.json', 'psd.csv', 'third_octave.csv', 'comfort.csv', 'comfort_blocks.csv',
         *(f'psd_{point}.png' for point in POINTS), 'comfort.png')}
-    analysis.summary['files'] = files
     _write_psd_csv(analysis, files['psd.csv'])
     _write_bands_csv(analysis, files['third_octave.csv'])
     _write_comfort_csv(analysis, files['comfort.csv'])
@@ -58,7 +58,7 @@ def write_outputs(analysis: Analysis, out_dir: str | pathlib.Path) -> dict[str, 
         _plot_psd(analysis, i, point, files[f'psd_{point}.png'])
     _plot_comfort(analysis, files['comfort.png'])
     with open_output(files['summary.json']) as f:
-        f.write(strict_json.dumps(analysis.summary))
+        f.write(strict_json.dumps(to_summary(analysis, files)))
         f.write('\n')
     return files
 
@@ -73,25 +73,27 @@ def _rows(path: str, header: list[str], columns: list[np.ndarray]) -> None:
 
 
 def _curves(analysis: Analysis) -> dict[str, np.ndarray]:
-    curves = {'measured': analysis.welch.psd}
-    if analysis.theory_psd is not None:
-        curves['theory'] = analysis.theory_psd
-    if analysis.resim_welch is not None:
-        curves['resimulated'] = analysis.resim_welch.psd
+    spectra = analysis.spectra
+    curves = {'measured': spectra.welch.psd}
+    if spectra.theory_psd is not None:
+        curves['theory'] = spectra.theory_psd
+    if spectra.resim_welch is not None:
+        curves['resimulated'] = spectra.resim_welch.psd
     return curves
 
 
 def _write_psd_csv(analysis: Analysis, path: str) -> None:
     curves = _curves(analysis)
     header = ['frequency_hz'] + [f'{p}_{k}_m2s-4_per_hz' for p in POINTS for k in curves]
-    columns = [analysis.welch.f_hz.tolist()] + [curves[k][i].tolist()
-                                                for i in range(len(POINTS)) for k in curves]
+    columns = [analysis.spectra.welch.f_hz.tolist()] + [
+        curves[k][i].tolist() for i in range(len(POINTS)) for k in curves]
     _rows(path, header, columns)
 
 
 def _write_bands_csv(analysis: Analysis, path: str) -> None:
-    centres, lo, hi = analysis.bands
-    powers = analysis.band_powers
+    spectra = analysis.spectra
+    centres, lo, hi, powers = (spectra.centre_hz, spectra.lower_hz, spectra.upper_hz,
+                               spectra.powers)
     header = ['centre_hz', 'lower_hz', 'upper_hz'] + [f'{p}_{k}_m2s-4' for p in POINTS
                                                       for k in powers]
     columns = [centres.tolist(), lo.tolist(), hi.tolist()] + [
@@ -112,15 +114,16 @@ def _write_comfort_csv(analysis: Analysis, path: str) -> None:
 
 
 def _write_blocks_csv(analysis: Analysis, path: str) -> None:
-    blocks = analysis.blocks
+    blocks = [block.to_dict() for block in analysis.blocks]
     keys = list(blocks[0]) if blocks else ['block']
     _rows(path, keys, [[b[k] if b[k] is not None else float('nan') for b in blocks]
                        for k in keys])
 
 
 def _plot_psd(analysis: Analysis, i: int, point: str, path: str) -> None:
-    summary = analysis.summary
-    f = analysis.welch.f_hz
+    welch = analysis.spectra.welch
+    psd = welch.settings()
+    f = welch.f_hz
     keep = (f > 0) & (f <= PLOT_FMAX_HZ)
     fig = figure(figsize=(8, 4.8))
     fig.subplots_adjust(left=0.1, right=0.97, top=0.92, bottom=0.11)
@@ -128,22 +131,22 @@ def _plot_psd(analysis: Analysis, i: int, point: str, path: str) -> None:
     styles = {'measured': {'color': 'C0', 'lw': 1.0}, 'theory': {'color': 'k', 'lw': 1.2},
               'resimulated': {'color': 'C3', 'lw': 1.0, 'ls': '--'}}
     labels = {'measured': 'recorded (Welch)',
-              'theory': f'theory, eq 45 ({summary["theory"]["track"]}, '
-                        f'{summary["speed"]["mean_kmh"]:.0f} km/h mean)',
+              'theory': f'theory, eq 45 ({analysis.theory.track}, '
+                        f'{analysis.speed.mean_kmh:.0f} km/h mean)',
               'resimulated': 're-simulated'}
-    if summary['resimulation']:
-        r = summary['resimulation']
-        labels['resimulated'] = f're-simulated, ζ_b {r["zeta_b"]:g}, ζ_c {r["zeta_c"]:g}'
+    r = analysis.resimulation
+    if r is not None:
+        labels['resimulated'] = f're-simulated, ζ_b {r.zeta_b:g}, ζ_c {r.zeta_c:g}'
     for key, values in _curves(analysis).items():
         ax.plot(f[keep], values[i][keep], label=labels[key], **styles[key])
     ax.set_yscale('log')
-    peak = float(np.nanmax(analysis.welch.psd[i][keep]))
+    peak = float(np.nanmax(welch.psd[i][keep]))
     ax.set_ylim(peak * 10.0 ** -PLOT_DECADES, peak * 3.0)
     ax.yaxis.set_minor_locator(NullLocator())
     ax.yaxis.set_major_formatter(LogFormatter())  # plain '1e-05' labels: no mathtext parsing
     ax.set(xlabel='frequency (Hz)', ylabel='acceleration PSD ((m/s²)²/Hz)',
-           title=f'Carbody {point}: PSD, Welch {summary["psd"]["nperseg"]} samples '
-                 f'({summary["psd"]["resolution_hz"]:.3g} Hz), {summary["psd"]["window"]}')
+           title=f'Carbody {point}: PSD, Welch {psd["nperseg"]} samples '
+                 f'({psd["resolution_hz"]:.3g} Hz), {psd["window"]}')
     ax.grid(True, alpha=0.3)
     ax.legend()
     save_figure(fig, path, dpi=100)
@@ -160,12 +163,12 @@ def _plot_comfort(analysis: Analysis, path: str) -> None:
         color = f'C{n}'
         axes[0].plot(rep.cc_z_t, rep.cc_z, lw=0.8, color=color, label=point)
         for b in analysis.blocks:
-            style = {'color': color, 'lw': 2.0, 'ls': '-' if b['complete'] else ':',
-                     'label': point if b['block'] == 0 else None}
-            span = [b['start_s'], b['end_s']]
-            if b[f'{point}_n_mv_z'] is not None:
-                axes[1].plot(span, [b[f'{point}_n_mv_z']] * 2, **style)
-            axes[2].plot(span, [b[f'{point}_sperling_wz']] * 2, **style)
+            style = {'color': color, 'lw': 2.0, 'ls': '-' if b.complete else ':',
+                     'label': point if b.block == 0 else None}
+            span = [b.start_s, b.end_s]
+            if b.n_mv_z[point] is not None:
+                axes[1].plot(span, [b.n_mv_z[point]] * 2, **style)
+            axes[2].plot(span, [b.sperling_wz[point]] * 2, **style)
     axes[0].set(ylabel='Cc_z (m/s²)', title='Ride comfort (EN 12299 vertical; Sperling)')
     axes[1].set(ylabel='N_MV,z per 5-min block\n(dotted: partial)')
     axes[2].set(ylabel='Sperling Wz per block', xlabel='time from the first sample (s)')

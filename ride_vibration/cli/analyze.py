@@ -12,8 +12,10 @@ import argparse
 import pathlib
 import sys
 
+from ride_vibration.analysis.psd import WINDOW
 from ride_vibration.analysis.report import AnalysisOptions, analyze_bag
 from ride_vibration.analysis.report_files import write_outputs
+from ride_vibration.analysis.report_summary import Analysis, to_summary
 from ride_vibration.cli.common import add_command, positive_float, print_json
 from ride_vibration.cli.model_options import add_vehicle_arguments
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
@@ -78,14 +80,13 @@ def run(args: argparse.Namespace) -> int:
                               zeta_c=args.zeta_c, track_file=args.track_file)
     analysis = analyze_bag(args.bag, options, progress)
     out = args.out or f'{pathlib.Path(args.bag).resolve().name}_analysis'
-    write_outputs(analysis, out)
+    files = write_outputs(analysis, out)
     if progress:
         progress.done()
-    summary = analysis.summary
     if args.json:
-        print_json(summary)
+        print_json(to_summary(analysis, files))
         return 0
-    _print_summary(summary, out)
+    _print_summary(analysis, out)
     return 0
 
 
@@ -93,52 +94,48 @@ def _fmt(value: object, spec: str = '.3f') -> str:
     return '-' if value is None else format(value, spec)
 
 
-def _print_summary(s: dict, out: str) -> None:
-    speed, theory, psd = s['speed'], s['theory'], s['psd']
-    print(f'{s["bag"]}: {s["duration_s"]:.1f} s at {s["output_rate_hz"]:g} Hz, speed mean '
-          f'{speed["mean_kmh"]:.1f} km/h ({speed["min_kmh"]:.0f}-{speed["max_kmh"]:.0f})')
-    cov = s['coverage']
-    if not cov['recorded']:
+def _print_summary(s: Analysis, out: str) -> None:
+    speed, theory, psd = s.speed, s.theory, s.spectra.welch
+    print(f'{s.bag}: {s.duration_s:.1f} s at {s.outputs.rate_hz:g} Hz, speed mean '
+          f'{speed.mean_kmh:.1f} km/h ({speed.min_kmh:.0f}-{speed.max_kmh:.0f})')
+    cov = s.coverage
+    if not cov.recorded:
         print('coverage: not recorded in this bag (every sample taken as predicted with profile)')
     else:
-        print(f'coverage: {cov["covered_s"]:.1f} s of {cov["duration_s"]:.1f} s predicted with '
-              f'track profile under every axle; analysed {cov["analysed_s"]:.1f} s in '
-              f'{len(cov["stretches_s"])} stretch(es)')
-    print(f'theory: eq 45 at the mean speed, {theory["track"]} track ({theory["track_source"]}),'
-          f' {theory["vehicle"]}, zeta_b {theory["zeta_b"]:g} zeta_c {theory["zeta_c"]:g} '
-          f'({theory["damping_source"]})')
-    chainage = s.get('chainage')
-    if chainage:
-        print(f'chainage: {chainage["start_m"]:.1f}-{chainage["end_m"]:.1f} m '
-              f'({chainage["source"]})')
-    print(f'PSD: Welch, {psd["window"]}, nperseg {psd["nperseg"]} ({psd["resolution_hz"]:.3g} '
-          f'Hz), {psd["averages"]} averages; band {s["band_hz"][0]:g}-{s["band_hz"][1]:g} Hz')
+        print(f'coverage: {cov.covered_s:.1f} s of {cov.duration_s:.1f} s predicted with '
+              f'track profile under every axle; analysed {cov.analysed_s:.1f} s in '
+              f'{len(cov.stretches_s)} stretch(es)')
+    print(f'theory: eq 45 at the mean speed, {theory.track} track ({theory.track_source}),'
+          f' {theory.vehicle}, zeta_b {theory.zeta_b:g} zeta_c {theory.zeta_c:g} '
+          f'({theory.damping_source})')
+    chainage = s.chainage
+    print(f'chainage: {chainage.start_m:.1f}-{chainage.end_m:.1f} m ({chainage.source})')
+    band = s.spectra.band_hz
+    print(f'PSD: Welch, {WINDOW}, nperseg {psd.nperseg} ({psd.resolution_hz:.3g} '
+          f'Hz), {psd.averages} averages; band {band[0]:g}-{band[1]:g} Hz')
     print(f'{"point":<7}{"rms":>8}{"band":>8}{"theory":>8}{"dB":>7}{"1/3oct":>8}'
           f'{"N_MV,z":>8}{"class":>20}{"Wz":>6}')
     for point in POINTS:
-        p = s['points'][point]
-        c = p['comfort'] or {}
-        n = c.get('n_mv_z')
-        n_value = n[-1] if n else c.get('n_mv_z_partial')
-        print(f'{point:<7}{p["rms_mps2"]:8.4f}{p["band_rms_measured_mps2"]:8.4f}'
-              f'{_fmt(p.get("band_rms_theory_mps2"), ".4f"):>8}'
-              f'{_fmt(p.get("band_rms_db"), "+.2f"):>7}'
-              f'{_fmt(p.get("third_octave_max_abs_db"), ".2f"):>8}{_fmt(n_value, ".2f"):>8}'
-              f'{c.get("en12299_class") or "-":>20}{_fmt(c.get("sperling_wz"), ".2f"):>6}')
+        p = s.points[point]
+        c = p.comfort
+        print(f'{point:<7}{p.rms_mps2:8.4f}{p.band_rms_measured_mps2:8.4f}'
+              f'{_fmt(p.band_rms_theory_mps2, ".4f"):>8}{_fmt(p.band_rms_db, "+.2f"):>7}'
+              f'{_fmt(p.third_octave_max_abs_db, ".2f"):>8}'
+              f'{_fmt(c.n_mv_z_last if c else None, ".2f"):>8}'
+              f'{(c.en12299_class if c else None) or "-":>20}'
+              f'{_fmt(c.sperling_wz if c else None, ".2f"):>6}')
     print('  (rms, band: m/s²; dB: band power measured/theory; 1/3oct: largest |dB| of the '
           'third-octave bands; N_MV,z: last complete 5-min block, else partial)')
-    resim = s['resimulation']
-    if resim:
-        print(f're-simulated with zeta_b {resim["zeta_b"]:g}, zeta_c {resim["zeta_c"]:g}:')
+    resim = s.resimulation
+    if resim is not None:
+        print(f're-simulated with zeta_b {resim.zeta_b:g}, zeta_c {resim.zeta_c:g}:')
         for point in POINTS:
-            r = resim['points'][point]
-            c = r['comfort'] or {}
-            n = c.get('n_mv_z')
-            print(f'  {point:<6} band rms {r["band_rms_mps2"]:.4f} m/s² '
-                  f'({r["band_rms_db_vs_recorded"]:+.2f} dB vs recorded), difference '
-                  f'{_fmt(r["rms_difference_to_recorded_pct"], ".2f")} % r.m.s., N_MV,z '
-                  f'{_fmt(n[-1] if n else c.get("n_mv_z_partial"), ".2f")}')
-    for warning in s['warnings']:
+            r = resim.points[point]
+            print(f'  {point:<6} band rms {r.band_rms_mps2:.4f} m/s² '
+                  f'({r.band_rms_db_vs_recorded:+.2f} dB vs recorded), difference '
+                  f'{_fmt(r.rms_difference_to_recorded_pct, ".2f")} % r.m.s., N_MV,z '
+                  f'{_fmt(r.comfort.n_mv_z_last if r.comfort else None, ".2f")}')
+    for warning in s.warnings:
         print(f'warning: {warning}', file=sys.stderr)
     print(f'files: {out}/ (summary.json, psd.csv, third_octave.csv, comfort.csv, '
           'comfort_blocks.csv, psd_*.png, comfort.png)')
