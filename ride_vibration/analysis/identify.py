@@ -40,18 +40,14 @@ import scipy.optimize
 import scipy.signal
 import scipy.stats
 
+from ride_vibration.analysis.identify_inputs import axle_input_series
 from ride_vibration.analysis.measured import MeasuredSignals, read_measured, working_points
-from ride_vibration.analysis.session import step_chainage, step_times
-from ride_vibration.analysis.session_bag import read_speed, simulated_settings
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.live.pipeline import PipelineConfig
 from ride_vibration.model import coupled
 from ride_vibration.model.points import point_positions
 from ride_vibration.params import POINTS, REAR_SECTION, VehicleParams
 from ride_vibration.plotting import figure, save_figure
-from ride_vibration.track.profile import ProfileBuffer, axle_offsets
-from ride_vibration.track.recorded_profile import read_profile
 from ride_vibration.units import NS
 
 #: A front/rear split is reported when each 95 % half-width is within this share of its value.
@@ -173,38 +169,6 @@ def resample(x: np.ndarray, rate: float, target: int) -> np.ndarray:
     return scipy.signal.resample_poly(x, ratio.numerator, ratio.denominator, axis=0)
 
 
-def axle_input_series(reader: BagReader, params: VehicleParams, t0_ns: int, t1_ns: int,
-                      model_rate: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """
-    Return η₁..η₄ (n, 4) at the model rate over [t0, t1), the per-step coverage, and notes.
-
-    As the node does: the model starts at the first speed message with the recorded chainage
-    origin (0 if the bag does not say), the speed held between messages, the profile
-    interpolated (``ProfileBuffer``), zero where it does not reach an axle.
-    """
-    notes = []
-    speed_ns, speed = read_speed(reader)
-    if speed_ns.size == 0:
-        raise RideVibrationError(f'{reader.path}: no valid speed messages')
-    x, z = read_profile(reader)
-    settings = simulated_settings(reader)
-    origin = float(settings.get('chainage_origin_m', 0.0))
-    if 'chainage_origin_m' not in settings:
-        notes.append('chainage origin not recorded: 0 m assumed (spectral fit: only the '
-                     'stretch of track matters, not the sample alignment)')
-    start = int(speed_ns[0])
-    first = max(0, (t0_ns - start) * model_rate // NS)
-    count = (t1_ns - start) * model_rate // NS - first
-    if count <= 0:
-        raise RideVibrationError(f'{reader.path}: the measurements end before the first speed')
-    steps = step_times(start, int(first + count), model_rate)
-    s = step_chainage(steps, speed_ns, speed, origin, model_rate)[first:]
-    buffer = ProfileBuffer(max_gap_m=PipelineConfig().profile_max_gap)
-    buffer.add(x, z)
-    eta, covered = buffer.axle_inputs(s, axle_offsets(params.a_c, params.a_b))
-    return eta, covered.all(axis=1), notes
-
-
 def _segment_ffts(x: np.ndarray, n: int, window: np.ndarray) -> np.ndarray:
     """Return the windowed FFTs of half-overlapping segments of x (samples, channels)."""
     starts = np.arange(0, x.shape[0] - n + 1, n // 2)
@@ -218,6 +182,44 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
     measured = measured or read_measured(reader)
     points = working_points(measured, reader.path, 'identify from')
     notes = list(measured.notes)
+    y, u, cov = _common_series(reader, params, options, measured, points, notes)
+    fa, n = options.analysis_rate, len(u)
+    nper = int(round(options.segment_s * fa))
+    if n < 2 * nper:
+        raise RideVibrationError(f'{reader.path}: {n / fa:.0f} s of measurements; identify '
+                                 f'needs at least {2 * nper / fa:.0f} s (two segments)')
+    window = scipy.signal.get_window('hann', nper)
+    scale = 2.0 / (fa * np.sum(window ** 2))              # one-sided density, per Hz
+    Y, starts = _segment_ffts(y, nper, window)
+    U, _ = _segment_ffts(u, nper, window)
+    f = np.fft.rfftfreq(nper, 1.0 / fa)
+    band = (f >= options.fmin) & (f <= options.fmax)
+    if band.sum() < MIN_BAND_BINS:  # the segment rounded to whole samples
+        raise RideVibrationError(f'{options.fmin:g}-{options.fmax:g} Hz holds {band.sum()} '
+                                 f'frequencies of {nper / fa:g}-s segments; the fit needs '
+                                 f'{MIN_BAND_BINS}: widen the band')
+    whole = np.array([cov[a:a + nper].all() for a in starts])
+    if not whole.all():
+        notes.append(f'{int((~whole).sum())} of {whole.size} segments left out: the recorded '
+                     'profile does not reach every axle there')
+    if whole.sum() < 2:
+        raise RideVibrationError(f'{reader.path}: fewer than two segments with the recorded '
+                                 'profile under every axle')
+    Y, points = _sensing_points(Y[whole][:, band], points, reader.path, options, notes)
+    U = U[whole][:, band]
+    if not np.all(np.abs(U).sum(axis=(0, 2)) > 0):
+        raise RideVibrationError(f'{reader.path}: the recorded profile under the axles has no '
+                                 f'content in {options.fmin:g}-{options.fmax:g} Hz: nothing '
+                                 'to identify against')
+    return Spectra(f[band], scale * np.abs(Y) ** 2,
+                   scale * U[:, :, :, None] * np.conj(U[:, :, None, :]), points,
+                   nper / fa, float(whole.sum()) * nper / fa / 2 + nper / fa / 2, notes)
+
+
+def _common_series(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
+                   measured: MeasuredSignals, points: tuple[str, ...],
+                   notes: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the points (n, p), axle inputs (n, 4) and profile coverage (n) where all read."""
     t0 = max(int(measured.stamps_ns[p][0]) for p in points)
     t1 = min(int(measured.stamps_ns[p][-1]) for p in points)
     fa = options.analysis_rate
@@ -234,51 +236,28 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
         raise RideVibrationError(f'the analysis rate {fa} Hz must divide the model rate '
                                  f'{options.model_rate} Hz')
     n = min(min(len(s) for s in series), len(u))
-    y = np.column_stack([s[:n] for s in series])
-    u = u[:n]
-    nper = int(round(options.segment_s * fa))
-    if n < 2 * nper:
-        raise RideVibrationError(f'{reader.path}: {n / fa:.0f} s of measurements; identify '
-                                 f'needs at least {2 * nper / fa:.0f} s (two segments)')
-    window = scipy.signal.get_window('hann', nper)
-    scale = 2.0 / (fa * np.sum(window ** 2))              # one-sided density, per Hz
-    Y, starts = _segment_ffts(y, nper, window)
-    U, _ = _segment_ffts(u, nper, window)
-    f = np.fft.rfftfreq(nper, 1.0 / fa)
-    band = (f >= options.fmin) & (f <= options.fmax)
-    if band.sum() < MIN_BAND_BINS:  # the segment rounded to whole samples
-        raise RideVibrationError(f'{options.fmin:g}-{options.fmax:g} Hz holds {band.sum()} '
-                                 f'frequencies of {nper / fa:g}-s segments; the fit needs '
-                                 f'{MIN_BAND_BINS}: widen the band')
     cov = covered[:len(covered) - len(covered) % step].reshape(-1, step).all(axis=1)[:n]
-    whole = np.array([cov[a:a + nper].all() for a in starts])
-    if not whole.all():
-        notes.append(f'{int((~whole).sum())} of {whole.size} segments left out: the recorded '
-                     'profile does not reach every axle there')
-    if whole.sum() < 2:
-        raise RideVibrationError(f'{reader.path}: fewer than two segments with the recorded '
-                                 'profile under every axle')
-    Y, U = Y[whole][:, band], U[whole][:, band]
+    return np.column_stack([s[:n] for s in series]), u[:n], cov
+
+
+def _sensing_points(Y: np.ndarray, points: tuple[str, ...], path: object,
+                    options: IdentifyOptions,
+                    notes: list[str]) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Return the measured spectra and points less the sensors with no content in the band."""
     # A stuck sensor leaves only rounding: far below the others (and zero bins would break
     # the log fit).
     level = np.median(np.abs(Y) ** 2, axis=(0, 1))
     alive = [j for j in range(len(points))
              if level[j] > DEAD_SENSOR * level.max() and np.all(np.abs(Y[:, :, j]) > 0)]
-    if len(alive) < len(points):
-        dead = [p for j, p in enumerate(points) if j not in alive]
-        if not alive:
-            raise RideVibrationError(f'{reader.path}: no measured acceleration has content in '
-                                     f'{options.fmin:g}-{options.fmax:g} Hz (dead sensors?)')
-        notes.append(f'{", ".join(dead)} left out: no content in {options.fmin:g}-'
-                     f'{options.fmax:g} Hz (a dead or clipped sensor?)')
-        Y, points = Y[:, :, alive], tuple(points[j] for j in alive)
-    if not np.all(np.abs(U).sum(axis=(0, 2)) > 0):
-        raise RideVibrationError(f'{reader.path}: the recorded profile under the axles has no '
-                                 f'content in {options.fmin:g}-{options.fmax:g} Hz: nothing '
-                                 'to identify against')
-    return Spectra(f[band], scale * np.abs(Y) ** 2,
-                   scale * U[:, :, :, None] * np.conj(U[:, :, None, :]), points,
-                   nper / fa, float(whole.sum()) * nper / fa / 2 + nper / fa / 2, notes)
+    if len(alive) == len(points):
+        return Y, points
+    dead = [p for j, p in enumerate(points) if j not in alive]
+    if not alive:
+        raise RideVibrationError(f'{path}: no measured acceleration has content in '
+                                 f'{options.fmin:g}-{options.fmax:g} Hz (dead sensors?)')
+    notes.append(f'{", ".join(dead)} left out: no content in {options.fmin:g}-'
+                 f'{options.fmax:g} Hz (a dead or clipped sensor?)')
+    return Y[:, :, alive], tuple(points[j] for j in alive)
 
 
 # -- model and fit -------------------------------------------------------------------------

@@ -127,12 +127,7 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
     absent; none at all is an error. A sensor that measured nothing (:func:`sensor_fault`)
     is named in ``faults`` and ``notes`` and has no signal.
     """
-    topics = {name: info.msgtype for name, info in reader.topics.items()}
-    found = {point: tp.find_topic(topics, tp.IMU[point]) for point in POINTS}
-    found = {p: name for p, name in found.items() if name and topics[name] == tp.IMU_TYPE}
-    if not found:
-        raise RideVibrationError(f'{reader.path}: no measured accelerations (carbody/imu/* as '
-                                 f'{tp.IMU_TYPE})')
+    found = _imu_topics(reader)
     data = reader.read_arrays_many({name: ['header.stamp', 'linear_acceleration.z']
                                     for name in found.values()})
     stamps, accel, rates, notes, gaps_ns, faults = {}, {}, {}, [], {}, {}
@@ -145,43 +140,66 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
         if fault is not None:
             faults[point] = fault
             continue
-        steps = np.diff(t)
-        if np.any(steps < 0):
-            order = np.argsort(t, kind='stable')
-            t, z = t[order], z[order]
-            steps = np.diff(t)
-        with np.errstate(invalid='ignore'):
-            keep = (np.isfinite(z) & (np.abs(z) < SATURATION)
-                    & np.concatenate(([True], steps > 0)))
-        if not keep.all():
-            notes.append(f'{point}: {int((~keep).sum())} samples dropped (not finite, '
-                         'saturated or repeated stamps)')
-            t, z = t[keep], z[keep]
-            steps = np.diff(t)
+        t, z, steps = _valid_samples(point, t, z, notes)
         if t.size < 2:
             raise RideVibrationError(f'{reader.path}: {name} has fewer than two samples')
-        step = float(np.median(steps))
-        rate = float(round(NS / step))
-        lo, hi = IMU_RATE_RANGE
-        if not lo <= rate <= hi:
-            raise RideVibrationError(f'{reader.path}: {name} at {rate:g} Hz; measured '
-                                     f'accelerations must be sampled at {lo:g}..{hi:g} Hz')
-        wide = np.flatnonzero(steps > 2 * step)
-        gaps_ns[point] = np.column_stack((t[wide], t[wide + 1]))
-        gaps = int(wide.size)
-        if gaps:
-            notes.append(f'{point}: {gaps} gaps longer than two sample intervals, bridged by '
-                         'interpolation')
-        whole = int(rate)
-        offsets = (np.arange(int((t[-1] - t[0]) * whole // NS) + 1, dtype=np.int64) * NS) \
-            // whole
-        if offsets.size != t.size or np.any(offsets != t - t[0]):   # not on the grid yet
-            z = np.interp(offsets.astype(float), (t - t[0]).astype(float), z)
-        stamps[point] = t[0] + offsets
-        accel[point], rates[point] = z - z.mean(), rate
+        stamps[point], z, rates[point], gaps_ns[point] = _on_uniform_grid(
+            f'{reader.path}: {name}', point, t, z, steps, notes)
+        accel[point] = z - z.mean()
     if faults:
         notes.append(f'{", ".join(faults)} left out: {fault_message(faults)}')
     return MeasuredSignals(stamps, accel, rates, notes, gaps_ns, faults)
+
+
+def _imu_topics(reader: BagReader) -> dict[str, str]:
+    """Return point -> the bag's ``carbody/imu/*`` topic of it (sensor_msgs/Imu only)."""
+    topics = {name: info.msgtype for name, info in reader.topics.items()}
+    found = {point: tp.find_topic(topics, tp.IMU[point]) for point in POINTS}
+    found = {p: name for p, name in found.items() if name and topics[name] == tp.IMU_TYPE}
+    if not found:
+        raise RideVibrationError(f'{reader.path}: no measured accelerations (carbody/imu/* as '
+                                 f'{tp.IMU_TYPE})')
+    return found
+
+
+def _valid_samples(point: str, t: np.ndarray, z: np.ndarray,
+                   notes: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the samples by stamp, less the non-finite, saturated and repeated; their steps."""
+    steps = np.diff(t)
+    if np.any(steps < 0):
+        order = np.argsort(t, kind='stable')
+        t, z = t[order], z[order]
+        steps = np.diff(t)
+    with np.errstate(invalid='ignore'):
+        keep = (np.isfinite(z) & (np.abs(z) < SATURATION)
+                & np.concatenate(([True], steps > 0)))
+    if not keep.all():
+        notes.append(f'{point}: {int((~keep).sum())} samples dropped (not finite, '
+                     'saturated or repeated stamps)')
+        t, z = t[keep], z[keep]
+        steps = np.diff(t)
+    return t, z, steps
+
+
+def _on_uniform_grid(what: str, point: str, t: np.ndarray, z: np.ndarray, steps: np.ndarray,
+                     notes: list[str]) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """Return the grid stamps at the median rate, ``z`` on them, the rate and the gaps."""
+    step = float(np.median(steps))
+    rate = float(round(NS / step))
+    lo, hi = IMU_RATE_RANGE
+    if not lo <= rate <= hi:
+        raise RideVibrationError(f'{what} at {rate:g} Hz; measured accelerations must be '
+                                 f'sampled at {lo:g}..{hi:g} Hz')
+    wide = np.flatnonzero(steps > 2 * step)
+    if wide.size:
+        notes.append(f'{point}: {int(wide.size)} gaps longer than two sample intervals, '
+                     'bridged by interpolation')
+    whole = int(rate)
+    offsets = (np.arange(int((t[-1] - t[0]) * whole // NS) + 1, dtype=np.int64) * NS) \
+        // whole
+    if offsets.size != t.size or np.any(offsets != t - t[0]):   # not on the grid yet
+        z = np.interp(offsets.astype(float), (t - t[0]).astype(float), z)
+    return t[0] + offsets, z, rate, np.column_stack((t[wide], t[wide + 1]))
 
 
 def working_points(measured: MeasuredSignals, path: object, purpose: str) -> tuple[str, ...]:
