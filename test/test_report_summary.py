@@ -79,7 +79,7 @@ def _mismatches(value: object, spec: object, where: str = 'summary') -> list[str
 
 @pytest.fixture(scope='module')
 def written(tmp_path_factory):
-    """The summary.json of a re-simulated analysis of the packaged sample session."""
+    """Return the summary.json of a re-simulated analysis of the packaged sample session."""
     analysis = analyze_bag(str(REPO / 'bags' / 'sample_session'),
                            AnalysisOptions(resimulate=True, zeta_c=0.24))
     files = write_outputs(analysis, tmp_path_factory.mktemp('summary'))

@@ -7,6 +7,11 @@ assumed track spectrum, the comfort indices of :func:`comfort_report` (Cc_z over
 per complete 5-min block and the partial one, Sperling Wz per block and overall) and, with a
 re-simulation, the same for the model re-run on the recorded inputs with other damping.
 The theory overlay assumes the chosen spectrum and vehicle: it is a reference, not a fit.
+
+:func:`analyze_bag` runs named stages, each returning a typed part of the
+:class:`~.report_summary.Analysis`: :func:`read_recording`, :func:`covered_part`,
+:func:`speed_summary`, :func:`overlay_stretch`, :func:`compare_spectra`,
+:func:`session_comfort`, :func:`point_result` and :func:`resimulation_result`.
 """
 
 from __future__ import annotations
@@ -107,7 +112,8 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
     comfort, blocks = session_comfort(a, fs, options.weighting, warnings,
                                       list(covered.stretches))
     resim = (resimulation_result(rec.resim, a, fs, spectra, options.weighting, covered, used)
-             if rec.resim else None)
+             if rec.resim is not None else None)
+    analysed = a[used]
     report(0.85, 'writing')
     return Analysis(
         bag=str(path), outputs=rec.outputs, speed_samples=(rec.speed_ns, rec.speed_mps),
@@ -117,7 +123,7 @@ def analyze_bag(path: str, options: AnalysisOptions = AnalysisOptions(),
         coverage=covered, speed=speed,
         theory=theory_summary(rec, options, track, speed.mean_mps, line), line=line,
         spectra=spectra,
-        points={point: point_result(i, a[used], spectra, comfort.get(point))
+        points={point: point_result(i, analysed, spectra, comfort.get(point))
                 for i, point in enumerate(POINTS)},
         comfort=comfort, blocks=tuple(blocks), resimulation=resim, warnings=tuple(warnings))
 
