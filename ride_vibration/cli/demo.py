@@ -30,7 +30,7 @@ import shutil
 import subprocess
 import tempfile
 import time
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 from ride_vibration import strict_json, topics
 from ride_vibration.cli.common import add_command, bounded_float
@@ -40,6 +40,9 @@ from ride_vibration.output_file import open_output, write_output_text
 from ride_vibration.stopping import STOP
 from ride_vibration.processes import (python_module, requested_domain, ros_domain,
                                       ros_environment, start_process, stop_process)
+
+if TYPE_CHECKING:  # the analysis is imported when the demo analyses, not at its start
+    from ride_vibration.analysis.report_summary import ComfortSummary
 
 SPEED_KMH = 200.0
 TRACK = 'ore-good'
@@ -343,24 +346,16 @@ def _analyse(bag: pathlib.Path, where: pathlib.Path) -> dict[str, str]:
     print(f'ride-vibration demo: analysing {bag} into {where}/', flush=True)
     analysis = analyze_bag(str(bag))
     files = write_outputs(analysis, where)
-    s = analysis.summary
-    weighting = (s['points']['center']['comfort'] or {}).get('weighting', '-')
-    print(f'{bag}: {s["duration_s"]:.1f} s of model output at {s["output_rate_hz"]:g} Hz, '
-          f'speed {s["speed"]["mean_kmh"]:.1f} km/h; comfort ({weighting}):')
-    for point, p in s['points'].items():
-        c = {key: _num(str(value), 3) for key, value in (p['comfort'] or {}).items()
-             if not isinstance(value, (list, str))}
-        text = p['comfort'] or {}
-        blocks = text.get('n_mv_z') or []
-        nmv = f'{blocks[-1]:.2f}' if blocks else f'~{_num(str(text.get("n_mv_z_partial")), 2)}'
-        print(f'  {point:>6}: Cc_z mean {c.get("cc_z_mean_mps2", "-")} max '
-              f'{c.get("cc_z_max_mps2", "-")} m/s2, N_MV,z {nmv} '
-              f'({text.get("en12299_class") or "-"}), Sperling Wz '
-              f'{_num(str(text.get("sperling_wz")), 2)} ({text.get("sperling_class") or "-"}),'
-              f' weighted rms {c.get("weighted_rms_mps2", "-")} m/s2, band rms '
-              f'{p["band_rms_measured_mps2"]:.4f} m/s2 ({_signed_db(p.get("band_rms_db"))} vs '
+    centre = analysis.points['center'].comfort
+    weighting = centre.weighting if centre else '-'
+    print(f'{bag}: {analysis.duration_s:.1f} s of model output at '
+          f'{analysis.outputs.rate_hz:g} Hz, speed {analysis.speed.mean_kmh:.1f} km/h; comfort '
+          f'({weighting}):')
+    for point, result in analysis.points.items():
+        print(f'  {point:>6}: {_comfort_text(result.comfort)}, band rms '
+              f'{result.band_rms_measured_mps2:.4f} m/s2 ({_signed_db(result.band_rms_db)} vs '
               'eq 45)')
-    for warning in s['warnings']:
+    for warning in analysis.warnings:
         print(f'  note: {warning}')
     print('plots:')
     for name, path in files.items():
@@ -369,6 +364,18 @@ def _analyse(bag: pathlib.Path, where: pathlib.Path) -> dict[str, str]:
     print(f'tables: {where}/ (summary.json, psd.csv, third_octave.csv, comfort.csv, '
           'comfort_blocks.csv)', flush=True)
     return files
+
+
+def _comfort_text(c: ComfortSummary | None) -> str:
+    """Return a point's comfort indices as the demo prints them ('-' where there is none)."""
+    def num(value: float | None, digits: int) -> str:
+        return _num(str(value), digits)
+    if c is None:
+        return 'Cc_z mean - max - m/s2, N_MV,z ~- (-), Sperling Wz - (-), weighted rms - m/s2'
+    last = f'{c.n_mv_z[-1]:.2f}' if c.n_mv_z else f'~{num(c.n_mv_z_partial, 2)}'
+    return (f'Cc_z mean {num(c.cc_z_mean_mps2, 3)} max {num(c.cc_z_max_mps2, 3)} m/s2, '
+            f'N_MV,z {last} ({c.en12299_class or "-"}), Sperling Wz {num(c.sperling_wz, 2)} '
+            f'({c.sperling_class or "-"}), weighted rms {num(c.weighted_rms_mps2, 3)} m/s2')
 
 
 def _signed_db(value: float | None) -> str:
