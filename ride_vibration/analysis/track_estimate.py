@@ -118,20 +118,7 @@ def estimate_track(reader: BagReader, params: VehicleParams, vehicle_source: str
     """
     inputs = read_inputs(reader)
     response = SpatialResponse(params, inputs.points)
-    stretches, short = [], []
-    for lo, hi in _runs(inputs, options.min_speed_mps):
-        done = invert_run(inputs, lo, hi, params, response, options)
-        if done is None:
-            short.append(float(inputs.chainage_m[hi - 1] - inputs.chainage_m[lo]))
-        else:
-            stretches.append(done)
-    if not stretches:
-        longest = f'{max(short):.0f} m' if short else 'none'
-        raise RideVibrationError(
-            f'{reader.path}: no stretch of IMU data long enough to invert (at '
-            f'>= {3.6 * options.min_speed_mps:.0f} km/h, without IMU gaps or re-anchors, it '
-            f'must exceed the carbody reach and memory at both ends, a few hundred m; '
-            f'longest: {longest})')
+    stretches, short = _invert_runs(reader, inputs, params, response, options)
     notes = list(inputs.notes)
     notes.append(f'chainage: {inputs.chainage_source}'
                  + (f'; {inputs.restarts.size} re-anchor(s): data before one lie where the '
@@ -149,16 +136,7 @@ def estimate_track(reader: BagReader, params: VehicleParams, vehicle_source: str
     speed = float(np.median(np.concatenate([st.speed[st.profile_ok] for st in stretches])))
     vehicle = _vehicle(params, vehicle_source, response, inputs, speed, options.spacing_m,
                        notes)
-    rate = inputs.rate_hz
-    noise = {p: {'density_m2_s4_per_hz': float(d), 'white_rms_m_s2': math.sqrt(d * rate / 2)}
-             for p, d in zip(inputs.points, inputs.noise_psd)}
-    notes.append('IMU noise density from ' + ', '.join(
-        f'{p} {math.sqrt(d * rate / 2):.3g} m/s² r.m.s.' for p, d in
-        zip(inputs.points, inputs.noise_psd)) + f' (median PSD over {NOISE_BAND[0]:g}-'
-        f'{NOISE_BAND[1]:g} of the Nyquist band, as white noise over the IMU band)')
-    if len(inputs.points) < len(POINTS):
-        notes.append(f'only {", ".join(inputs.points)} measured: the wavelengths where that '
-                     'point sees no track (geometric filtering) are not invertible')
+    noise = _noise(inputs, notes)
     not_invertible = _not_invertible(stretches)
     for item in not_invertible:
         notes.append(f'at {item["speed_kmh"]:.0f} km/h not invertible (ORE-good level × '
@@ -173,6 +151,42 @@ def estimate_track(reader: BagReader, params: VehicleParams, vehicle_source: str
     return TrackEstimate(sections, grid * options.spacing_m, eta, band, not_invertible,
                          vehicle, noise, [st.summary for st in stretches], notes,
                          options.spacing_m, profile)
+
+
+def _invert_runs(reader: BagReader, inputs: TrackInputs, params: VehicleParams,
+                 response: SpatialResponse, options: EstimateOptions
+                 ) -> tuple[list[Stretch], list[float]]:
+    """Invert every run of usable IMU data; return the stretches and the short runs' lengths."""
+    stretches, short = [], []
+    for lo, hi in _runs(inputs, options.min_speed_mps):
+        done = invert_run(inputs, lo, hi, params, response, options)
+        if done is None:
+            short.append(float(inputs.chainage_m[hi - 1] - inputs.chainage_m[lo]))
+        else:
+            stretches.append(done)
+    if not stretches:
+        longest = f'{max(short):.0f} m' if short else 'none'
+        raise RideVibrationError(
+            f'{reader.path}: no stretch of IMU data long enough to invert (at '
+            f'>= {3.6 * options.min_speed_mps:.0f} km/h, without IMU gaps or re-anchors, it '
+            f'must exceed the carbody reach and memory at both ends, a few hundred m; '
+            f'longest: {longest})')
+    return stretches, short
+
+
+def _noise(inputs: TrackInputs, notes: list[str]) -> dict[str, dict[str, float]]:
+    """Return each IMU's noise density and white r.m.s.; say them (and a missing point)."""
+    rate = inputs.rate_hz
+    noise = {p: {'density_m2_s4_per_hz': float(d), 'white_rms_m_s2': math.sqrt(d * rate / 2)}
+             for p, d in zip(inputs.points, inputs.noise_psd)}
+    notes.append('IMU noise density from ' + ', '.join(
+        f'{p} {math.sqrt(d * rate / 2):.3g} m/s² r.m.s.' for p, d in
+        zip(inputs.points, inputs.noise_psd)) + f' (median PSD over {NOISE_BAND[0]:g}-'
+        f'{NOISE_BAND[1]:g} of the Nyquist band, as white noise over the IMU band)')
+    if len(inputs.points) < len(POINTS):
+        notes.append(f'only {", ".join(inputs.points)} measured: the wavelengths where that '
+                     'point sees no track (geometric filtering) are not invertible')
+    return noise
 
 
 def _vehicle(params: VehicleParams, source: str, response: SpatialResponse,

@@ -152,6 +152,31 @@ def _intervals(kappa: np.ndarray, bad: np.ndarray) -> list[tuple[float, float]]:
             for a, b in zip(edges[0::2].tolist(), edges[1::2].tolist())]
 
 
+def _solver(H: np.ndarray, v: float, noise_psd: np.ndarray, kappa: np.ndarray,
+            prior: np.ndarray, gains: dict[str, np.ndarray], cutoff_hz: float, dk: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, dict[str, float]]]:
+    """
+    Return the least-squares solve of the points at speed ``v`` (m/s), per bin ``kappa``.
+
+    ``H`` (bins, points) is the spatial response there. Returns the invertible bins, the
+    weights conj(H)/N_p, their normaliser Σ|H_p|²/N_p, and per band the integrals of
+    :class:`StretchInverse` (``prior`` the ORE density, ``gains`` the bands' power gains,
+    ``dk`` the bin width in cycles/m).
+    """
+    weight = 1.0 / (noise_psd[None, :] * v)         # 1/N_p on the grid, per cycle/m
+    r = np.sum(np.abs(H) ** 2 * weight, axis=1)
+    good = (prior * r >= SNR_MIN) & (kappa * v <= cutoff_hz)
+    values = {}
+    for band, g in gains.items():
+        band_prior = float(np.sum(prior * g))
+        gn = g[good] / r[good]
+        values[band] = {'noise_var': np.sum(gn) * dk,
+                        'observed': np.sum(prior[good] * g[good]) / band_prior,
+                        'noise_sq': np.sum(gn ** 2) * dk,
+                        'cross': np.sum(g[good] * prior[good] * gn) / band_prior}
+    return good, np.conj(H) * weight, r, values
+
+
 def invert_stretch(accel: np.ndarray, speed: np.ndarray, spacing_m: float,
                    noise_psd: np.ndarray, cutoff_hz: float, response: SpatialResponse,
                    window: int) -> StretchInverse:
@@ -174,7 +199,6 @@ def invert_stretch(accel: np.ndarray, speed: np.ndarray, spacing_m: float,
     dk = 1.0 / (nfft * spacing_m)
     prior = prior_density(kappa)
     gains = band_gains(kappa, spacing_m)
-    band_prior = {b: float(np.sum(prior * g)) for b, g in gains.items()}
     out = np.zeros(n + 3 * window)
     sums = {name: {b: np.zeros(n + 3 * window) for b in BANDS}
             for name in ('noise_var', 'observed', 'noise_sq', 'cross')}
@@ -192,18 +216,8 @@ def invert_stretch(accel: np.ndarray, speed: np.ndarray, spacing_m: float,
         spectrum = np.fft.rfft(padded, axis=0)[use]
         if v != v_last:    # whole windows of one speed share all but their spectrum
             v_last = v
-            H = response_at(v)
-            weight = 1.0 / (noise_psd[None, :] * v)         # 1/N_p on the grid, per cycle/m
-            r = np.sum(np.abs(H) ** 2 * weight, axis=1)
-            good = (prior * r >= SNR_MIN) & (kappa * v <= cutoff_hz)
-            solve = np.conj(H) * weight
-            values = {}
-            for band, g in gains.items():
-                gn = g[good] / r[good]
-                values[band] = {'noise_var': np.sum(gn) * dk,
-                                'observed': np.sum(prior[good] * g[good]) / band_prior[band],
-                                'noise_sq': np.sum(gn ** 2) * dk,
-                                'cross': np.sum(g[good] * prior[good] * gn) / band_prior[band]}
+            good, solve, r, values = _solver(response_at(v), v, noise_psd, kappa, prior,
+                                             gains, cutoff_hz, dk)
             intervals = _intervals(kappa, ~good)
         estimate = np.zeros(kappa_all.size, complex)
         with np.errstate(divide='ignore', invalid='ignore'):
