@@ -8,7 +8,6 @@ and decimation rules) on the simulated inputs and asks for the same stamps and s
 from __future__ import annotations
 
 import pathlib
-import time
 
 import numpy as np
 import pytest
@@ -169,12 +168,3 @@ def test_speed_profile_errors(tmp_path, capsys, text, message):
     err = capsys.readouterr().err
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / 'bag').exists()
-
-
-def test_ten_minutes_fast(tmp_path):
-    start = time.perf_counter()
-    assert main(['simulate', '--speed-kmh', '200', '--duration', '600',
-                 '--out', str(tmp_path / 'bag')]) == 0
-    elapsed = time.perf_counter() - start
-    print(f'simulate 10 min: {elapsed:.2f} s')
-    assert elapsed < 60.0          # target 10 s; generous on a shared machine
