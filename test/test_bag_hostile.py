@@ -21,7 +21,7 @@ from mcap.records import Channel, Chunk, Header, Schema
 
 from ride_vibration.bag import (BagRecoveryWarning, BagWriteError, BagWriter, encode_rows,
                                 open_bag, recover_bag)
-from ride_vibration.bag import mcapfile
+from ride_vibration.bag import mcap_records
 from ride_vibration.errors import RideVibrationError
 from test_bag_robustness import chunk_middle, make_bag, COUNT
 
@@ -33,7 +33,7 @@ def crafted(path: pathlib.Path, chunk: Chunk) -> None:
     records = [Header('ros2', 'hostile'), Schema(id=1, name=ACCEL, encoding='ros2msg', data=b''),
                Channel(id=1, schema_id=1, topic='/a', message_encoding='cdr', metadata={}),
                chunk]
-    path.write_bytes(mcapfile.MAGIC + b''.join(mcapfile.encode(r) for r in records))
+    path.write_bytes(mcap_records.MAGIC + b''.join(mcap_records.encode(r) for r in records))
 
 
 def test_a_chunk_claiming_a_terabyte_allocates_nothing(tmp_path):
@@ -54,7 +54,7 @@ def test_a_chunk_claiming_a_terabyte_allocates_nothing(tmp_path):
 
 def test_a_record_longer_than_the_file(tmp_path):
     path = tmp_path / 'x.mcap'
-    raw = mcapfile.MAGIC + mcapfile.encode(Header('ros2', 'h'))
+    raw = mcap_records.MAGIC + mcap_records.encode(Header('ros2', 'h'))
     path.write_bytes(raw + bytes([0x06]) + (2 ** 62).to_bytes(8, 'little') + b'\x00' * 40)
     with pytest.warns(BagRecoveryWarning, match='record at byte 30'):
         open_bag(path).close()
@@ -65,7 +65,7 @@ def test_summary_indexes_outside_the_file_cost_their_chunk(tmp_path):
     path = tmp_path / 'bag' / 'bag_0.mcap'
     data = bytearray(path.read_bytes())
     with open(path, 'rb') as f:
-        contents = mcapfile.read_summary(mcapfile.BoundedFile(f, len(data)))
+        contents = mcap_records.read_summary(mcap_records.BoundedFile(f, len(data)))
     summary_start = int.from_bytes(data[-37 + 9:-37 + 17], 'little')
     first = contents.chunks[0]
     # the first chunk index's chunk_start_offset, as the summary holds it: point it far away
@@ -135,7 +135,7 @@ def test_a_message_index_claiming_more_than_its_record_costs_nothing(tmp_path, f
             bag.write_rows('/b', part, encode_rows('rosgraph_msgs/msg/Clock', part, {}))
     path = tmp_path / 'bag' / 'bag_0.mcap'
     with open(path, 'rb') as f:
-        summary = mcapfile.read_summary(mcapfile.BoundedFile(f, path.stat().st_size))
+        summary = mcap_records.read_summary(mcap_records.BoundedFile(f, path.stat().st_size))
     channel = next(c.id for c in summary.channels.values() if c.topic == '/a')
     at = summary.chunks[0].message_index_offsets[channel] + field
     data = bytearray(path.read_bytes())
@@ -161,7 +161,7 @@ def test_a_message_index_that_misses_costs_nothing(tmp_path):
             bag.write_rows('/b', part, encode_rows('rosgraph_msgs/msg/Clock', part, {}))
     path = tmp_path / 'bag' / 'bag_0.mcap'
     with open(path, 'rb') as f:
-        summary = mcapfile.read_summary(mcapfile.BoundedFile(f, path.stat().st_size))
+        summary = mcap_records.read_summary(mcap_records.BoundedFile(f, path.stat().st_size))
     channel = next(c.id for c in summary.channels.values() if c.topic == '/a')
     entry = summary.chunks[0].message_index_offsets[channel] + 9 + 2 + 4 + 16
     data = bytearray(path.read_bytes())
@@ -215,9 +215,9 @@ def test_a_write_error_closes_the_bag_with_what_is_on_disk(tmp_path, monkeypatch
             raise OSError(errno.EIO, 'Input/output error')
         return real(fd, parts)
 
-    monkeypatch.setattr(mcapfile.os, 'writev', failing)
+    monkeypatch.setattr(mcap_records.os, 'writev', failing)
     written = fill(bag, rows, stamps)
-    monkeypatch.setattr(mcapfile.os, 'writev', real)
+    monkeypatch.setattr(mcap_records.os, 'writev', real)
     bag.close()
     assert 'Input/output error' in bag.failed
     check_on_disk(tmp_path / 'bag', written)

@@ -421,29 +421,29 @@ def test_strided_and_gathered_reads_are_equal():
 def test_zstd_chunks_are_checked(tmp_path):
     from backports import zstd
 
-    from ride_vibration.bag import mcapfile
+    from ride_vibration.bag import mcap_records
     records = bytes(range(256)) * 1000
     crc = zlib.crc32(records)
     frames = zstd.compress(records[:100_000]) + zstd.compress(records[100_000:])
-    assert mcapfile.decompress(frames, 'zstd', len(records), crc) == records
-    with pytest.raises(mcapfile.McapFormatError, match='holds'):
-        mcapfile.decompress(frames, 'zstd', len(records) - 1, crc)
-    with pytest.raises(mcapfile.McapFormatError, match='CRC'):  # no frame checksum: the CRC
-        mcapfile.decompress(zstd.compress(records), 'zstd', len(records), crc ^ 1)
+    assert mcap_records.decompress(frames, 'zstd', len(records), crc) == records
+    with pytest.raises(mcap_records.McapFormatError, match='holds'):
+        mcap_records.decompress(frames, 'zstd', len(records) - 1, crc)
+    with pytest.raises(mcap_records.McapFormatError, match='CRC'):  # no frame checksum: the CRC
+        mcap_records.decompress(zstd.compress(records), 'zstd', len(records), crc ^ 1)
     from mcap.data_stream import ReadDataStream
     from mcap.records import Chunk
     write_all(tmp_path / 'bag', compression='zstd')
     path = tmp_path / 'bag' / 'bag_0.mcap'
     with open(path, 'rb') as f:
-        ref = mcapfile.read_summary(mcapfile.BoundedFile(f, path.stat().st_size)).chunks[0]
+        ref = mcap_records.read_summary(mcap_records.BoundedFile(f, path.stat().st_size)).chunks[0]
         f.seek(ref.chunk_start_offset + 9)
         chunk = Chunk.read(ReadDataStream(f))
     size, crc = chunk.uncompressed_size, chunk.uncompressed_crc
     frame = bytearray(chunk.data)
     assert frame[4] & 0x04  # the frame header's checksum flag
     frame[-1] ^= 1
-    with pytest.raises(mcapfile.McapFormatError, match='checksum'):
-        mcapfile.decompress(bytes(frame), 'zstd', size, crc)
+    with pytest.raises(mcap_records.McapFormatError, match='checksum'):
+        mcap_records.decompress(bytes(frame), 'zstd', size, crc)
 
 
 def test_schemas_and_channels_are_placed_as_rosbag2_places_them(tmp_path):

@@ -37,7 +37,7 @@ from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_
 from rosbags.typesys.store import Typestore
 
 from ride_vibration import safe_yaml
-from ride_vibration.bag import cdr, mcapfile, metadata
+from ride_vibration.bag import cdr, mcap_records, metadata
 from ride_vibration.bag.metadata import BagMetadata, TopicInfo
 from ride_vibration.bag.qos import parse_qos
 from ride_vibration.bounded_file import open_regular
@@ -79,7 +79,7 @@ class StorageFile:
     path: pathlib.Path
     handle: BinaryIO
     size: int
-    contents: mcapfile.McapContents
+    contents: mcap_records.McapContents
 
 
 class _Columns:
@@ -149,22 +149,22 @@ def _open_file(path: pathlib.Path, recover: bool, report: ReadReport) -> Storage
         raise RideVibrationError(f'{path}: cannot open ({err.strerror})') from None
     handle = os.fdopen(fd, 'rb')
     try:
-        bounded = mcapfile.BoundedFile(handle, size)
+        bounded = mcap_records.BoundedFile(handle, size)
         try:
-            header = mcapfile.read_header(bounded)
-        except mcapfile.McapFormatError as err:
+            header = mcap_records.read_header(bounded)
+        except mcap_records.McapFormatError as err:
             raise RideVibrationError(f'{path}: not an MCAP file ({err})') from None
         if header.profile != 'ros2':
             raise RideVibrationError(f'{path}: MCAP profile is {header.profile!r}, not ros2')
         try:
-            contents = mcapfile.read_summary(bounded)
+            contents = mcap_records.read_summary(bounded)
             problem = ''
-        except mcapfile.McapFormatError as err:
+        except mcap_records.McapFormatError as err:
             contents, problem = None, str(err)
             if not recover:
                 raise RideVibrationError(f'{path}: {err}') from None
         if contents is None:
-            contents = mcapfile.scan(bounded)
+            contents = mcap_records.scan(bounded)
             if problem or not contents.complete:
                 if contents.problem and contents.problem != problem:
                     problem = f'{problem}; {contents.problem}' if problem else contents.problem
@@ -316,8 +316,8 @@ class BagReader:
     def _chunk(self, f: StorageFile, ref: ChunkIndex) -> bytes | None:
         """Return a chunk's records, None if it is damaged (and not strict)."""
         try:
-            return mcapfile.read_chunk(f.handle, ref)
-        except mcapfile.McapFormatError as err:
+            return mcap_records.read_chunk(f.handle, ref)
+        except mcap_records.McapFormatError as err:
             self._damaged(f, ref, err)
             return None
 
@@ -355,8 +355,8 @@ class BagReader:
             if raw is None:
                 continue
             try:
-                records = mcapfile.chunk_messages(raw).select(list(ids))
-            except mcapfile.McapFormatError as err:
+                records = mcap_records.chunk_messages(raw).select(list(ids))
+            except mcap_records.McapFormatError as err:
                 self._damaged(f, ref, err)
                 continue
             sizes = np.broadcast_to(records.size, records.log_time.shape)
@@ -470,21 +470,21 @@ class BagReader:
         if raw is None:
             return []
         try:
-            records = mcapfile.uniform_messages(raw)
+            records = mcap_records.uniform_messages(raw)
             if records is None and f.contents.indexed:
                 try:
                     chosen = self._indexed(f, ref, raw, ids)
-                except mcapfile.McapFormatError as err:
+                except mcap_records.McapFormatError as err:
                     if self.strict:
                         raise
                     warn(f'{f.path}: chunk at byte {ref.chunk_start_offset}: {err}; read '
                          'record by record')
-                    records = mcapfile.chunk_messages(raw)
+                    records = mcap_records.chunk_messages(raw)
             elif records is None:
-                records = mcapfile.chunk_messages(raw)
+                records = mcap_records.chunk_messages(raw)
             if records is not None:
                 chosen = {topic: records.select(topic_ids) for topic, topic_ids in ids.items()}
-        except mcapfile.McapFormatError as err:
+        except mcap_records.McapFormatError as err:
             self._damaged(f, ref, err)
             return []
         buf = np.frombuffer(raw, np.uint8)
@@ -493,15 +493,15 @@ class BagReader:
 
     @staticmethod
     def _indexed(f: StorageFile, ref: ChunkIndex, raw: bytes, ids: dict[str, list[int]]
-                 ) -> dict[str, mcapfile.MessageRecords]:
+                 ) -> dict[str, mcap_records.MessageRecords]:
         """Return each topic's records of a chunk found through its message indexes."""
         offsets = ref.message_index_offsets
         chosen = {}
         for topic, topic_ids in ids.items():
-            parts = [mcapfile.indexed_messages(raw, mcapfile.read_message_index(
+            parts = [mcap_records.indexed_messages(raw, mcap_records.read_message_index(
                 f.handle, offsets[c], f.size)[:, 1], c) for c in topic_ids if c in offsets]
             if parts:
-                chosen[topic] = mcapfile.join_messages(parts)
+                chosen[topic] = mcap_records.join_messages(parts)
         return chosen
 
     # -- life cycle ------------------------------------------------------------------------
