@@ -10,6 +10,10 @@ that grows after the check is refused too. A text file may also bound its lines
 (``max_line``): a line longer than that is refused as soon as its bytes are read, before a
 reader holds it whole (a 500 MB header line would cost gigabytes as a Python string). Errors
 are one line naming the file.
+
+``BoundedFile`` cuts the reads of an opened file at its size: a library that reads whatever
+length a record claims (the ``mcap`` stream reader) gets a short read for a claimed terabyte,
+never an allocation.
 """
 
 from __future__ import annotations
@@ -166,3 +170,42 @@ def open_bounded_text(path: str | os.PathLike, max_bytes: int, too_large: TooLar
     """Open the regular file ``path`` as text, refused above ``max_bytes`` bytes (or a line)."""
     return io.TextIOWrapper(open_bounded(path, max_bytes, too_large, max_line, too_long),
                             encoding=encoding, newline=newline)
+
+
+class BoundedFile:
+    """
+    A file whose reads stop at ``size``: a record's claimed length allocates nothing.
+
+    Not an ``io.RawIOBase``: the library would buffer it, and ``tell()`` is the place of the
+    record the stream reader has just returned.
+    """
+
+    def __init__(self, f: BinaryIO, size: int) -> None:
+        """Read ``f`` (its first ``size`` bytes)."""
+        self._f, self.size, self.pos = f, size, 0
+
+    def readable(self) -> bool:
+        """Return True."""
+        return True
+
+    def seekable(self) -> bool:
+        """Return True."""
+        return True
+
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        """Move to ``offset`` (from the start, the position or the end)."""
+        base = {io.SEEK_SET: 0, io.SEEK_CUR: self.pos, io.SEEK_END: self.size}[whence]
+        self.pos = max(0, base + offset)
+        return self.pos
+
+    def tell(self) -> int:
+        """Return the position."""
+        return self.pos
+
+    def read(self, size: int = -1) -> bytes:
+        """Return up to ``size`` bytes, never past the bound."""
+        left = max(0, self.size - self.pos)
+        size = left if size is None or size < 0 else min(size, left)
+        data = os.pread(self._f.fileno(), size, self.pos) if size else b''
+        self.pos += len(data)
+        return data

@@ -21,7 +21,8 @@ from mcap.records import Channel, Chunk, Header, Schema
 
 from ride_vibration.bag import (BagRecoveryWarning, BagWriteError, BagWriter, encode_rows,
                                 open_bag, recover_bag)
-from ride_vibration.bag import mcap_records
+from ride_vibration.bag import mcap_contents, mcap_records, mcap_writer
+from ride_vibration.bounded_file import BoundedFile
 from ride_vibration.errors import RideVibrationError
 from test_bag_robustness import chunk_middle, make_bag, COUNT
 
@@ -65,7 +66,7 @@ def test_summary_indexes_outside_the_file_cost_their_chunk(tmp_path):
     path = tmp_path / 'bag' / 'bag_0.mcap'
     data = bytearray(path.read_bytes())
     with open(path, 'rb') as f:
-        contents = mcap_records.read_summary(mcap_records.BoundedFile(f, len(data)))
+        contents = mcap_contents.read_summary(BoundedFile(f, len(data)))
     summary_start = int.from_bytes(data[-37 + 9:-37 + 17], 'little')
     first = contents.chunks[0]
     # the first chunk index's chunk_start_offset, as the summary holds it: point it far away
@@ -135,7 +136,7 @@ def test_a_message_index_claiming_more_than_its_record_costs_nothing(tmp_path, f
             bag.write_rows('/b', part, encode_rows('rosgraph_msgs/msg/Clock', part, {}))
     path = tmp_path / 'bag' / 'bag_0.mcap'
     with open(path, 'rb') as f:
-        summary = mcap_records.read_summary(mcap_records.BoundedFile(f, path.stat().st_size))
+        summary = mcap_contents.read_summary(BoundedFile(f, path.stat().st_size))
     channel = next(c.id for c in summary.channels.values() if c.topic == '/a')
     at = summary.chunks[0].message_index_offsets[channel] + field
     data = bytearray(path.read_bytes())
@@ -161,7 +162,7 @@ def test_a_message_index_that_misses_costs_nothing(tmp_path):
             bag.write_rows('/b', part, encode_rows('rosgraph_msgs/msg/Clock', part, {}))
     path = tmp_path / 'bag' / 'bag_0.mcap'
     with open(path, 'rb') as f:
-        summary = mcap_records.read_summary(mcap_records.BoundedFile(f, path.stat().st_size))
+        summary = mcap_contents.read_summary(BoundedFile(f, path.stat().st_size))
     channel = next(c.id for c in summary.channels.values() if c.topic == '/a')
     entry = summary.chunks[0].message_index_offsets[channel] + 9 + 2 + 4 + 16
     data = bytearray(path.read_bytes())
@@ -215,9 +216,9 @@ def test_a_write_error_closes_the_bag_with_what_is_on_disk(tmp_path, monkeypatch
             raise OSError(errno.EIO, 'Input/output error')
         return real(fd, parts)
 
-    monkeypatch.setattr(mcap_records.os, 'writev', failing)
+    monkeypatch.setattr(mcap_writer.os, 'writev', failing)
     written = fill(bag, rows, stamps)
-    monkeypatch.setattr(mcap_records.os, 'writev', real)
+    monkeypatch.setattr(mcap_writer.os, 'writev', real)
     bag.close()
     assert 'Input/output error' in bag.failed
     check_on_disk(tmp_path / 'bag', written)

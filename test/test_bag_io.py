@@ -421,7 +421,8 @@ def test_strided_and_gathered_reads_are_equal():
 def test_zstd_chunks_are_checked(tmp_path):
     from backports import zstd
 
-    from ride_vibration.bag import mcap_records
+    from ride_vibration.bag import mcap_contents, mcap_records
+    from ride_vibration.bounded_file import BoundedFile
     records = bytes(range(256)) * 1000
     crc = zlib.crc32(records)
     frames = zstd.compress(records[:100_000]) + zstd.compress(records[100_000:])
@@ -435,7 +436,7 @@ def test_zstd_chunks_are_checked(tmp_path):
     write_all(tmp_path / 'bag', compression='zstd')
     path = tmp_path / 'bag' / 'bag_0.mcap'
     with open(path, 'rb') as f:
-        ref = mcap_records.read_summary(mcap_records.BoundedFile(f, path.stat().st_size)).chunks[0]
+        ref = mcap_contents.read_summary(BoundedFile(f, path.stat().st_size)).chunks[0]
         f.seek(ref.chunk_start_offset + 9)
         chunk = Chunk.read(ReadDataStream(f))
     size, crc = chunk.uncompressed_size, chunk.uncompressed_crc

@@ -40,9 +40,10 @@ def make_bag(path: pathlib.Path, compression: str | None = None, finish: bool = 
 
 def chunk_middle(path: pathlib.Path, after: int) -> int:
     """Return the middle of the data of the first chunk that starts after byte ``after``."""
-    from ride_vibration.bag import mcap_records
+    from ride_vibration.bag import mcap_contents
+    from ride_vibration.bounded_file import BoundedFile
     with open(path, 'rb') as f:
-        chunks = mcap_records.read_summary(mcap_records.BoundedFile(f, path.stat().st_size)).chunks
+        chunks = mcap_contents.read_summary(BoundedFile(f, path.stat().st_size)).chunks
     ref = next(c for c in chunks if c.chunk_start_offset > after)
     return ref.chunk_start_offset + ref.chunk_length // 2
 
@@ -194,7 +195,8 @@ def test_short_message_is_a_clear_error(tmp_path):
 
 
 def test_message_index_that_misses_its_records_is_a_clear_error(tmp_path):
-    from ride_vibration.bag import mcap_records
+    from ride_vibration.bag import mcap_contents
+    from ride_vibration.bounded_file import BoundedFile
     stamps = 10 ** 18 + np.arange(3000, dtype=np.int64)
     with BagWriter(tmp_path / 'bag') as bag:
         bag.add_topic('/a', ACCEL)
@@ -205,7 +207,7 @@ def test_message_index_that_misses_its_records_is_a_clear_error(tmp_path):
             bag.write_rows('/b', part, encode_rows('rosgraph_msgs/msg/Clock', part, {}))
     path = tmp_path / 'bag' / 'bag_0.mcap'
     with open(path, 'rb') as f:
-        summary = mcap_records.read_summary(mcap_records.BoundedFile(f, path.stat().st_size))
+        summary = mcap_contents.read_summary(BoundedFile(f, path.stat().st_size))
     channel = next(c.id for c in summary.channels.values() if c.topic == '/a')
     entry = summary.chunks[0].message_index_offsets[channel] + 9 + 2 + 4 + 16  # 2nd entry
     data = bytearray(path.read_bytes())

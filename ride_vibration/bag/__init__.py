@@ -2,8 +2,9 @@
 
 from ride_vibration.bag.cdr import decode_columns, encode_rows
 from ride_vibration.bag.qos import RELIABLE, SENSOR_DATA
-from ride_vibration.bag.reader import BagReader, BagRecoveryWarning, bag_topics, open_bag
+from ride_vibration.bag.reader import BagReader, bag_topics, open_bag
 from ride_vibration.bag.recovery import RecoveryReport, recover_bag
+from ride_vibration.bag.storage_file import BagRecoveryWarning
 from ride_vibration.bag.writer import BagWriteError, BagWriter, default_bag_name
 
 __all__ = [

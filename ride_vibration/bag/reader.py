@@ -14,174 +14,33 @@ only: the rest is read and ``report.lost`` names what was lost (a message index 
 its records costs nothing: the chunk is read record by record). ``open_bag(path,
 recover=False)`` raises on any of these instead. ``recover_bag`` (ride_vibration.bag.recovery)
 repairs such a bag in place for other tools. Paths that are not regular files (a FIFO, a
-folder named ``x.mcap``) are refused without being read.
+folder named ``x.mcap``) are refused without being read. The files are opened in
+``storage_file``, the columns gathered in ``topic_columns``.
 """
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import functools
 import heapq
 import os
 import pathlib
-import re
-import warnings
-from concurrent.futures import ThreadPoolExecutor
 from types import TracebackType
-from typing import Any, BinaryIO, Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 from mcap.records import Channel, ChunkIndex, Schema
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from ride_vibration import safe_yaml
-from ride_vibration.bag import cdr, mcap_records, metadata
+from ride_vibration.bag.mcap_records import McapFormatError, chunk_messages, read_chunk
 from ride_vibration.bag.metadata import BagMetadata, TopicInfo
 from ride_vibration.bag.qos import parse_qos
-from ride_vibration.bounded_file import open_regular
+from ride_vibration.bag.storage_file import (ReadReport, StorageFile, bag_files,
+                                             open_storage_file, warn)
+from ride_vibration.bag.topic_columns import (TopicColumns, chunk_records, decode_records,
+                                              read_ahead)
 from ride_vibration.errors import RideVibrationError
-
-_WORKERS = min(4, os.cpu_count() or 1)  # threads that read and decode chunks ahead
-
-
-class BagRecoveryWarning(UserWarning):
-    """A bag was incomplete (its writer died) and was read by a streaming scan."""
-
-
-def warn(text: str) -> None:
-    """Issue a ``BagRecoveryWarning`` that prints as one line (no Python source line)."""
-    warnings.warn_explicit(text, BagRecoveryWarning, 'ride_vibration.bag', 0)
-
-
-@dataclasses.dataclass
-class ReadReport:
-    """
-    What reading a bag found beyond its messages.
-
-    ``recovered_files``: files read by a scan (writer killed); ``lost``: chunks that could not
-    be read, each named with its file, place and why; ``skipped_topics``: topics that cannot
-    be decoded; ``problems``: disagreements between metadata.yaml and the files.
-    """
-
-    recovered_files: list[str] = dataclasses.field(default_factory=list)
-    skipped_topics: dict[str, str] = dataclasses.field(default_factory=dict)
-    problems: list[str] = dataclasses.field(default_factory=list)
-    lost: list[str] = dataclasses.field(default_factory=list)
-    lost_chunks: set[tuple[str, int]] = dataclasses.field(default_factory=set)
-
-
-@dataclasses.dataclass
-class StorageFile:
-    """One opened storage file of a bag: its path, handle, size and what it holds."""
-
-    path: pathlib.Path
-    handle: BinaryIO
-    size: int
-    contents: mcap_records.McapContents
-
-
-class _Columns:
-    """One topic's columns as ``read_arrays_many`` gathers them, a part a chunk."""
-
-    def __init__(self, msgtype: str, store: Typestore, fields: list[str]) -> None:
-        """Check that ``fields`` can be read as columns of ``msgtype``."""
-        self.msgtype, self.store, self.fields = msgtype, store, fields
-        self.empty = cdr.decode_columns(np.zeros(0, np.uint8), np.zeros(0, np.int64), msgtype,
-                                        fields, store)
-        self.times: list[np.ndarray] = []
-        self.parts: dict[str, list[np.ndarray]] = {name: [] for name in fields}
-
-    def decode(self, f: StorageFile, buf: np.ndarray, starts: np.ndarray | range,
-               sizes: np.ndarray | int) -> dict[str, np.ndarray]:
-        """Return the fields of the messages at ``starts`` in ``buf``, of lengths ``sizes``."""
-        try:
-            return cdr.decode_columns(buf, starts, self.msgtype, self.fields, self.store, sizes)
-        except RideVibrationError as err:
-            raise RideVibrationError(f'{f.path}: {err}') from None
-
-    def add(self, stamps: np.ndarray, values: dict[str, np.ndarray]) -> None:
-        """Append a part: log times and fields."""
-        self.times.append(stamps)
-        for name in self.fields:
-            self.parts[name].append(values[name])
-
-    def result(self) -> dict[str, np.ndarray]:
-        """Return the log times (``'timestamp'``) and the fields, in log-time order."""
-        if not self.times:
-            return {'timestamp': np.zeros(0, np.int64), **self.empty}
-        stamp = np.concatenate(self.times)
-        order = np.argsort(stamp, kind='stable') if np.any(stamp[1:] < stamp[:-1]) else None
-        result = {'timestamp': stamp if order is None else stamp[order]}
-        for name in self.fields:
-            column = np.concatenate(self.parts[name])
-            result[name] = column if order is None else column[order]
-        return result
-
-
-def _ahead(func: Callable[[Any], Any], items: list) -> Iterator[Any]:
-    """Yield ``func(item)`` of each item in order, computed a few items ahead on threads."""
-    pool = ThreadPoolExecutor(_WORKERS)
-    try:
-        ahead: collections.deque = collections.deque()
-        for item in items:
-            ahead.append(pool.submit(func, item))
-            if len(ahead) > 2 * _WORKERS:
-                yield ahead.popleft().result()
-        while ahead:
-            yield ahead.popleft().result()
-    finally:
-        pool.shutdown(cancel_futures=True)
-
-
-def _natural_key(path: pathlib.Path) -> tuple[Any, ...]:
-    return tuple(int(part) if part.isdigit() else part for part in re.split(r'(\d+)', path.name))
-
-
-def _open_file(path: pathlib.Path, recover: bool, report: ReadReport) -> StorageFile:
-    try:
-        fd, size = open_regular(path)
-    except FileNotFoundError:
-        raise RideVibrationError(f'{path}: storage file listed in metadata.yaml is missing') \
-            from None
-    except OSError as err:
-        raise RideVibrationError(f'{path}: cannot open ({err.strerror})') from None
-    handle = os.fdopen(fd, 'rb')
-    try:
-        bounded = mcap_records.BoundedFile(handle, size)
-        try:
-            header = mcap_records.read_header(bounded)
-        except mcap_records.McapFormatError as err:
-            raise RideVibrationError(f'{path}: not an MCAP file ({err})') from None
-        if header.profile != 'ros2':
-            raise RideVibrationError(f'{path}: MCAP profile is {header.profile!r}, not ros2')
-        try:
-            contents = mcap_records.read_summary(bounded)
-            problem = ''
-        except mcap_records.McapFormatError as err:
-            contents, problem = None, str(err)
-            if not recover:
-                raise RideVibrationError(f'{path}: {err}') from None
-        if contents is None:
-            contents = mcap_records.scan(bounded)
-            if problem or not contents.complete:
-                if contents.problem and contents.problem != problem:
-                    problem = f'{problem}; {contents.problem}' if problem else contents.problem
-                report.recovered_files.append(path.name)
-                warn(f'{path}: {problem}; read {len(contents.chunks)} complete chunk(s) by a '
-                     'streaming scan (ride_vibration.bag.recover_bag repairs the bag)')
-            contents.problem = problem
-        if contents.lost:
-            if not recover:
-                raise RideVibrationError(f'{path}: {contents.lost[0]}')
-            report.lost += [f'{path.name}: {lost}' for lost in contents.lost]
-            warn(f'{path}: {len(contents.lost)} damaged chunk(s) not read ({contents.lost[0]}'
-                 f'{"; ..." if len(contents.lost) > 1 else ""})')
-        return StorageFile(path, handle, size, contents)
-    except BaseException:
-        handle.close()
-        raise
 
 
 class BagReader:
@@ -316,8 +175,8 @@ class BagReader:
     def _chunk(self, f: StorageFile, ref: ChunkIndex) -> bytes | None:
         """Return a chunk's records, None if it is damaged (and not strict)."""
         try:
-            return mcap_records.read_chunk(f.handle, ref)
-        except mcap_records.McapFormatError as err:
+            return read_chunk(f.handle, ref)
+        except McapFormatError as err:
             self._damaged(f, ref, err)
             return None
 
@@ -355,8 +214,8 @@ class BagReader:
             if raw is None:
                 continue
             try:
-                records = mcap_records.chunk_messages(raw).select(list(ids))
-            except mcap_records.McapFormatError as err:
+                records = chunk_messages(raw).select(list(ids))
+            except McapFormatError as err:
                 self._damaged(f, ref, err)
                 continue
             sizes = np.broadcast_to(records.size, records.log_time.shape)
@@ -414,13 +273,13 @@ class BagReader:
         ``progress(fraction)`` is called after each chunk (fraction of the chunks to read).
         """
         self._wanted(requests)
-        columns: dict[str, _Columns] = {}
+        columns: dict[str, TopicColumns] = {}
         for topic, fields in requests.items():
             if topic in self.report.skipped_topics:
                 raise RideVibrationError(f'{self.path}: topic {topic} cannot be decoded: '
                                          f'{self.report.skipped_topics[topic]}')
             msgtype = self.topics[topic].msgtype
-            columns[topic] = _Columns(msgtype, self._stores[msgtype], list(fields))
+            columns[topic] = TopicColumns(msgtype, self._stores[msgtype], list(fields))
         plan = []
         for index, f in enumerate(self._files):
             ids: dict[str, list[int]] = {}
@@ -435,76 +294,29 @@ class BagReader:
         for f, ids, refs in plan:
             if not ids:
                 continue
-            for parts in _ahead(functools.partial(self._decode_chunk, f, ids, columns), refs):
+            for parts in read_ahead(functools.partial(self._decode_chunk, f, ids, columns), refs):
                 for topic, stamps, values in parts:
                     columns[topic].add(stamps, values)
                 done += 1
                 if progress:
                     progress(done / total)
             for topic, topic_ids in ids.items():
-                loose = [(t, pos, n) for t, cid, pos, n in f.contents.loose if cid in topic_ids]
-                if loose:
-                    data = bytearray()
-                    offsets = []
-                    for _, pos, length in loose:
-                        offsets.append(len(data))
-                        data += os.pread(f.handle.fileno(), length, pos)
-                    columns[topic].add(np.array([t for t, _, _ in loose], np.int64),
-                                       columns[topic].decode(
-                                           f, np.frombuffer(bytes(data), np.uint8),
-                                           np.array(offsets, np.int64),
-                                           np.array([n for _, _, n in loose], np.int64)))
+                columns[topic].add_loose(f, topic_ids)
         return {topic: parts.result() for topic, parts in columns.items()}
 
     def _decode_chunk(self, f: StorageFile, ids: dict[str, list[int]],
-                      columns: dict[str, _Columns], ref: ChunkIndex
+                      columns: dict[str, TopicColumns], ref: ChunkIndex
                       ) -> list[tuple[str, np.ndarray, dict[str, np.ndarray]]]:
-        """
-        Return (topic, log times, fields) of each topic's messages in a chunk.
-
-        A chunk of messages of one length is parsed vectorized; another through the message
-        indexes of the topics' channels where the file has them, else (or where an index
-        misses its records) record by record.
-        """
+        """Return (topic, log times, fields) of each topic's messages in a chunk."""
         raw = self._chunk(f, ref)
         if raw is None:
             return []
         try:
-            records = mcap_records.uniform_messages(raw)
-            if records is None and f.contents.indexed:
-                try:
-                    chosen = self._indexed(f, ref, raw, ids)
-                except mcap_records.McapFormatError as err:
-                    if self.strict:
-                        raise
-                    warn(f'{f.path}: chunk at byte {ref.chunk_start_offset}: {err}; read '
-                         'record by record')
-                    records = mcap_records.chunk_messages(raw)
-            elif records is None:
-                records = mcap_records.chunk_messages(raw)
-            if records is not None:
-                chosen = {topic: records.select(topic_ids) for topic, topic_ids in ids.items()}
-        except mcap_records.McapFormatError as err:
+            chosen = chunk_records(f, ref, raw, ids, self.strict)
+        except McapFormatError as err:
             self._damaged(f, ref, err)
             return []
-        buf = np.frombuffer(raw, np.uint8)
-        return [(topic, mine.log_time, columns[topic].decode(f, buf, mine.start, mine.size))
-                for topic, mine in chosen.items() if len(mine)]
-
-    @staticmethod
-    def _indexed(f: StorageFile, ref: ChunkIndex, raw: bytes, ids: dict[str, list[int]]
-                 ) -> dict[str, mcap_records.MessageRecords]:
-        """Return each topic's records of a chunk found through its message indexes."""
-        offsets = ref.message_index_offsets
-        chosen = {}
-        for topic, topic_ids in ids.items():
-            parts = [mcap_records.indexed_messages(raw, mcap_records.read_message_index(
-                f.handle, offsets[c], f.size)[:, 1], c) for c in topic_ids if c in offsets]
-            if parts:
-                chosen[topic] = mcap_records.join_messages(parts)
-        return chosen
-
-    # -- life cycle ------------------------------------------------------------------------
+        return decode_records(f, raw, chosen, columns)
 
     def close(self) -> None:
         """Close the bag's files."""
@@ -526,37 +338,6 @@ def bag_topics(reader: BagReader) -> dict[str, str]:
     return {name: info.msgtype for name, info in reader.topics.items()}
 
 
-def bag_files(path: pathlib.Path) -> tuple[list[pathlib.Path], BagMetadata | None]:
-    """Return a bag's storage files and its metadata (None if it has no metadata.yaml)."""
-    if path.is_file():
-        if path.name == metadata.FILE_NAME:
-            path = path.parent
-        else:
-            return [path], None
-    meta_path = path / metadata.FILE_NAME
-    if not meta_path.exists():
-        files = sorted(path.glob('*.mcap'), key=_natural_key)
-        if not files:
-            raise RideVibrationError(f'{path}: not a bag (no metadata.yaml and no .mcap file)')
-        return files, None
-    meta = metadata.parse(safe_yaml.read_text(meta_path), str(meta_path))
-    if meta.storage_identifier != 'mcap':
-        raise RideVibrationError(f'{meta_path}: storage is {meta.storage_identifier!r}; only mcap '
-                                 'bags are read (ros2 bag convert makes one)')
-    if meta.compression_mode:
-        raise RideVibrationError(f'{meta_path}: {meta.compression_mode}-compressed bags are not '
-                                 'read (ros2 bag decompress, or record with chunk compression)')
-    files = []
-    for name in meta.relative_file_paths:
-        candidate = path / name
-        if not candidate.exists() and (path / pathlib.Path(name).name).exists():
-            candidate = path / pathlib.Path(name).name  # very old bags: paths with the folder
-        files.append(candidate)
-    if not files:
-        raise RideVibrationError(f'{meta_path}: lists no storage files')
-    return files, meta
-
-
 def open_bag(path: os.PathLike | str, recover: bool = True) -> BagReader:
     """
     Open a bag directory (or a single .mcap file) for reading.
@@ -572,7 +353,7 @@ def open_bag(path: os.PathLike | str, recover: bool = True) -> BagReader:
     opened: list[StorageFile] = []
     try:
         for file_path in files:
-            opened.append(_open_file(file_path, recover, report))
+            opened.append(open_storage_file(file_path, recover, report))
         return BagReader(path, opened, meta, report, strict=not recover)
     except BaseException:
         for f in opened:

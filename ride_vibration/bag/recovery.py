@@ -24,9 +24,11 @@ import os
 import pathlib
 import warnings
 
-from ride_vibration.bag import mcap_records, metadata
-from ride_vibration.bag.reader import (BagReader, BagRecoveryWarning, StorageFile, bag_files,
-                                       open_bag)
+from ride_vibration.bag import metadata
+from ride_vibration.bag.mcap_records import McapFormatError, iter_messages, read_chunk
+from ride_vibration.bag.mcap_writer import McapWriter
+from ride_vibration.bag.reader import BagReader, open_bag
+from ride_vibration.bag.storage_file import BagRecoveryWarning, StorageFile, bag_files
 from ride_vibration.bag.writer import LIBRARY, RESERVE_NAME
 from ride_vibration.errors import RideVibrationError
 
@@ -47,7 +49,7 @@ def _rewrite(f: StorageFile, bad: set[int]) -> None:
     """Write the readable chunks and loose messages of a file to a complete MCAP file."""
     tmp = f.path.with_name(f.path.name + '.recovering')
     tmp.unlink(missing_ok=True)
-    out = mcap_records.McapWriter(str(tmp), LIBRARY, None)
+    out = McapWriter(str(tmp), LIBRARY, None)
     contents = f.contents
     for schema in sorted(contents.schemas.values(), key=lambda s: s.id):
         out.add_schema(schema)
@@ -56,7 +58,7 @@ def _rewrite(f: StorageFile, bad: set[int]) -> None:
     for ref in contents.chunks:
         if ref.chunk_start_offset in bad:
             continue
-        for message in mcap_records.iter_messages(mcap_records.read_chunk(f.handle, ref)):
+        for message in iter_messages(read_chunk(f.handle, ref)):
             if message.channel_id in contents.channels:
                 out.write(message.channel_id, message.log_time, message.data,
                           message.publish_time)
@@ -100,7 +102,7 @@ def recover_bag(path: os.PathLike | str) -> RecoveryReport:
                 if f.path.name in repaired:
                     try:
                         _rewrite(f, bad.get(f.path.name, set()))
-                    except (mcap_records.McapFormatError, OSError) as err:
+                    except (McapFormatError, OSError) as err:
                         raise RideVibrationError(f'{f.path}: cannot be repaired ({err})') \
                             from None
         finally:

@@ -12,7 +12,7 @@ import numpy as np
 from mcap.records import Channel, Schema
 
 from ride_vibration.bag import metadata
-from ride_vibration.bag.mcap_records import DEFAULT_CHUNK_SIZE, DiskWriteError, McapWriter
+from ride_vibration.bag.mcap_writer import DEFAULT_CHUNK_SIZE, DiskWriteError, McapWriter
 from ride_vibration.bag.msgdefs import message_definition, type_hash
 from ride_vibration.bag.qos import qos_yaml
 from ride_vibration.errors import RideVibrationError
