@@ -187,79 +187,111 @@ def decode_columns(buf: np.ndarray, starts: np.ndarray | range, msgtype: str,
     """
     store = store or jazzy_typestore()
     starts, stride = _spacing(starts)
-    wanted = set(fields)
-    found: dict[str, np.ndarray] = {}
-    offset: int | np.ndarray = 0
-
-    def take(dtype: str, copy: bool = True) -> np.ndarray:
-        return _take(buf, starts, stride, 4 + offset, dtype, copy)
-
-    def done() -> bool:
-        return wanted.issubset(found)
-
-    def walk(name: str, prefix: str) -> None:
-        nonlocal offset
-        for field, (kind, spec) in _fields(store, name):
-            if done():
-                return
-            path = f'{prefix}{field}'
-            if kind == _NAME:
-                walk(spec, path + '.')
-                if spec in TIME_TYPES and path in wanted:
-                    sec, nanosec = f'{path}.sec', f'{path}.nanosec'
-                    found[path] = found[sec].astype(np.int64) * 1_000_000_000 + found[nanosec]
-                    for part in (sec, nanosec):
-                        if part not in wanted:
-                            del found[part]
-                continue
-            if kind == _BASE and spec[0] in SCALARS:
-                dtype = SCALARS[spec[0]]
-                size = np.dtype(dtype).itemsize
-                offset = _align(offset, size)
-                if path in wanted or _time_part(path, wanted):
-                    found[path] = take(dtype)
-                offset = offset + size
-            elif kind == _BASE and spec[0] == 'string':
-                if path in wanted:
-                    raise RideVibrationError(f'{path} is a string: read it with messages()')
-                offset = _align(offset, 4)
-                offset = offset + 4 + _steady(take('<u4', False))
-            elif kind in (_SEQUENCE, _ARRAY) and spec[0][0] == _BASE \
-                    and spec[0][1][0] in SCALARS:
-                size = np.dtype(SCALARS[spec[0][1][0]]).itemsize
-                if kind == _SEQUENCE:
-                    offset = _align(offset, 4)
-                    count = _steady(take('<u4', False))
-                    offset = offset + 4
-                else:
-                    count = spec[1]
-                if path in wanted:
-                    raise RideVibrationError(f'{path} is an array: read it with messages()')
-                offset = _align(offset, size) + count * size if size > 1 else offset + count
-            else:
-                raise RideVibrationError(f'{path} ({msgtype}) holds messages of varying '
-                                         'layout: fields after it cannot be read as columns; '
-                                         'use messages()')
-
     try:
-        row = None if stride is not None or sizes is None else _steady(
-            np.broadcast_to(sizes, len(starts)))
-        if isinstance(row, int) and row > 0:  # scattered rows of one size: gather them once
-            buf = np.ndarray(max(buf.size - row + 1, 0), f'V{row}', buf, 0, (1,))[starts]
-            buf = buf.view(np.uint8)
-            starts, stride = range(0, buf.size, row), row
+        buf, starts, stride = _gather_rows(buf, starts, stride, sizes)
         if np.any(_take(buf, starts, stride, 1, '<u1', False) != 1):
             raise RideVibrationError(f'{msgtype} messages are not little-endian CDR; read '
                                      'them with messages()')
-        walk(msgtype, '')
-        if sizes is not None and np.any(4 + offset > sizes):
+        walk = _LayoutWalk(buf, starts, stride, msgtype, fields, store)
+        walk.walk(msgtype, '')
+        if sizes is not None and np.any(4 + walk.offset > sizes):
             raise IndexError
     except IndexError:
         raise RideVibrationError(f'a {msgtype} message is shorter than its layout') from None
-    missing = wanted - set(found)
+    missing = walk.wanted - set(walk.found)
     if missing:
         raise RideVibrationError(f'{msgtype} has no scalar field(s) {sorted(missing)}')
-    return {path: found[path] for path in fields}
+    return {path: walk.found[path] for path in fields}
+
+
+def _gather_rows(buf: np.ndarray, starts: np.ndarray | range, stride: int | None,
+                 sizes: np.ndarray | int | None
+                 ) -> tuple[np.ndarray, np.ndarray | range, int | None]:
+    """Return ``buf``, ``starts`` and their stride, scattered messages of one size gathered."""
+    row = None if stride is not None or sizes is None else _steady(
+        np.broadcast_to(sizes, len(starts)))
+    if isinstance(row, int) and row > 0:  # scattered rows of one size: gather them once
+        buf = np.ndarray(max(buf.size - row + 1, 0), f'V{row}', buf, 0, (1,))[starts]
+        buf = buf.view(np.uint8)
+        starts, stride = range(0, buf.size, row), row
+    return buf, starts, stride
+
+
+class _LayoutWalk:
+    """
+    A walk of a type's CDR layout over all the messages at once, taking the wanted fields.
+
+    ``offset`` (from the end of the encapsulation header) is one int while the messages
+    share a layout, one per message (int64) after a string or sequence of varying length.
+    """
+
+    def __init__(self, buf: np.ndarray, starts: np.ndarray | range, stride: int | None,
+                 msgtype: str, fields: Sequence[str], store: Typestore) -> None:
+        self.buf, self.starts, self.stride = buf, starts, stride
+        self.msgtype, self.store = msgtype, store
+        self.wanted = set(fields)
+        self.found: dict[str, np.ndarray] = {}
+        self.offset: int | np.ndarray = 0
+
+    def take(self, dtype: str, copy: bool = True) -> np.ndarray:
+        """Return the ``dtype`` value at the offset of each message."""
+        return _take(self.buf, self.starts, self.stride, 4 + self.offset, dtype, copy)
+
+    def walk(self, name: str, prefix: str) -> None:
+        """Walk the fields of type ``name`` (paths ``prefix`` + field) until all are found."""
+        for field, (kind, spec) in _fields(self.store, name):
+            if self.wanted.issubset(self.found):
+                return
+            path = f'{prefix}{field}'
+            if kind == _NAME:
+                self.walk(spec, path + '.')
+                if spec in TIME_TYPES and path in self.wanted:
+                    self._join_time(path)
+            elif kind == _BASE and spec[0] in SCALARS:
+                self._scalar(path, SCALARS[spec[0]])
+            elif kind == _BASE and spec[0] == 'string':
+                if path in self.wanted:
+                    raise RideVibrationError(f'{path} is a string: read it with messages()')
+                self.offset = _align(self.offset, 4)
+                self.offset = self.offset + 4 + _steady(self.take('<u4', False))
+            elif kind in (_SEQUENCE, _ARRAY) and spec[0][0] == _BASE \
+                    and spec[0][1][0] in SCALARS:
+                self._scalar_array(path, kind, spec)
+            else:
+                raise RideVibrationError(f'{path} ({self.msgtype}) holds messages of varying '
+                                         'layout: fields after it cannot be read as columns; '
+                                         'use messages()')
+
+    def _scalar(self, path: str, dtype: str) -> None:
+        """Step over a scalar field, taking it if it is wanted (or part of a wanted time)."""
+        size = np.dtype(dtype).itemsize
+        self.offset = _align(self.offset, size)
+        if path in self.wanted or _time_part(path, self.wanted):
+            self.found[path] = self.take(dtype)
+        self.offset = self.offset + size
+
+    def _scalar_array(self, path: str, kind: int, spec: Any) -> None:
+        """Step over a sequence (length-prefixed) or fixed-size array of scalars."""
+        size = np.dtype(SCALARS[spec[0][1][0]]).itemsize
+        if kind == _SEQUENCE:
+            self.offset = _align(self.offset, 4)
+            count = _steady(self.take('<u4', False))
+            self.offset = self.offset + 4
+        else:
+            count = spec[1]
+        if path in self.wanted:
+            raise RideVibrationError(f'{path} is an array: read it with messages()')
+        self.offset = (_align(self.offset, size) + count * size if size > 1
+                       else self.offset + count)
+
+    def _join_time(self, path: str) -> None:
+        """Replace a wanted Time's sec and nanosec by its int64 ns (keeping wanted parts)."""
+        sec, nanosec = f'{path}.sec', f'{path}.nanosec'
+        found = self.found
+        found[path] = found[sec].astype(np.int64) * 1_000_000_000 + found[nanosec]
+        for part in (sec, nanosec):
+            if part not in self.wanted:
+                del found[part]
 
 
 def _time_part(path: str, wanted: set[str]) -> bool:
