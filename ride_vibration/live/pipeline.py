@@ -18,8 +18,10 @@ one was, by :meth:`Pipeline.take_notices` for the node to log.
 Memory is bounded by the parameters, not by the input: the profile buffer keeps at most one
 sample per ``profile_resolution`` over at most ``profile_max_length``
 (:meth:`PipelineConfig.max_profile_samples`, 16 bytes each), queued profile samples reach the
-buffer at every ``MAX_PENDING_PROFILE`` samples, and the node takes a bounded number of
-messages per tick (the rest is shed by the middleware's history and counted).
+buffer at every ``MAX_PENDING_PROFILE`` samples (:mod:`ride_vibration.live.profile_queue`),
+and the node takes a bounded number of messages per tick (the rest is shed by the
+middleware's history and counted). Speed samples are checked and held in
+:mod:`ride_vibration.live.speed_input`.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ from ride_vibration.comfort.monitor import CoveredComfortMonitor
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.events import Event, Notice
 from ride_vibration.live.pipeline_status import Health, PipelineStatus
+from ride_vibration.live.profile_queue import PROFILE_FLUSH_REACH_S, ProfileQueue
+from ride_vibration.live.speed_input import SpeedInput
 from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
 from ride_vibration.track.chainage import REANCHORED, ChainageEstimator, FixPolicy
@@ -47,13 +51,6 @@ CLOCK_JUMP_BACK_NS = NS // 10
 KEEP_BEHIND_M = 5.0
 #: A vertical irregularity beyond this is not track geometry but a corrupt value, m.
 MAX_ABS_ETA_M = 0.5
-#: Queued profile samples are moved into the buffer at least every this many.
-MAX_PENDING_PROFILE = 20000
-#: Queued profile samples wait at most this long (node clock) before reaching the buffer,
-#: unless they lie within reach of the leading axle sooner (PROFILE_FLUSH_REACH_S of travel):
-#: one buffer update per few ticks instead of one per tick (each copies the stored span).
-PROFILE_FLUSH_NS = NS // 10
-PROFILE_FLUSH_REACH_S = 0.5
 #: Output samples queued for the comfort monitors before they are updated (0.1 s at 200 Hz).
 COMFORT_BATCH = 20
 #: Bytes per stored profile sample (chainage and η, float64).
@@ -174,20 +171,13 @@ class Pipeline:
         self._k_next = 0
         self._chainage = ChainageEstimator(self.config.chainage_origin, self.config.fix_policy())
         self._s_last: float | None = None
-        self._speed: float | None = None
-        self._speed_stamp: int | None = None
-        self._speed_by_arrival = False  # the held speed's stamp is its arrival time
-        self._speed_arrival: int | None = None
-        self._was_stale = False
+        self._speed_in = SpeedInput(self.config.max_speed, self.config.speed_timeout)
         self._buffer = ProfileBuffer(max_gap_m=self.config.profile_max_gap,
                                      max_length_m=self.config.profile_max_length,
                                      max_abs_eta_m=MAX_ABS_ETA_M,
                                      resolution_m=self.config.profile_resolution)
         self._limit_profile_ahead(self.chainage)
-        self._pending_x: list[np.ndarray] = []
-        self._pending_z: list[np.ndarray] = []
-        self._pending_n = 0
-        self._flushed_ns: int | None = None
+        self._queued = ProfileQueue()
         self._last_output_ns: int | None = None
         self.lag_ns: int | None = None
         self._lags: list[int] = []
@@ -248,12 +238,12 @@ class Pipeline:
     @property
     def speed(self) -> float | None:
         """Return the speed held, m/s (None before the first accepted one)."""
-        return self._speed
+        return self._speed_in.speed
 
     @property
     def speed_arrival_ns(self) -> int | None:
         """Return when (node clock, ns) the speed held arrived (None before the first)."""
-        return self._speed_arrival
+        return self._speed_in.arrival
 
     @property
     def profile_buffer(self) -> ProfileBuffer:
@@ -339,37 +329,10 @@ class Pipeline:
         """
         self.observe_clock(now_ns)
         self.counts['speed_received'] += 1
-        by_arrival = stamp_ns == 0 and now_ns > 0
-        if by_arrival:
-            stamp_ns = now_ns
-            if self._speed_by_arrival and self._speed_stamp is not None:
-                stamp_ns = max(stamp_ns, self._speed_stamp + 1)
-            self.note(Event.SPEED_ZERO_STAMP)
-        reason = None
-        if not math.isfinite(speed):
-            reason = Event.SPEED_NON_FINITE
-        elif speed < 0.0:
-            reason = Event.SPEED_NEGATIVE
-        elif speed > self.config.max_speed:
-            reason = Event.SPEED_ABOVE_MAX
-        elif self._speed_stamp is not None and stamp_ns <= self._speed_stamp:
-            if self.speed_stale(now_ns):
-                # The source restarted its stamps (e.g. a replayed bag without /clock): after
-                # the hold has gone stale, re-anchor on the new sequence instead of refusing.
-                self.note(Event.SPEED_STAMP_RESTART)
-            else:
-                reason = (Event.SPEED_DUPLICATE_STAMP if stamp_ns == self._speed_stamp
-                          else Event.SPEED_OUT_OF_ORDER)
-        if reason is not None:
-            self.note(reason, detail=f'{speed!r} m/s stamped {stamp_ns / NS:.6f} s')
-            return reason
-        self.counts['speed_accepted'] += 1
-        self._speed = float(speed)
-        self._speed_stamp = int(stamp_ns)
-        self._speed_arrival = int(now_ns)
-        self._speed_by_arrival = by_arrival
-        self._was_stale = False
-        return None
+        reason = self._speed_in.offer(stamp_ns, speed, now_ns, self.note)
+        if reason is None:
+            self.counts['speed_accepted'] += 1
+        return reason
 
     def shed(self, event: Event, count: int) -> None:
         """Count input the node could not take (received and rejected as shed)."""
@@ -379,9 +342,7 @@ class Pipeline:
 
     def speed_stale(self, now_ns: int) -> bool:
         """Return whether no speed was accepted within ``speed_timeout``."""
-        if self._speed_arrival is None:
-            return True
-        return now_ns - self._speed_arrival > self.config.speed_timeout * NS
+        return self._speed_in.stale(now_ns)
 
     def offer_profile(self, chainage: np.ndarray, eta: np.ndarray, now_ns: int) -> None:
         """Queue profile samples (m, m); they reach the buffer at the next advance."""
@@ -392,10 +353,7 @@ class Pipeline:
             self.reject_profile_message(max(chainage.size, eta.size),
                                         'chainage and irregularity of different lengths')
             return
-        self._pending_x.append(chainage)
-        self._pending_z.append(eta)
-        self._pending_n += chainage.size
-        if self._pending_n >= MAX_PENDING_PROFILE:
+        if self._queued.add(chainage, eta):
             self.flush_profile()
 
     def reject_profile_message(self, count: int = 1, detail: str = '') -> None:
@@ -405,12 +363,9 @@ class Pipeline:
 
     def flush_profile(self) -> None:
         """Move the queued profile samples into the buffer, counting what it refused."""
-        if not self._pending_n:
+        if not self._queued.size:
             return
-        x = np.concatenate(self._pending_x)
-        z = np.concatenate(self._pending_z)
-        self._pending_x, self._pending_z, self._pending_n = [], [], 0
-        result = self._buffer.add(x, z)
+        result = self._buffer.add(*self._queued.take())
         self.counts['profile_received'] += result.received
         self.counts['profile_accepted'] += result.accepted
         self.counts['profile_replaced'] += result.replaced
@@ -420,13 +375,9 @@ class Pipeline:
 
     def _profile_due(self, now_ns: int) -> bool:
         """Return whether the queued profile must reach the buffer before this advance."""
-        if not self._pending_n:
-            return False
-        if self._flushed_ns is None or not 0 <= now_ns - self._flushed_ns < PROFILE_FLUSH_NS:
-            return True
         reach = (self.chainage + self._lead + self.config.profile_max_gap
-                 + (self._speed or 0.0) * PROFILE_FLUSH_REACH_S)
-        return any(x.size and x.min() <= reach for x in self._pending_x)
+                 + (self.speed or 0.0) * PROFILE_FLUSH_REACH_S)
+        return self._queued.due(now_ns, reach)
 
     def _limit_profile_ahead(self, s_center: float) -> None:
         """Refuse profile samples more than profile_max_length ahead of the leading axle."""
@@ -438,12 +389,12 @@ class Pipeline:
         self.observe_clock(now_ns, steady_ns)
         if self._profile_due(now_ns):
             self.flush_profile()
-            self._flushed_ns = now_ns
-        if now_ns <= 0 or self._speed is None:
+            self._queued.flushed_ns = now_ns
+        speed = self._speed_in.speed
+        if now_ns <= 0 or speed is None:
             return None
-        if self.speed_stale(now_ns) and not self._was_stale:
-            self._was_stale = True
-            self.note(Event.SPEED_STALE, detail=f'{self._speed:.2f} m/s')
+        if self._speed_in.newly_stale(now_ns):
+            self.note(Event.SPEED_STALE, detail=f'{speed:.2f} m/s')
         rate = self.config.model_rate
         if self._t0 is None:
             self._t0 = now_ns
@@ -459,11 +410,11 @@ class Pipeline:
             self.last_reset = (f'clock jumped ahead by {gap_s:.3f} s (> max_catchup): '
                                'model restarted from rest')
             self.note(Event.CLOCK_JUMP_FORWARD, detail=self.last_reset)
-            self._chainage.skip(self._speed, gap_s)
+            self._chainage.skip(speed, gap_s)
             self._stepper.reset()
             self._t0, self._k_next, n = now_ns, 0, 1
         k = np.arange(self._k_next, self._k_next + n)
-        s = self._chainage.advance(self._speed, n, rate, self._step_time(self._k_next))
+        s = self._chainage.advance(speed, n, rate, self._step_time(self._k_next))
         self._s_last = float(s[-1])
         self._k_next += n
         eta, covered = self._buffer.axle_inputs(s, self._offsets)
