@@ -19,6 +19,7 @@ from typing import Sequence
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped, TwistStamped
+from rclpy.publisher import Publisher
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2
 
@@ -50,51 +51,69 @@ def main(argv: Sequence[str] | None = None) -> int:
         time.sleep(0.05)
     time.sleep(0.5)  # let the subscriber's side match too
     rng = np.random.default_rng(11)
-    sent = 0
-
-    def steady(seconds: float) -> None:
-        nonlocal sent
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            pub.publish(serialize_message(twist_from_speed(time.time_ns(), SPEED)))
-            sent += 1
-            time.sleep(0.02)
-
-    start = time.monotonic()
-    if args.kind == 'speed':
-        steady(args.before)
-        start = time.monotonic()
-        stamp = time.time_ns()
-        for _ in range(args.count):
-            stamp += 1000
-            pub.publish(serialize_message(twist_from_speed(stamp, SPEED)))
-        sent += args.count
-        flood_s = time.monotonic() - start
-        steady(args.after)
-    elif args.kind == 'points':
-        x = rng.uniform(args.lo, args.hi, args.count)
-        for xi, zi in zip(x.tolist(), rng.normal(0.0, 1e-3, args.count).tolist()):
-            pub.publish(serialize_message(point_from_sample(0, xi, zi)))
-        sent = args.count
-        flood_s = time.monotonic() - start
-        # A source goes on after a burst: a loss at the burst's end then shows as a gap in
-        # the sequence numbers, like any other (the node cannot see a loss nothing follows).
-        time.sleep(0.5)
-        for xi in np.linspace(args.lo, args.hi, TRAILING).tolist():
-            pub.publish(serialize_message(point_from_sample(0, xi, 0.0)))
-            sent += 1
-            time.sleep(0.02)
-    else:
-        for _ in range(args.count):
-            x = rng.uniform(args.lo, args.hi, 20000)
-            pub.publish(cloud_from_profile(0, x, rng.normal(0.0, 1e-3, x.size)))
-            sent += x.size
-            time.sleep(0.2)
-        flood_s = time.monotonic() - start
+    flood = {'speed': _flood_speed, 'points': _flood_points, 'clouds': _flood_clouds}
+    sent, flood_s = flood[args.kind](pub, args, rng)
     sys.stdout.write(json.dumps({'sent': sent, 'flood_s': round(flood_s, 2)}) + '\n')
     node.destroy_node()
     rclpy.shutdown()
     return 0
+
+
+def _steady(pub: Publisher, seconds: float) -> int:
+    """Send speed at 50 Hz for ``seconds``; return how many messages."""
+    sent = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        pub.publish(serialize_message(twist_from_speed(time.time_ns(), SPEED)))
+        sent += 1
+        time.sleep(0.02)
+    return sent
+
+
+def _flood_speed(pub: Publisher, args: argparse.Namespace,
+                 rng: np.random.Generator) -> tuple[int, float]:
+    """Send speed steadily, then ``count`` at once, then steadily; return (sent, flood s)."""
+    sent = _steady(pub, args.before)
+    start = time.monotonic()
+    stamp = time.time_ns()
+    for _ in range(args.count):
+        stamp += 1000
+        pub.publish(serialize_message(twist_from_speed(stamp, SPEED)))
+    sent += args.count
+    flood_s = time.monotonic() - start
+    return sent + _steady(pub, args.after), flood_s
+
+
+def _flood_points(pub: Publisher, args: argparse.Namespace,
+                  rng: np.random.Generator) -> tuple[int, float]:
+    """Send ``count`` profile samples at once, then a few more; return (sent, flood s)."""
+    start = time.monotonic()
+    x = rng.uniform(args.lo, args.hi, args.count)
+    for xi, zi in zip(x.tolist(), rng.normal(0.0, 1e-3, args.count).tolist()):
+        pub.publish(serialize_message(point_from_sample(0, xi, zi)))
+    sent = args.count
+    flood_s = time.monotonic() - start
+    # A source goes on after a burst: a loss at the burst's end then shows as a gap in
+    # the sequence numbers, like any other (the node cannot see a loss nothing follows).
+    time.sleep(0.5)
+    for xi in np.linspace(args.lo, args.hi, TRAILING).tolist():
+        pub.publish(serialize_message(point_from_sample(0, xi, 0.0)))
+        sent += 1
+        time.sleep(0.02)
+    return sent, flood_s
+
+
+def _flood_clouds(pub: Publisher, args: argparse.Namespace,
+                  rng: np.random.Generator) -> tuple[int, float]:
+    """Send ``count`` clouds of 20 000 samples, five a second; return (samples, flood s)."""
+    start = time.monotonic()
+    sent = 0
+    for _ in range(args.count):
+        x = rng.uniform(args.lo, args.hi, 20000)
+        pub.publish(cloud_from_profile(0, x, rng.normal(0.0, 1e-3, x.size)))
+        sent += x.size
+        time.sleep(0.2)
+    return sent, time.monotonic() - start
 
 
 if __name__ == '__main__':

@@ -42,7 +42,7 @@ from ride_vibration.argtypes import positive_float
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.ros import init_rclpy, without_ros_args
 from ride_vibration.ros.bag_support import bag_qos, message_class
-from ride_vibration.stopping import STOP
+from ride_vibration.stopping import STOP, StopRequest
 
 NODE_NAME = contract.RECORDER_NODE_NAME
 #: The node's inputs and outputs, and /clock; relative names follow the recorder's namespace.
@@ -220,15 +220,10 @@ def main(args: Sequence[str] | None = None) -> int:
     except RideVibrationError as err:
         sys.stderr.write(f'record: error: {err}\n')
         return 2
-    for topic in options.topics:  # before anything is created
-        try:
-            validate_topic_name(topic)
-            validate_full_topic_name(topic if topic.startswith('/') else '/' + topic.lstrip('~/'))
-        except InvalidTopicNameException as err:
-            reason = str(err).splitlines()[0].rstrip(':') if str(err) else 'invalid'
-            sys.stderr.write(f'record: error: --topics {topic!r} is not a topic name '
-                             f'({reason})\n')
-            return 2
+    problem = _bad_topic(options.topics)  # before anything is created
+    if problem:
+        sys.stderr.write(f'record: error: {problem}\n')
+        return 2
     stop = STOP.install()
     stop.running()  # from here on the bag must be closed whatever comes
     try:
@@ -237,17 +232,45 @@ def main(args: Sequence[str] | None = None) -> int:
         sys.stderr.write(f'record: error: {err}\n')
         return 2
     try:
-        bag = BagWriter(
-            options.out or default_bag_name(), compression=options.compression,
-            split_size_bytes=None if options.split_size is None else int(
-                options.split_size * 1e6),
-            split_duration_s=options.split_duration, chunk_size=CHUNK_SIZE,
-            custom_data={'recorded_by': 'ride_vibration record'}).open()
+        bag = _open_bag(options)
     except RideVibrationError as err:
         rclpy.try_shutdown()
         sys.stderr.write(f'record: error: {err}\n')
         return 2
-    node = Recorder(bag, options.topics)
+    _record(bag, Recorder(bag, options.topics), stop)
+    if bag.failed is not None:
+        sys.stderr.write(f'record: error: {bag.failed}; kept {bag.message_count} messages '
+                         f'in {bag.file_count} file(s)\n')
+        return 1
+    sys.stderr.write(f'record: wrote {bag.path} ({bag.message_count} messages, '
+                     f'{bag.file_count} file(s))\n')
+    return 0
+
+
+def _bad_topic(names: Sequence[str]) -> str:
+    """Return why the first name that is not a topic name is not one ('' if all are)."""
+    for topic in names:
+        try:
+            validate_topic_name(topic)
+            validate_full_topic_name(topic if topic.startswith('/') else '/' + topic.lstrip('~/'))
+        except InvalidTopicNameException as err:
+            reason = str(err).splitlines()[0].rstrip(':') if str(err) else 'invalid'
+            return f'--topics {topic!r} is not a topic name ({reason})'
+    return ''
+
+
+def _open_bag(options: argparse.Namespace) -> BagWriter:
+    """Create the bag the command line asks for, open for writing."""
+    return BagWriter(
+        options.out or default_bag_name(), compression=options.compression,
+        split_size_bytes=None if options.split_size is None else int(
+            options.split_size * 1e6),
+        split_duration_s=options.split_duration, chunk_size=CHUNK_SIZE,
+        custom_data={'recorded_by': 'ride_vibration record'}).open()
+
+
+def _record(bag: BagWriter, node: Recorder, stop: StopRequest) -> None:
+    """Spin ``node`` until ``stop``, drain it, then close the bag and shut ROS down."""
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
@@ -272,13 +295,6 @@ def main(args: Sequence[str] | None = None) -> int:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    if bag.failed is not None:
-        sys.stderr.write(f'record: error: {bag.failed}; kept {bag.message_count} messages '
-                         f'in {bag.file_count} file(s)\n')
-        return 1
-    sys.stderr.write(f'record: wrote {bag.path} ({bag.message_count} messages, '
-                     f'{bag.file_count} file(s))\n')
-    return 0
 
 
 if __name__ == '__main__':

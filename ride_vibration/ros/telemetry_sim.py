@@ -193,23 +193,7 @@ class TelemetrySim(Node):
             f'profile_length {get("profile_length"):g} m'
         self.rear = float(offsets[-1])
         self.origin = get('chainage_origin')
-        start = self.origin + float(offsets[-1]) - BEHIND_M
-        # The default wavelength band, narrowed to what the spacing and length can carry.
-        spacing, length = get('profile_spacing'), get('profile_length')
-        band = (max(DEFAULT_WAVELENGTH_BAND_M[0], 2.0 * spacing),
-                min(DEFAULT_WAVELENGTH_BAND_M[1], length))
-        note = None
-        if get('track_file'):  # views of the survey from behind the rear axle on
-            x, z, note = _survey_from(get('track_file'), start, get('speed'))
-            source = FixedProfile(x, z)
-        elif get('profile_extend'):
-            source = ExtendedProfile(track_spectrum(get('track')), length, spacing, get('seed'),
-                                     wavelength_band_m=band, start_m=start,
-                                     crossfade_m=min(DEFAULT_CROSSFADE_M, 0.25 * length))
-        else:
-            source = FixedProfile(*synthesize_profile(
-                track_spectrum(get('track')), length, spacing, get('seed'),
-                wavelength_band_m=band, start_m=start))
+        source, note = self._profile_source(self.origin + float(offsets[-1]) - BEHIND_M)
         self.profile = ProfileStream(source)
         self.end_warned = 0
         self.next_index = 0
@@ -222,6 +206,39 @@ class TelemetrySim(Node):
         # memory) loses a burst of many hundred messages.
         self.max_per_tick = max(1, int(MAX_SAMPLE_RATE / get('speed_rate')))
         self.sent = {'speed': 0, 'profile_samples': 0, 'profile_messages': 0}
+        self._create_publishers(form)
+        self.wait = bool(get('wait_for_subscriber'))
+        self.imu = self._live_imu(params)
+        self.create_timer(1.0 / get('speed_rate'), self._tick)
+        extent = (f'to {source.end_m:.2f} m' if self.profile.bounded else
+                  f'every {get("profile_spacing"):g} m, extended as the run needs')
+        self.get_logger().info(
+            f'{get("track_file") or get("track")} seed {get("seed")}: profile from '
+            f'{source.start_m:.2f} m {extent}, {form}; speed '
+            f'{self.motion.mode} {self.motion.target:.3f} m/s')
+        if note:
+            self.get_logger().warning(note)
+
+    def _profile_source(self, start: float) -> tuple[FixedProfile | ExtendedProfile, str | None]:
+        """Return the profile from ``start`` (m) on and what the node cannot predict on it."""
+        get = self._param
+        # The default wavelength band, narrowed to what the spacing and length can carry.
+        spacing, length = get('profile_spacing'), get('profile_length')
+        band = (max(DEFAULT_WAVELENGTH_BAND_M[0], 2.0 * spacing),
+                min(DEFAULT_WAVELENGTH_BAND_M[1], length))
+        if get('track_file'):  # views of the survey from behind the rear axle on
+            x, z, note = _survey_from(get('track_file'), start, get('speed'))
+            return FixedProfile(x, z), note
+        if get('profile_extend'):
+            return ExtendedProfile(track_spectrum(get('track')), length, spacing, get('seed'),
+                                   wavelength_band_m=band, start_m=start,
+                                   crossfade_m=min(DEFAULT_CROSSFADE_M, 0.25 * length)), None
+        return FixedProfile(*synthesize_profile(
+            track_spectrum(get('track')), length, spacing, get('seed'),
+            wavelength_band_m=band, start_m=start)), None
+
+    def _create_publishers(self, form: str) -> None:
+        """Create the speed and profile publishers (and the segment timer)."""
         self.speed_pub = self.create_publisher(
             TwistStamped, topics.ros_name(topics.SPEED), conv.INPUT_QOS)
         if form == 'samples':
@@ -230,18 +247,7 @@ class TelemetrySim(Node):
         else:
             self.profile_pub = self.create_publisher(
                 PointCloud2, topics.ros_name(topics.PROFILE_SEGMENTS), conv.INPUT_QOS)
-            self.create_timer(get('segment_period'), self._publish_profile)
-        self.wait = bool(get('wait_for_subscriber'))
-        self.imu = self._live_imu(params)
-        self.create_timer(1.0 / get('speed_rate'), self._tick)
-        extent = (f'to {source.end_m:.2f} m' if self.profile.bounded else
-                  f'every {spacing:g} m, extended as the run needs')
-        self.get_logger().info(
-            f'{get("track_file") or get("track")} seed {get("seed")}: profile from '
-            f'{source.start_m:.2f} m {extent}, {form}; speed '
-            f'{self.motion.mode} {self.motion.target:.3f} m/s')
-        if note:
-            self.get_logger().warning(note)
+            self.create_timer(self._param('segment_period'), self._publish_profile)
 
     def _param(self, name: str):
         return self.get_parameter(name).value
