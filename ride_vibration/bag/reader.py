@@ -318,6 +318,8 @@ class BagReader:
             return []
         return decode_records(f, raw, chosen, columns)
 
+    # -- life cycle ------------------------------------------------------------------------
+
     def close(self) -> None:
         """Close the bag's files."""
         for f in self._files:
