@@ -34,34 +34,36 @@ PROFILE_SAMPLES = '/track/vertical_irregularity'
 PROFILE_SEGMENTS = '/track/vertical_profile'
 ACCEL = {point: f'/carbody/accel/{point}' for point in POINTS}
 #: One message per output sample predicted without profile under an axle (zero excitation
-#: there, issue 14): header.stamp = that sample's stamp on carbody/accel/*, point.x = its
+#: there): header.stamp = that sample's stamp on carbody/accel/*, point.x = its
 #: carbody-centre chainage (m), frame ``track``. Published (so recorded) even when empty: a
 #: bag that has the topic and no message on it was covered throughout.
 UNCOVERED = '/carbody/accel/uncovered'
-#: Measured carbody accelerometers (optional inputs, issue 10): vertical is
+#: Measured carbody accelerometers (optional inputs): vertical is
 #: ``linear_acceleration.z``, z up, and it includes gravity, as REP 145 says an accelerometer
 #: reports it (``GRAVITY`` is removed unless the sensor already removes it).
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 IMU = {point: f'/carbody/imu/{point}' for point in POINTS}
 IMU_FRAMES = {point: f'carbody_{point}_imu' for point in POINTS}
 GRAVITY = 9.80665
-#: The node's chainage estimate of the carbody centre (issue 9): ``point.x`` in m, stamped
+#: The node's chainage estimate of the carbody centre: ``point.x`` in m, stamped
 #: with the model time of the step, frame ``track``, every 1/``chainage_rate`` s (≥ 10 Hz).
 #: ``track_server`` follows it; ``record`` stores it, so a bag knows where each sample was.
 CHAINAGE = '/chainage'
-#: Position fixes (input, issue 9): ``point.x`` = carbody-centre chainage (m) at the stamp.
+#: Position fixes (input): ``point.x`` = carbody-centre chainage (m) at the stamp.
 POSITION_FIX = '/position_fix'
 RIDE_COMFORT = '/ride_comfort'
 DIAGNOSTICS = '/diagnostics'
-#: The node's suspension_health status alone (also on /diagnostics), issue 10.
+#: The node's suspension_health status alone (also on /diagnostics).
 SUSPENSION_HEALTH = '/suspension_health'
+#: The line's level from the IMUs, one status per section once the carbody centre left it.
+TRACK_QUALITY = '/track_quality'
 CLOCK = '/clock'
 #: Topics that stay absolute under a namespace (ROS conventions).
 GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)
 #: The node's inputs and outputs (what ``record`` records by default, with /clock).
 NODE_INPUTS = (SPEED, PROFILE_SAMPLES, PROFILE_SEGMENTS, POSITION_FIX, *IMU.values())
 NODE_OUTPUTS = (*ACCEL.values(), UNCOVERED, CHAINAGE, RIDE_COMFORT, DIAGNOSTICS,
-                SUSPENSION_HEALTH)
+                SUSPENSION_HEALTH, TRACK_QUALITY)
 
 #: topic -> message type, every topic of a session.
 TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD_TYPE,
@@ -69,7 +71,7 @@ TYPES = {SPEED: TWIST_TYPE, PROFILE_SAMPLES: POINT_TYPE, PROFILE_SEGMENTS: CLOUD
          **{topic: IMU_TYPE for topic in IMU.values()},
          UNCOVERED: POINT_TYPE, CHAINAGE: POINT_TYPE, POSITION_FIX: POINT_TYPE,
          RIDE_COMFORT: DIAGNOSTIC_TYPE, DIAGNOSTICS: DIAGNOSTIC_TYPE,
-         SUSPENSION_HEALTH: DIAGNOSTIC_TYPE}
+         SUSPENSION_HEALTH: DIAGNOSTIC_TYPE, TRACK_QUALITY: DIAGNOSTIC_TYPE}
 
 #: Frame ids (ros/conversions.py): speed, profile, and the AccelStamped of each point.
 SPEED_FRAME = 'base_link'
@@ -91,7 +93,8 @@ SUBSCRIPTION_QOS = {SPEED: QosProfile(depth=100, reliability='best_effort'),
 #: QoS the node's publishers offer.
 PUBLISHER_QOS = {**{topic: ACCEL_QOS for topic in ACCEL.values()}, UNCOVERED: ACCEL_QOS,
                  CHAINAGE: QosProfile(depth=50), RIDE_COMFORT: STATUS_QOS,
-                 DIAGNOSTICS: STATUS_QOS, SUSPENSION_HEALTH: STATUS_QOS}
+                 DIAGNOSTICS: STATUS_QOS, SUSPENSION_HEALTH: STATUS_QOS,
+                 TRACK_QUALITY: QosProfile(depth=50)}
 
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
