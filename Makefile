@@ -33,12 +33,13 @@ test: venv
 	$(PY) -m pytest -q -n 2 --dist loadgroup --no-loadscope-reorder --durations=25
 
 # The development tier: in-process tests only (no ROS processes, no colcon: the `ros` marker,
-# set by test/conftest.py) and none marked `slow`.
+# set by test/conftest.py), none marked `slow` and no lint (`make lint`).
 test-fast: venv
-	$(PY) -m pytest -q -n 2 --dist loadgroup -m 'not ros and not slow' --durations=10
+	$(PY) -m pytest -q -n 2 --dist loadgroup -m 'not ros and not slow and not linter' --durations=10
 
+# The ament linters of the suite (ament_flake8, ament_pep257), as colcon test runs them.
 lint: venv
-	$(PY) -m flake8 ride_vibration test setup.py
+	$(PY) -m pytest -q -n 2 -m linter
 
 bench: venv
 	$(PY) -m ride_vibration bench --json

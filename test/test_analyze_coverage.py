@@ -58,6 +58,7 @@ def ended(tmp_path_factory):
     return bag, alone, coverage, outputs
 
 
+@pytest.mark.slow  # 8 s in a loaded 2-core run
 def test_simulate_records_the_samples_predicted_past_the_end_of_the_line(ended):
     _, _, coverage, outputs = ended
     lead = axle_offsets(load_params().a_c, load_params().a_b)[0]
@@ -67,6 +68,7 @@ def test_simulate_records_the_samples_predicted_past_the_end_of_the_line(ended):
     assert not coverage.covered[coverage.stretches[0][1]:].any()
 
 
+@pytest.mark.slow  # 8 s in a loaded 2-core run
 def test_a_bag_with_a_gap_analyses_as_its_covered_part_alone(ended):
     bag, alone, coverage, _ = ended
     got, want = analyze_bag(str(bag)), analyze_bag(str(alone))
@@ -96,6 +98,7 @@ def test_a_bag_with_a_gap_analyses_as_its_covered_part_alone(ended):
     assert not any('profile' in w for w in t['warnings'])
 
 
+@pytest.mark.slow  # 8 s in a loaded 2-core run
 def test_a_gap_inside_the_run_leaves_two_stretches_each_its_own_welch(tmp_path):
     bag = _bag(tmp_path / 'hole', _line(lambda x: (x < 2500.0) | (x > 4000.0)), 150.0)
     analysis = analyze_bag(str(bag))

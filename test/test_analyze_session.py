@@ -62,6 +62,7 @@ def analysed(bag, tmp_path_factory):
     return json.loads(json.dumps(json_safe(analysis.summary))), out
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 def test_psd_matches_theory_in_third_octaves(analysed):
     summary, _ = analysed
     bands = summary['third_octave']
@@ -81,6 +82,7 @@ def test_psd_matches_theory_in_third_octaves(analysed):
     assert summary['warnings'] == []
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 def test_files_and_comfort(analysed):
     summary, out = analysed
     for name in ('summary.json', 'psd.csv', 'third_octave.csv', 'comfort.csv',
@@ -98,6 +100,7 @@ def test_files_and_comfort(analysed):
     assert summary['comfort_blocks'][0]['complete'] is False
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 def test_resimulate_same_damping_reproduces(bag):
     summary = analyze_bag(str(bag), AnalysisOptions(resimulate=True, zeta_b=0.22,
                                                     zeta_c=0.12)).summary
@@ -105,6 +108,7 @@ def test_resimulate_same_damping_reproduces(bag):
         assert summary['resimulation']['points'][point]['rms_difference_to_recorded_pct'] < 1.0
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 def test_resimulate_other_damping_goes_the_expected_way(bag):
     """Triple ζ_c: band powers move as the frequency-domain model says they should."""
     summary = analyze_bag(str(bag), AnalysisOptions(resimulate=True, zeta_c=0.36)).summary
@@ -126,6 +130,7 @@ def test_resimulate_other_damping_goes_the_expected_way(bag):
     assert bands['center']['resimulated'][bounce] < bands['center']['measured'][bounce]
 
 
+@pytest.mark.slow  # 10 s in a loaded 2-core run
 def test_speed_changes_warn(tmp_path, capsys):
     ramp = SpeedProfile(np.array([0.0, 20.0]), np.array([150 / 3.6, 200 / 3.6]))
     write_session(generate_session(load_params(), SessionOptions(duration_s=20.0, speed=ramp)),
@@ -154,6 +159,7 @@ def test_real_rosbag2_bag_names_what_is_missing(tmp_path, capsys):
     assert '/topic (std_msgs/String)' in err and '/speed' in err
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 def test_damping_without_resimulate_is_refused(bag, tmp_path, capsys):
     assert main(['analyze', str(bag), '--zeta-c', '0.3', '--out', str(tmp_path)]) == 2
     assert '--resimulate' in capsys.readouterr().err

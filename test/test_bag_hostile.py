@@ -96,6 +96,7 @@ def test_fifo_and_folder_named_mcap_are_refused_without_blocking(tmp_path):
         assert 'not a regular file' in str(info.value) and time.monotonic() - start < 2
 
 
+@pytest.mark.slow  # 7 s in a loaded 2-core run
 @pytest.mark.parametrize('compression', [None, 'zstd'])
 def test_a_damaged_chunk_costs_that_chunk(tmp_path, compression):
     make_bag(tmp_path / 'bag', compression)
@@ -224,6 +225,7 @@ def test_a_write_error_closes_the_bag_with_what_is_on_disk(tmp_path, monkeypatch
     check_on_disk(tmp_path / 'bag', written)
 
 
+@pytest.mark.slow  # 6 s in a loaded 2-core run
 @pytest.mark.parametrize('compression', [None, 'zstd'])
 def test_a_full_disk_leaves_a_bag_every_reader_opens(small_disk, compression):
     stamps = 10 ** 18 + np.arange(2000, dtype=np.int64)

@@ -164,6 +164,7 @@ def test_mcap_library_reads_our_bag(tmp_path, compression):
     assert read == written
 
 
+@pytest.mark.slow  # 10 s in a loaded 2-core run
 def test_rosbags_reader_reads_our_bag(tmp_path):
     from rosbags.rosbag2 import Reader
     written = write_all(tmp_path / 'bag', compression='zstd', split_size_bytes=1024,
@@ -205,6 +206,7 @@ def test_metadata_is_jazzy_version_9(tmp_path):
     assert topic['topic_metadata']['type_description_hash'].startswith('RIHS01_')
 
 
+@pytest.mark.slow  # 7 s in a loaded 2-core run
 def test_split_by_size_and_by_duration(tmp_path):
     stamps = T0 + np.arange(20_000, dtype=np.int64) * 1_000_000  # 20 s at 1 kHz
     rows = encode_rows('geometry_msgs/msg/AccelStamped', stamps,

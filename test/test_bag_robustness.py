@@ -126,6 +126,7 @@ def test_truncated_bag_reads_every_whole_chunk(tmp_path, compression):
     assert stamps.size == COUNT
 
 
+@pytest.mark.slow  # 9 s in a loaded 2-core run
 def test_killed_writer_is_recovered_in_place(tmp_path):
     from mcap.reader import make_reader
     make_bag(tmp_path / 'bag', finish=False)
@@ -149,6 +150,7 @@ def test_killed_writer_is_recovered_in_place(tmp_path):
     assert again.repaired_files == [] and again.messages == COUNT
 
 
+@pytest.mark.slow  # 16 s in a loaded 2-core run
 def test_sigkilled_writer_process_leaves_a_recoverable_bag(tmp_path):
     script = textwrap.dedent(f'''
         import sys, time

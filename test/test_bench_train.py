@@ -12,6 +12,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from ride_vibration.bench.train import ROW
 
 #: Wall-clock bound of the one-coach run: the node's start on a loaded machine is most of it.
@@ -53,6 +55,7 @@ def test_one_coach_figures_are_consistent(ros_env):
     assert figures['train_N1_gap_max_ms'] > 0
 
 
+@pytest.mark.slow  # 51 s in a loaded 2-core run
 def test_bad_coach_count_is_one_line(tmp_path):
     """--coaches 0 (or a word) is refused before anything starts: one line, exit 2."""
     for value in ('0', 'two', '1,17'):

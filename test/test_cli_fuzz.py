@@ -50,6 +50,7 @@ BY_TYPE = {
     'float_list': ('1,nan', '1,1e300', ',', 'abc', '1,-1'),
     'per_bogie': ('0.1,20', 'nan', '1,2,3', '-1'),
     'metadata_key': ('', ' ', 'a\nb', 'k' * 300),
+    'line_name': ('', ' ', 'a\nb', 'n' * 300),
     'scheduler_address': ('', ' '),
 }
 BY_METAVAR = {'FILE.png': ('{under_a_file}.png', 'plot.jpg', '{device}.png', '{fifo}.png'),
@@ -279,6 +280,7 @@ PROCESS_SAMPLE = (
 )
 
 
+@pytest.mark.slow  # 16 s in a loaded 2-core run
 def test_sample_as_processes(files):
     env = {**os.environ, 'PYTHONWARNINGS': 'default'}  # a warning would show, as a 2nd line
     env.pop('RIDE_VIBRATION_TRACEBACK', None)

@@ -100,6 +100,7 @@ def test_every_subcommand_has_help():
         assert exit_info.value.code == 0
 
 
+@pytest.mark.slow  # 35 s in a loaded 2-core run
 def test_python_dash_m_entry_point():
     result = subprocess.run([sys.executable, '-m', 'ride_vibration', 'modes', '--json'],
                             capture_output=True, text=True, timeout=60)

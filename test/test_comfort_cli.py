@@ -26,6 +26,7 @@ def test_weighting_json_matches_iso2631_table3(capsys):
     np.testing.assert_allclose(data['magnitude'], [0.482, 0.531, 0.967, 1.036], rtol=6e-3)
 
 
+@pytest.mark.slow  # 15 s in a loaded 2-core run
 def test_weighting_digital_error_and_plot(capsys, tmp_path):
     plot = tmp_path / 'w.png'
     code, out, _ = _run(capsys, 'weighting', '--filter', 'wb-iso', '--freqs', '1,16,150',
@@ -53,6 +54,7 @@ def _tone(seconds, amplitude=0.5, f=2.0, t0=0.0):
     return t0 + t, amplitude * np.sin(2 * np.pi * f * t)
 
 
+@pytest.mark.slow  # 12 s in a loaded 2-core run
 def test_comfort_json_contract(capsys, tmp_path):
     t, a = _tone(40.0, t0=100.0)
     path = _write(tmp_path / 'r.csv', 't,a', zip(t, a))
@@ -73,6 +75,7 @@ def test_comfort_json_contract(capsys, tmp_path):
     assert data['n_mv_z_partial'] == pytest.approx(6 * 0.43668 * 0.5 / math.sqrt(2), rel=5e-3)
 
 
+@pytest.mark.slow  # 10 s in a loaded 2-core run
 def test_comfort_single_column_with_fs_and_plot(capsys, tmp_path):
     _, a = _tone(12.0)
     path = _write(tmp_path / 'a.csv', 'a', ((v,) for v in a))

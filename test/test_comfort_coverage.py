@@ -63,6 +63,7 @@ def test_levels_during_and_after_a_gap_follow_the_window_coverage():
     assert levels == [STALE, STALE, WARN, WARN, OK, OK, OK]
 
 
+@pytest.mark.slow  # 27 s in a loaded 2-core run
 def test_pipeline_over_a_30_s_profile_gap_is_not_ok_during_and_a_window_after():
     """The node's pipeline, ROS-free: a 30-s hole in the profile at 50 m/s."""
     params = load_params()

@@ -32,6 +32,7 @@ def _same(x, y):
     return x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y))
 
 
+@pytest.mark.slow  # 9 s in a loaded 2-core run
 @pytest.mark.parametrize('method, step_s', [('spectral', 1.0), ('per-component', 0.3)])
 def test_streaming_equals_batch_exactly(method, step_s):
     a = _record(640.0)
@@ -70,6 +71,7 @@ def test_snapshot_before_the_first_window():
     assert dataclasses.is_dataclass(snap) and snap.warming_up
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 def test_memory_is_bounded():
     monitor = ComfortMonitor(FS, sperling_method='per-component')
     a = _record(120.0)

@@ -75,6 +75,7 @@ def test_digital_1khz_within_half_percent_of_analog_0_5_to_80hz(name):
     assert _relative_magnitude_error(name, 1000.0, f).max() < 5e-3
 
 
+@pytest.mark.slow  # 6 s in a loaded 2-core run
 @pytest.mark.parametrize('name', NAMES)
 def test_digital_200hz_good_band(name):
     # Measured band at fs = 200 Hz (Nyquist 100 Hz): within 0.5 % over 0.5-80 Hz.
@@ -103,6 +104,7 @@ def test_digital_rejects_dc_exactly(name):
     assert abs(design.response(np.array([0.0]))[0]) < 1e-12
 
 
+@pytest.mark.slow  # 21 s in a loaded 2-core run
 @pytest.mark.parametrize('fs', [200.0, 1000.0, 5000.0])
 def test_digital_is_stable(fs):
     for name in NAMES:
@@ -119,6 +121,7 @@ def test_streaming_filter_equals_one_call_bit_for_bit():
     assert np.array_equal(np.concatenate(pieces), whole)
 
 
+@pytest.mark.slow  # 6 s in a loaded 2-core run
 @pytest.mark.parametrize('fs, f_tone', [(1000.0, 1.0), (1000.0, 8.0), (200.0, 4.0),
                                         (200.0, 50.0)])
 def test_weighted_rms_of_sinusoid_is_magnitude_times_a_over_root2(fs, f_tone):

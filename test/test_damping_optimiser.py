@@ -56,6 +56,7 @@ def test_map_values_match_a_fine_uniform_grid():
         assert np.allclose(got, values, rtol=2e-3), kind
 
 
+@pytest.mark.slow  # 11 s in a loaded 2-core run
 @pytest.mark.parametrize('speed_kmh', [120.0, 200.0])
 def test_optimum_agrees_with_brute_force_grid(speed_kmh):
     speed = speed_kmh / 3.6

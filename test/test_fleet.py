@@ -215,6 +215,7 @@ def test_a_reanchored_recording_places_its_samples_where_the_node_was(tmp_path):
     assert on.size == 750 and on.min() == pytest.approx(1325.07)      # 1325.07-1399.97 m
 
 
+@pytest.mark.slow  # 22 s in a loaded 2-core run
 def test_only_the_fleet_module_imports_dask():
     """The CLI, the per-bag task and the report load without Dask; only analysis.fleet needs it."""
     code = ('import sys, ride_vibration.cli, ride_vibration.analysis.fleet_report; '
@@ -224,6 +225,7 @@ def test_only_the_fleet_module_imports_dask():
     assert proc.returncode == 0, proc.stderr
 
 
+@pytest.mark.slow  # 55 s in a loaded 2-core run
 def test_corrupt_bag_and_stray_mcap_are_one_failed_row_each(one_worker):
     bags = one_worker['bags']
     failed = sorted((b for b in bags if not b['ok']), key=lambda b: b['path'])
@@ -234,6 +236,7 @@ def test_corrupt_bag_and_stray_mcap_are_one_failed_row_each(one_worker):
     assert sum(b['ok'] for b in bags) == 3 * len(SPEEDS_KMH)   # every run of the 3 coaches
 
 
+@pytest.mark.slow  # 55 s in a loaded 2-core run
 def test_bad_stretch_is_the_worst_sections(one_worker):
     """The five worst 100-m sections of every point lie on the rough 500 m (± the lag)."""
     for point, worst in one_worker['worst_sections'].items():
@@ -251,6 +254,7 @@ def test_bad_stretch_is_the_worst_sections(one_worker):
         assert all(r == 6 for r in table['runs'][3:-3]) and any(table['few_runs']) is False
 
 
+@pytest.mark.slow  # 55 s in a loaded 2-core run
 def test_the_underdamped_coach_stands_out(one_worker):
     coaches = one_worker['coaches']
     assert set(coaches['coaches']) == {'coachA', 'coachB', 'coachC'}

@@ -284,6 +284,7 @@ def test_a_refused_connection_is_refused_at_once(paths):
     assert 'cannot connect (Connection refused)' in line, line
 
 
+@pytest.mark.slow  # 15 s in a loaded 2-core run
 def test_junk_from_the_peer_allocates_nothing_under_a_memory_cap(paths, peer):
     """The 7-EiB answer, to a child capped at 2 GiB of address space: one line, exit 2."""
     def cap() -> None:

@@ -110,6 +110,7 @@ def _true_std_mm(profile, band: str, lo_m: float, hi_m: float) -> float:
     return 1e3 * float(np.std(scipy.signal.sosfiltfilt(sos, z)[inside]))
 
 
+@pytest.mark.slow  # 26 s in a loaded 2-core run
 def test_the_fleet_median_is_the_median_of_the_track_estimates(line, results):
     root, bags, _, _ = line
     per_bag = []
@@ -146,6 +147,7 @@ def test_the_fleet_median_is_the_median_of_the_track_estimates(line, results):
     print(f'D3: {d3["reported"]} sections reported, {d3["reasons"]} null with a reason')
 
 
+@pytest.mark.slow  # 26 s in a loaded 2-core run
 def test_the_rough_section_ranks_worst(results):
     worst = _line(_report(results))['worst_sections']
     assert (worst[0]['start_m'], worst[0]['end_m']) == ROUGH_M, worst[:3]
@@ -158,6 +160,7 @@ def test_the_rough_section_ranks_worst(results):
            for w in worst[:3]])
 
 
+@pytest.mark.slow  # 26 s in a loaded 2-core run
 def test_the_trend_is_the_gains_growth(line, results):
     """Per section the slope recovers gain growth × true std within RUN_ERROR's spread."""
     _, bags, profile, _ = line
@@ -192,6 +195,7 @@ def test_the_trend_is_the_gains_growth(line, results):
           f'{np.round(errors, 3).tolist()} (bound {se_bound / GAIN_PER_MONTH:.3f})')
 
 
+@pytest.mark.slow  # 26 s in a loaded 2-core run
 def test_fewer_than_three_runs_give_no_trend_and_say_why(results):
     table = _line(_report(results[:2]))['sections']
     assert table['section'], table
@@ -202,6 +206,7 @@ def test_fewer_than_three_runs_give_no_trend_and_say_why(results):
                    for r in table[f'{band}_trend_reason'])
 
 
+@pytest.mark.slow  # 26 s in a loaded 2-core run
 def test_the_bag_without_imus_says_so_and_adds_nothing(results, tmp_path):
     no_imus = results[-1]
     assert no_imus.ok and no_imus.track is None and no_imus.row['track'] == NO_IMUS
@@ -262,6 +267,7 @@ def test_combine_track_against_hand_values():
     assert [w['section'] for w in worst_track_sections(table, 4)] == [2, 5, 1, 7]
 
 
+@pytest.mark.slow  # 26 s in a loaded 2-core run
 def test_start_time_sets_the_bags_start_and_bad_ones_are_one_line(results, tmp_path, capsys):
     first = datetime.datetime(2026, 3, 1, 8, tzinfo=datetime.timezone.utc)
     for day, result in zip(DAYS, results):
@@ -306,6 +312,7 @@ def test_the_line_of_a_bag(tmp_path):
         'L9', LINE_FROM_METADATA)                   # run1 is not directly in north/
 
 
+@pytest.mark.slow  # 26 s in a loaded 2-core run
 def test_two_lines_give_two_section_tables(line, results, tmp_path):
     """
     Runs 0 and 1 put on line 'early' by --line; runs 2 and 3 stay on their metadata line.

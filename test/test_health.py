@@ -36,6 +36,7 @@ def _timeline(bag: pathlib.Path, **config):
                                dataclasses.replace(HealthConfig(), **config))
 
 
+@pytest.mark.slow  # 20 s in a loaded 2-core run
 def test_halved_rear_damper_raises_the_alarm_on_the_rear_within_120_s(tmp_path, capsys):
     bag = _session(tmp_path / 'worn', 160, '0.12,0.06', seed=11, duration=150)
     capsys.readouterr()
@@ -52,6 +53,7 @@ def test_halved_rear_damper_raises_the_alarm_on_the_rear_within_120_s(tmp_path, 
     assert values['zeta_c_front_eff'] == pytest.approx(0.12, rel=0.15)
 
 
+@pytest.mark.slow  # 12 s in a loaded 2-core run
 def test_nominal_running_raises_nothing_and_ratios_are_one(tmp_path):
     timeline = _timeline(_session(tmp_path / 'ok', 200, '0.12', seed=13, duration=150))
     assert timeline.first_alarm_s() is None

@@ -94,6 +94,7 @@ def _readers(path: str, bag: str, out: str) -> list[list[str]]:
             ['analyze', bag, '--track-file', path, '--out', out]]
 
 
+@pytest.mark.slow  # 12 s in a loaded 2-core run
 def test_every_reader_of_a_survey_answers_in_one_line_under_the_memory_cap(files):
     cases, expected = [], []
     for n, (name, (_, message)) in enumerate(SURVEYS.items()):
@@ -107,6 +108,7 @@ def test_every_reader_of_a_survey_answers_in_one_line_under_the_memory_cap(files
     assert not any(files['root'].glob('out*')), 'output written for a refused survey'
 
 
+@pytest.mark.slow  # 9 s in a loaded 2-core run
 def test_the_comfort_record_reader_too(files):
     root = files['root']
     (root / 'only_header.csv').write_text('t,a\n')
@@ -141,6 +143,7 @@ def _modes(root: pathlib.Path, name: str, frequency, uncertainty=None) -> str:
     return str(path)
 
 
+@pytest.mark.slow  # 17 s in a loaded 2-core run
 def test_output_paths_that_are_no_regular_file_are_refused_and_left_alone(files):
     root, bag = files['root'], files['bag']
     modes = _modes(root, 'modes', 8.2)
@@ -168,6 +171,7 @@ def test_output_paths_that_are_no_regular_file_are_refused_and_left_alone(files)
     assert not [p.name for p in root.iterdir() if p.name.startswith('.')]  # no temp left
 
 
+@pytest.mark.slow  # 25 s in a loaded 2-core run
 def test_a_file_in_an_out_folder_is_no_exception(files):
     out = files['root'] / 'analysis'
     out.mkdir()

@@ -47,6 +47,7 @@ def _check(result: dict, zeta_c: tuple[float, float], zeta_b: tuple[float, float
                 f'{name}: {est[name]["value"]:.4f}, true {value}'
 
 
+@pytest.mark.slow  # 27 s in a loaded 2-core run
 def test_halved_rear_secondary_damping_is_attributed_to_the_rear(tmp_path, capsys):
     bag = _session(tmp_path / 'worn', 200, '0.12,0.06', '0.22', seed=3, duration=300)
     out = tmp_path / 'identified.yaml'
@@ -67,6 +68,7 @@ def test_halved_rear_secondary_damping_is_attributed_to_the_rear(tmp_path, capsy
     assert params.k_zc == load_params().k_zc     # stiffnesses stay nominal
 
 
+@pytest.mark.slow  # 32 s in a loaded 2-core run
 def test_noisy_sensors_leave_the_front_rear_split_undetermined(tmp_path, capsys):
     bag = _session(tmp_path / 'noisy', 160, '0.12', '0.22', seed=12, duration=300, noise=1.0)
     out = tmp_path / 'identified.yaml'
@@ -123,6 +125,7 @@ def test_ten_minute_sessions_attribute_a_halved_rear_damper(tmp_path, capsys, sp
         assert 'ride_vibration.measured' in reader.metadata.custom_data
 
 
+@pytest.mark.slow  # 7 s in a loaded 2-core run
 def test_a_dead_sensor_is_left_out_and_said(tmp_path):
     from ride_vibration.analysis.identify import identify
     from ride_vibration.analysis.measured import measure

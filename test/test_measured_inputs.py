@@ -146,6 +146,7 @@ def test_without_imus_there_is_no_status(make_inputs):
     assert inputs.statuses(T0) == [] and inputs.comfort_points() == []
 
 
+@pytest.mark.slow  # 20 s in a loaded 2-core run
 def test_measured_comfort_equals_the_offline_comfort_of_the_same_samples(tmp_path, make_inputs):
     rng = np.random.default_rng(5)
     n = 200 * 40
@@ -440,6 +441,7 @@ def test_stop_resource_tracker_leaves_no_process_behind():
     assert done.returncode == 0 and int(pid) > 0 and exists == 'False', done.stderr
 
 
+@pytest.mark.slow  # 7 s in a loaded 2-core run
 def test_the_tracker_stopped_at_exit_leaves_the_pools_semaphores_to_their_owners():
     """
     The tracker stops after the process's last semaphores are finalized, not before.

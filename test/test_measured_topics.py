@@ -62,6 +62,7 @@ def _departure(raw: dict, point: str) -> tuple[float, float]:
     return float(d.mean()), float(d.std())
 
 
+@pytest.mark.slow  # 5 s in a loaded 2-core run
 def test_imu_topics_are_sensor_msgs_imu_at_the_imu_rate_with_gravity(bags):
     raw = _raw(bags['nominal'])
     for point in POINTS:
@@ -78,6 +79,7 @@ def test_imu_topics_are_sensor_msgs_imu_at_the_imu_rate_with_gravity(bags):
     assert msg.linear_acceleration_covariance[8] == pytest.approx(NOISE ** 2)
 
 
+@pytest.mark.slow  # 5 s in a loaded 2-core run
 def test_a_worn_rear_damper_shows_at_the_rear_sensor(bags):
     raw = _raw(bags['worn'])
     excess = {p: np.sqrt(_departure(raw, p)[1] ** 2 - NOISE ** 2) for p in ('front', 'rear')}
@@ -85,6 +87,7 @@ def test_a_worn_rear_damper_shows_at_the_rear_sensor(bags):
     assert raw['custom']['true_zeta']['rear'] == pytest.approx({'zeta_b': 0.22, 'zeta_c': 0.06})
 
 
+@pytest.mark.slow  # 5 s in a loaded 2-core run
 def test_read_measured_removes_gravity_and_bias(bags):
     with open_bag(bags['nominal']) as reader:
         measured = read_measured(reader)

@@ -103,6 +103,7 @@ def _impulse_responses(params, n: int) -> np.ndarray:
     return sim.run(u).reshape(4, n, 3)
 
 
+@pytest.mark.slow  # 8 s in a loaded 2-core run
 def test_ten_million_forced_steps_stay_bounded_and_stationary():
     """
     10⁷ steps (2.8 h) of bounded random input: finite, BIBO-bounded, stationary r.m.s.
@@ -182,6 +183,7 @@ def test_free_decay_follows_the_slowest_pole_for_a_million_steps():
     assert not np.any((state != 0) & (np.abs(state) < np.finfo(float).tiny)), 'subnormal'
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 def test_ten_million_steps_of_free_decay_end_at_rest():
     """
     From a nonzero state, 10⁷ zero-input steps (2.8 h) end exactly at rest, finite.

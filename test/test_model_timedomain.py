@@ -53,6 +53,7 @@ def _band_powers(f: np.ndarray, psd: np.ndarray, edges: np.ndarray,
     return np.array(estimate), np.array(exact)
 
 
+@pytest.mark.slow  # 7 s in a loaded 2-core run
 def test_simulated_psd_on_ore_track_matches_eq45_in_sixth_octave_bands():
     """
     A seeded 1000 s run over an ORE 'ore-good' track at 200 km/h reproduces eq 45.

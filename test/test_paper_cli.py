@@ -19,6 +19,7 @@ def test_paper_writes_figures_and_page(tmp_path, capsys):
     assert '[yes]' in capsys.readouterr().out
 
 
+@pytest.mark.slow  # 6 s in a loaded 2-core run
 def test_optimize_damping_json_and_plot(tmp_path, capsys):
     plot = tmp_path / 'map.png'
     assert main(['optimize-damping', '--speeds-kmh', '100:200:50', '--point', 'all',

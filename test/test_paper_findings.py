@@ -21,6 +21,7 @@ def rows(sweep):
     return paper.findings(PARAMS, sweep)
 
 
+@pytest.mark.slow  # 5 s in a loaded 2-core run
 def test_every_finding_is_reproduced(rows):
     assert len(rows) == 8
     assert [row.claim for row in rows if not row.reproduced] == []
@@ -32,6 +33,7 @@ def test_ten_frequencies_within_0_15_percent():
     assert max(abs(row['error_percent']) for row in table) < 0.15
 
 
+@pytest.mark.slow  # 19 s in a loaded 2-core run
 def test_bending_minimum_near_0_36_at_200_and_none_at_100():
     """Brute force over ζ_c through the core's direct solve."""
     grid = np.linspace(0.01, 1.0, 991)
@@ -57,6 +59,7 @@ def test_low_bounce_falls_with_damping():
         assert np.all(np.diff(curves[speed][0]) < 0)
 
 
+@pytest.mark.slow  # 5 s in a loaded 2-core run
 def test_sweep_matches_the_core_psd(sweep):
     k = int(np.flatnonzero(sweep['speed_kmh'] == 165.0)[0])
     f = np.geomspace(0.3, 25.0, 3000)
@@ -68,6 +71,7 @@ def test_sweep_matches_the_core_psd(sweep):
     assert sweep['bending_to_bounce'][k] < 0.1   # ... the low bounce at 100 km/h
 
 
+@pytest.mark.slow  # 5 s in a loaded 2-core run
 def test_window_and_rear_dip(sweep):
     (low, high), = paper.speed_window(sweep['speed_kmh'], sweep['bending_to_bounce'])
     assert 145 <= low <= 160 and 165 <= high <= 180

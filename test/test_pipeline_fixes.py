@@ -85,6 +85,7 @@ def test_large_error_reanchors_with_a_flag_and_absurd_is_rejected(pipeline):
     assert chain[-1][1] == pytest.approx(here - 50.0 + V * 1.0, abs=1.0)
 
 
+@pytest.mark.slow  # 20 s in a loaded 2-core run
 def test_fast_speed_sensor_with_fixes_every_km_through_the_pipeline():
     """The node's pipeline, fed a speed 1 % fast and a true fix every km, stays within 0.5 m."""
     p = Pipeline(load_params(), PipelineConfig(chainage_origin=0.0))

@@ -67,6 +67,7 @@ def _final(outcome) -> str:
     return next(line for line in outcome.out.splitlines() if 'final:' in line)
 
 
+@pytest.mark.slow  # 26 s in a loaded 2-core run
 def test_health_of_dead_sensors_is_an_error_naming_each(bags):
     names = [f'all {v!r}' for v in FROZEN + SATURATED] + [f'{p} frozen' for p in POINTS] + [
         'front saturated', 'good']
@@ -87,6 +88,7 @@ def test_health_of_dead_sensors_is_an_error_naming_each(bags):
     assert 'final: OK' in final and 'sensor fault' not in final
 
 
+@pytest.mark.slow  # 24 s in a loaded 2-core run
 def test_identify_refuses_dead_sensors_in_one_line(bags):
     names = [f'all {v!r}' for v in FROZEN + SATURATED]
     for name, outcome in zip(names, run_capped([['identify', bags[n]] for n in names])):

@@ -90,6 +90,7 @@ def test_stamps_rates_and_frames(bag):
     assert comfort[-1].header.stamp.sec - comfort[0].header.stamp.sec == 28
 
 
+@pytest.mark.slow  # 7 s in a loaded 2-core run
 def test_matches_the_node_pipeline():
     """The node's streaming pipeline on the same messages gives the same stamps and samples."""
     params = load_params()

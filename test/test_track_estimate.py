@@ -145,6 +145,7 @@ def _errors(line, summary: dict, band: str, shift_m: float = 0.0,
 CASES = [('80kmh', 0.10), ('160kmh', 0.10), ('200kmh', 0.10), ('160kmh_noisy', 0.15)]
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 @pytest.mark.parametrize('name,tolerance', CASES, ids=[c[0] for c in CASES])
 def test_sections_match_the_true_profile_in_the_worst_section(runs, line, name, tolerance):
     kmh, _, noise, _ = RUNS[name]
@@ -175,6 +176,7 @@ def test_the_noisy_run_leaves_out_what_the_noise_hides_and_says_why(runs):
     assert left > sum(s['d3_std_mm'] is None for s in quiet['sections'])
 
 
+@pytest.mark.slow  # 14 s in a loaded 2-core run
 def test_a_worn_damper_is_read_right_with_the_identified_vehicle(runs, line):
     assert RUNS['worn_nominal'][3] == pytest.approx(0.7 * load_params().zeta_c, rel=1e-12)
     nominal = runs('worn_nominal')
@@ -195,6 +197,7 @@ def test_a_worn_damper_is_read_right_with_the_identified_vehicle(runs, line):
         assert len(errors) >= MIN_REPORTED and max(np.abs(errors)) <= 0.10, (band, errors)
 
 
+@pytest.mark.slow  # 6 s in a loaded 2-core run
 def test_a_varying_speed_gives_the_same_sections(runs, line, tmp_path):
     profile = runs.root / 'speed.csv'
     profile.write_text('t,speed_kmh\n0,150\n25,200\n45,200\n75,160\n')

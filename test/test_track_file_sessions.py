@@ -55,6 +55,7 @@ def test_the_bag_records_the_true_chainage(line):
     assert np.all(np.diff(cols['header.stamp']) == 50_000_000)     # 20 Hz, model time
 
 
+@pytest.mark.slow  # 12 s in a loaded 2-core run
 def test_resimulation_and_analysis_at_the_recorded_chainage(line, tmp_path, capsys):
     survey, bag = line
     assert main(['analyze', str(bag), '--track-file', survey, '--resimulate', '--json',
@@ -74,6 +75,7 @@ def test_resimulation_and_analysis_at_the_recorded_chainage(line, tmp_path, caps
         assert abs(s['points'][point]['band_rms_db']) < 1.5
 
 
+@pytest.mark.slow  # 17 s in a loaded 2-core run
 def test_a_bag_without_chainage_analyses_at_origin_0_and_says_so(line, tmp_path, capsys):
     """A rosbag2 bag with only the node's inputs and outputs (no chainage, no custom data)."""
     _, bag = line
@@ -93,6 +95,7 @@ def test_a_bag_without_chainage_analyses_at_origin_0_and_says_so(line, tmp_path,
     assert 'origin 0 m' in capsys.readouterr().out
 
 
+@pytest.mark.slow  # 13 s in a loaded 2-core run
 def test_band_limited_survey_is_said_by_simulate_psd_and_analyze(tmp_path, capsys):
     survey = _survey(tmp_path / 'd1.csv', 'ore-good', d1=True)
     bag = tmp_path / 'bag'

@@ -64,6 +64,7 @@ def test_fra_class_found(tmp_path, capsys, fra):
     assert json.loads(capsys.readouterr().out)['fra_class'] == fra
 
 
+@pytest.mark.slow  # 5 s in a loaded 2-core run
 def test_gaps_are_excluded_and_sections_fitted(tmp_path, capsys):
     # 2 km of the line replaced by empty cells: excluded from the PSD, never interpolated.
     path = _line(tmp_path / 'gap.csv', 'ore-poor', 3, gap=(9_000.0, 11_000.0))
@@ -77,6 +78,7 @@ def test_gaps_are_excluded_and_sections_fitted(tmp_path, capsys):
         assert row['ore_A_rad_m'] == pytest.approx(track_spectrum('ore-poor').A, rel=0.3)
 
 
+@pytest.mark.slow  # 15 s in a loaded 2-core run
 def test_d1_survey_is_detected_and_said_plainly(tmp_path, capsys):
     path = _line(tmp_path / 'd1.csv', 'ore-good', 8, band_filter=(3.0, 25.0))
     assert main(['track-psd', path, '--plot', str(tmp_path / 'psd.png')]) == 0
