@@ -1,5 +1,5 @@
 """
-One bag of a fleet: today's ``analyze`` core (no plots), its coach and its chainage sections.
+One bag of a fleet: the ``analyze`` core (no plots), its coach and its chainage sections.
 
 :func:`analyze_fleet_bag` is what a Dask worker runs per bag, and what a plain loop runs: it
 knows nothing of Dask or ROS, takes a path (the worker reads the bag itself: bags are never

@@ -1,12 +1,12 @@
 """
-``bench --only demo-900``: the demo run for 900 s and analysed against eq 45 (issue 14).
+``bench --only demo-900``: the demo run for 900 s and analysed against eq 45.
 
 Not part of the default bench run: it takes the real time it runs (900 s) plus start, stop
 and analysis, so it is named explicitly. The demo's telemetry_sim synthesises 20-km
 realisations of the ORE high-quality spectrum; at 200 km/h the train passes the end of the
-first one after about 360 s, where the old simulator went silent (zero excitation for the
-remaining 540 s: band r.m.s. −3.98 dB, "very comfortable"). The figures, from the demo's own
-``analysis/summary.json``:
+first one after about 360 s, where a simulator that does not extend its track goes silent
+(zero excitation for the remaining 540 s: band r.m.s. −3.98 dB, "very comfortable"). The
+figures, from the demo's own ``analysis/summary.json``:
 
 - ``demo_<point>_band_db``: band r.m.s. (0.5-20 Hz) of the recorded acceleration against
   eq 45 at the mean speed, dB; ``demo_<point>_third_octave_max_db``: the largest |dB| of the

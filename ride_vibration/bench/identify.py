@@ -1,7 +1,7 @@
 """
 Bench of ``identify``: a 10-minute measured session at 200 km/h (rear damper halved).
 
-Target (issue 10): identify on a 10-minute bag in at most 30 s. The peer, measured in the
+Target: identify on a 10-minute bag in at most 30 s. The peer, measured in the
 same run, is writing that session (``simulate --measured``); CPU seconds beside wall seconds,
 as the machines are shared.
 """

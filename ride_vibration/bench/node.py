@@ -21,7 +21,7 @@ a steady window:
 
 ``bench_node_variants()`` (the ``node`` group of ``ride-vibration bench``) runs it twice in
 the same run: as above, then with telemetry_sim also publishing three IMUs at 200 Hz
-(carbody/imu/*, issue 10; figures prefixed ``imu3x200hz_``, targets IMU_TARGETS; its
+(carbody/imu/*; figures prefixed ``imu3x200hz_``, targets IMU_TARGETS; its
 ``inputs_dropped`` counts the IMU samples too; the health monitor warms up in 10 s so that
 its damping estimate runs inside the window).
 
@@ -47,9 +47,9 @@ from ride_vibration.processes import (python_module, requested_domain, ros_domai
 
 SPEED = 200.0 / 3.6
 PROFILE_RATE_HZ = 500.0
-#: Issue 11's targets (this 2-core shared machine: compare with a peer run beside it).
+#: The node's targets (this 2-core shared machine: compare with a peer run beside it).
 TARGETS = {'node_cpu_percent': 15.0, 'lag_p99_ms': 10.0, 'inputs_dropped': 0}
-#: Issue 10's targets with three IMUs at 200 Hz beside today's inputs.
+#: The targets with three IMUs at 200 Hz beside the other inputs.
 IMU_TARGETS = {'node_cpu_percent': 30.0, 'lag_p99_ms': 20.0, 'inputs_dropped': 0}
 IMU_VARIANT_RATE = 200
 

@@ -56,7 +56,7 @@ from ride_vibration.ros.train_load import namespace
 
 COACHES = (1, 2, 4, 8)
 IMU_RATE = 200
-#: The issue's targets with four coaches on this 2-core machine (node alone: ``bench``'s node).
+#: The targets with four coaches on this 2-core machine (node alone: ``bench``'s node).
 TARGETS = {'recorder_lost': 0, 'lag_p99_ms': 20.0, 'gap_max_ms': 100.0}
 #: Longest wait for every coach's first output, s (N nodes start at once on two cores).
 START_TIMEOUT_S = 180.0

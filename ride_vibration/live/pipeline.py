@@ -43,14 +43,13 @@ from ride_vibration.model.statespace import POINTS, StreamingStepper
 from ride_vibration.params import VehicleParams
 from ride_vibration.track.chainage import REANCHORED, ChainageEstimator, FixPolicy
 from ride_vibration.track.profile import ProfileBuffer, axle_offsets
+from ride_vibration.track.survey import MAX_ABS_ETA_M
 from ride_vibration.units import NS
 
 #: A clock that goes back by more than this restarts the model (bag loop); less: it waits.
 CLOCK_JUMP_BACK_NS = NS // 10
 #: Profile kept behind the rear axle, m.
 KEEP_BEHIND_M = 5.0
-#: A vertical irregularity beyond this is not track geometry but a corrupt value, m.
-MAX_ABS_ETA_M = 0.5
 #: Output samples queued for the comfort monitors before they are updated (0.1 s at 200 Hz).
 COMFORT_BATCH = 20
 #: Bytes per stored profile sample (chainage and η, float64).

@@ -373,7 +373,7 @@ class RideVibrationNode(Node):
             for stamp, value in zip(stamps, block.accel[:, i].tolist()):
                 pub.publish(cdr.fill(stamp, value))
         gap = ~block.covered
-        if gap.any():  # issue 14: say which samples had no profile under an axle
+        if gap.any():  # say which samples had no profile under an axle
             for stamp, chainage in zip(block.stamps[gap].tolist(), block.chainage[gap].tolist()):
                 self._uncovered_pub.publish(conv.point_from_sample(stamp, chainage, 0.0))
 

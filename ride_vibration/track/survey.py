@@ -48,7 +48,8 @@ CHAINAGE_COLUMNS = {'chainage_m': 1.0, 'chainage_km': 1000.0}
 LEVEL_UNITS = {'m': 1.0, 'mm': 1.0e-3}
 #: EN 13848-1 wavelength ranges of the longitudinal level, m.
 EN13848_BANDS_M = {'D1': (3.0, 25.0), 'D2': (25.0, 70.0), 'D3': (70.0, 150.0)}
-#: A level beyond this is not track geometry but a unit or file error (pipeline.MAX_ABS_ETA_M).
+#: A level beyond this is not track geometry but a unit, file or message error, m (the bound
+#: of the survey reader and of the live pipeline).
 MAX_ABS_ETA_M = 0.5
 #: Two chainages of a bag source closer than this (1 µm) are one sample (ProfileBuffer's rule).
 SAME_CHAINAGE_M = 1.0e-6
