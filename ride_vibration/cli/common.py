@@ -70,14 +70,24 @@ rate_hz = bounded_int(int(MIN_FS_HZ), int(MAX_FS_HZ), 'Hz')
 MAX_LINE_NAME = 200
 
 
-def line_name(text: str) -> str:
-    """Parse a line's name: not blank, printable (one line), at most MAX_LINE_NAME characters."""
+def printable_name(text: str, what: str, kind: str, longest: int) -> str:
+    """
+    Return ``text`` if it names something: not blank, printable (one line), ``longest`` at most.
+
+    ``what`` is the thing named ("a line"), ``kind`` the word for the text ("name"): they
+    make the argparse error.
+    """
     if not text.strip():
-        raise argparse.ArgumentTypeError("must name a line, got ''")
-    if len(text) > MAX_LINE_NAME or not text.isprintable():
-        raise argparse.ArgumentTypeError(f'must be a printable name of at most {MAX_LINE_NAME} '
+        raise argparse.ArgumentTypeError(f"must name {what}, got ''")
+    if len(text) > longest or not text.isprintable():
+        raise argparse.ArgumentTypeError(f'must be a printable {kind} of at most {longest} '
                                          f'characters, got {text[:40]!r}')
     return text
+
+
+def line_name(text: str) -> str:
+    """Parse a line's name: not blank, printable (one line), at most MAX_LINE_NAME characters."""
+    return printable_name(text, 'a line', 'name', MAX_LINE_NAME)
 
 
 def float_list(text: str) -> list[float]:

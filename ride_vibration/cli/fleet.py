@@ -26,7 +26,7 @@ from ride_vibration.analysis.report import AnalysisOptions
 from ride_vibration.analysis.report_files import json_safe
 from ride_vibration.cli.track_estimate import section_m
 from ride_vibration.cli.common import (add_command, bounded_float, bounded_int, line_name,
-                                       output_folder, print_json)
+                                       output_folder, print_json, printable_name)
 from ride_vibration.limits import LOCAL_WORKERS, SECTIONS, Demand
 from ride_vibration.comfort.monitor import VERTICAL_WEIGHTINGS
 from ride_vibration.errors import RideVibrationError
@@ -64,12 +64,7 @@ def _ratio(text: str) -> float:
 
 def metadata_key(text: str) -> str:
     """Parse a metadata.yaml custom_data key: not empty, one line, at most MAX_KEY_LENGTH."""
-    if not text.strip():
-        raise argparse.ArgumentTypeError('must name a metadata.yaml custom_data key, got \'\'')
-    if len(text) > MAX_KEY_LENGTH or not text.isprintable():
-        raise argparse.ArgumentTypeError(f'must be a printable key of at most {MAX_KEY_LENGTH} '
-                                         f'characters, got {text[:40]!r}')
-    return text
+    return printable_name(text, 'a metadata.yaml custom_data key', 'key', MAX_KEY_LENGTH)
 
 
 def line_glob(text: str) -> tuple[str, str]:
