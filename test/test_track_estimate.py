@@ -21,7 +21,6 @@ import pathlib
 
 import numpy as np
 import pytest
-import scipy.signal
 
 from cli_testing import quiet_main
 from ride_vibration.analysis.measured import measure
@@ -31,15 +30,11 @@ from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.cli import main
 from ride_vibration.live.imu_sensor import ImuOptions
 from ride_vibration.params import load_params
-from ride_vibration.track.profile import synthesize_profile
-from ride_vibration.track.spectra import track_spectrum
 from ride_vibration.track.survey import read_survey
 from ride_vibration.units import NS
+from track_lines import BANDS, LINE_M, write_line
 
-LINE_M = 4000.0
-SPACING = 0.25
 SEED = 4
-BANDS = {'d1': (3.0, 25.0), 'd2': (25.0, 70.0), 'd3': (70.0, 150.0)}
 #: Sections a run must report per band (D1, D2) for its comparison to mean anything.
 MIN_REPORTED = 4
 #: The runs written from shared sessions: speed (km/h), length run (m), IMU noise (m/s²) and
@@ -52,22 +47,10 @@ RUNS = {'80kmh': (80, 2000.0, 0.02, None), '160kmh': (160, 3800.0, 0.02, None),
 PLOTTED = '160kmh'
 
 
-def _km_gain(x: np.ndarray) -> np.ndarray:
-    return np.interp(x, 500.0 + 1000.0 * np.arange(4), [1.0, 2.0, 0.6, 1.5])
-
-
 @pytest.fixture(scope='module')
 def line(tmp_path_factory):
     """Return the line: chainage, true η, the survey file and the true band levels."""
-    x, z = synthesize_profile(track_spectrum('ore-good'), LINE_M, SPACING, 3, start_m=0.0)
-    z = z * _km_gain(x)
-    path = tmp_path_factory.mktemp('line') / 'line.csv'
-    np.savetxt(path, np.column_stack([x, 1e3 * z]), delimiter=',', header='chainage_m,eta_mm',
-               comments='', fmt='%.10g')
-    truth = {b: scipy.signal.sosfiltfilt(scipy.signal.butter(
-        4, [1 / hi, 1 / lo], btype='bandpass', fs=1 / SPACING, output='sos'), z)
-        for b, (lo, hi) in BANDS.items()}
-    return x, z, path, truth
+    return write_line(tmp_path_factory.mktemp('line'))
 
 
 def _duration(kmh: float, length_m: float) -> str:

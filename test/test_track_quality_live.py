@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 import pytest
-import scipy.signal
 
 from ride_vibration.analysis.measured import measure
 from ride_vibration.analysis.session import (SessionOptions, SpeedProfile, generate_session,
@@ -30,39 +29,27 @@ from ride_vibration.live.pipeline import Block, PipelineConfig
 from ride_vibration.live.track_quality import (LIVE_BANDS, MAX_IN_FLIGHT, TrackJob,
                                                invert_sections, section_status)
 from ride_vibration.params import POINTS, load_params
-from ride_vibration.track.profile import synthesize_profile
-from ride_vibration.track.spectra import track_spectrum
 from ride_vibration.track.survey import read_survey
+from track_lines import write_line
 
-LINE_M = 4000.0
-SPACING = 0.25
 SPEED = 160 / 3.6
 LENGTH_M = 3800.0
 #: Output samples per feed (50 ms at 200 Hz).
 CHUNK = 10
 #: Sections with D1 and D2 the run must report (of 19) for its comparisons to mean anything.
 MIN_REPORTED = 12
-BANDS = {'d1': (3.0, 25.0), 'd2': (25.0, 70.0)}
 
 
 @pytest.fixture(scope='module')
 def line(tmp_path_factory):
-    """Return the line: chainage, the survey file, the true band-passed level per band."""
-    x, z = synthesize_profile(track_spectrum('ore-good'), LINE_M, SPACING, 3, start_m=0.0)
-    z = z * np.interp(x, 500.0 + 1000.0 * np.arange(4), [1.0, 2.0, 0.6, 1.5])
-    path = tmp_path_factory.mktemp('line') / 'line.csv'
-    np.savetxt(path, np.column_stack([x, 1e3 * z]), delimiter=',', header='chainage_m,eta_mm',
-               comments='', fmt='%.10g')
-    truth = {b: scipy.signal.sosfiltfilt(scipy.signal.butter(
-        4, [1 / hi, 1 / lo], btype='bandpass', fs=1 / SPACING, output='sos'), z)
-        for b, (lo, hi) in BANDS.items()}
-    return x, path, truth
+    """Return the line: chainage, true η, the survey file, the true band-passed level per band."""
+    return write_line(tmp_path_factory.mktemp('line'))
 
 
 @pytest.fixture(scope='module')
 def session(line):
     """Return (vehicle, session, IMU samples at 200 Hz with 0.02 m/s² noise)."""
-    params, survey = load_params(), read_survey(line[1])
+    params, survey = load_params(), read_survey(line[2])
     run = generate_session(params, SessionOptions(
         duration_s=LENGTH_M / SPEED, speed=SpeedProfile.constant(SPEED), survey=survey,
         chainage_origin_m=survey_start(params, survey), seed=4))
@@ -148,7 +135,7 @@ def test_live_sections_match_the_offline_estimate_and_the_truth(live, offline, l
     # The same samples in other windows (the offline tool's run over the whole bag): the
     # difference is a part of the noise's scatter, within one standard deviation of each
     # estimate together; against the truth the offline method's own accuracy, 10 %.
-    x, _, truth = line
+    x, _, _, truth = line
     by_start = {sec['start_m']: sec for sec in offline[0].sections}
     for sec in _reported(live):
         other = by_start[sec['start_m']]
