@@ -22,15 +22,6 @@ import time
 from typing import Iterator
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-#: ``python -m`` module -> console-script name of each ROS executable (and
-#: ``ride-vibration demo``, ``python -m ride_vibration demo``).
-EXECUTABLE_MODULES = {
-    'ride_vibration.ros.node': 'ride_vibration_node',
-    'ride_vibration.ros.telemetry_sim': 'telemetry_sim',
-    'ride_vibration.ros.track_server': 'track_server',
-    'ride_vibration.ros.recorder': 'record',
-    'ride_vibration.ros.player': 'replay',
-}
 
 
 class StopRequest:
@@ -78,17 +69,6 @@ class StopRequest:
 
 #: The one stop request of this process.
 STOP = StopRequest()
-
-
-def install_if_executable() -> None:
-    """Install the handlers at once when this process is one of the project's executables."""
-    argv = getattr(sys, 'orig_argv', [])
-    modules = {argv[i + 1] for i in range(len(argv) - 1) if argv[i] == '-m'}
-    script = os.path.basename(sys.argv[0]) if sys.argv else ''
-    demo = ('ride_vibration' in modules or script == 'ride-vibration') and \
-        sys.argv[1:2] == ['demo']
-    if demo or modules & EXECUTABLE_MODULES.keys() or script in EXECUTABLE_MODULES.values():
-        STOP.install()
 
 
 def _ignore_from_now_on() -> None:

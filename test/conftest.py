@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
 import subprocess
 import sys
 
-import pytest
+# The in-process tests run the commands as their executables run them: on one BLAS thread
+# (ride_vibration.executable), set before anything imports numpy.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+import pytest  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 

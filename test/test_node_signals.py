@@ -63,12 +63,15 @@ def test_every_executable_survives_repeated_and_racing_signals(tmp_path, ros_env
         unclean, {p.name: p.read_text()[-2000:] for p in tmp_path.glob('*-*-*.log')})
 
 
-@pytest.mark.parametrize('script, user, expected', [
-    ('ride_vibration_node', None, '1'), ('ride_vibration_node', '3', '3')])
-def test_executables_run_one_blas_thread_unless_told(tmp_path, script, user, expected):
+@pytest.mark.parametrize('script, module, user, expected', [
+    ('ride_vibration_node', 'ride_vibration.ros', None, '1'),
+    ('ride_vibration_node', 'ride_vibration.ros', '3', '3'),
+    ('ride-vibration', 'ride_vibration.cli', None, '1'),
+    ('my_analysis', 'ride_vibration.cli', None, 'unset')])
+def test_executables_run_one_blas_thread_unless_told(tmp_path, script, module, user, expected):
     """An executable's idle BLAS threads would spin beside other processes: one thread."""
     path = tmp_path / script
-    path.write_text('import os\nimport ride_vibration.ros\n'
+    path.write_text(f'import os\nimport {module}\n'
                     'print(os.environ.get("OPENBLAS_NUM_THREADS", "unset"))\n')
     env = {k: v for k, v in os.environ.items() if k != 'OPENBLAS_NUM_THREADS'}
     if user is not None:

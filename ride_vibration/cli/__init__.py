@@ -24,9 +24,9 @@ from ride_vibration import __version__
 from ride_vibration.argtypes import OneLineParser, one_line
 from ride_vibration.limits import check_demands
 from ride_vibration.errors import RideVibrationError
-from ride_vibration.stopping import install_if_executable
+from ride_vibration.executable import prepare_executable
 
-install_if_executable()  # ``demo``: a stop while it starts ends it at once, quietly
+prepare_executable()  # before numpy: one BLAS thread; ``demo`` stops quietly while it starts
 
 #: Set (to anything) to see the traceback of an internal error instead of its one line.
 TRACEBACK_ENV = 'RIDE_VIBRATION_TRACEBACK'

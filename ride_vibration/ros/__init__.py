@@ -8,17 +8,11 @@ import sys
 import tempfile
 from typing import Callable, Sequence
 
-from ride_vibration.stopping import STOP, install_if_executable
+from ride_vibration.executable import prepare_executable
+from ride_vibration.stopping import STOP
 
-# First of all, before the seconds of imports that follow (numpy included): a stop during
-# them ends the process at once, without a traceback.
-install_if_executable()
-if STOP.installed:
-    # One BLAS thread in an executable (its matrices are small), unless the user says
-    # otherwise: OpenBLAS's idle threads spin, and beside other processes on a shared machine
-    # they made the node's start (its filter designs) 4 to 6 times slower, seconds in which a
-    # stop waits for the start to end (launch then escalates to SIGTERM and SIGKILL).
-    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+# First of all, before the seconds of imports that follow (numpy included).
+prepare_executable()
 
 #: Longest wait of the executor for work, s: a stop request is seen within it.
 SPIN_PERIOD_S = 0.1
