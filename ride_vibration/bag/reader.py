@@ -33,7 +33,7 @@ from mcap.records import Channel, ChunkIndex, Schema
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from ride_vibration.bag.mcap_records import McapFormatError, chunk_messages, read_chunk
+from ride_vibration.bag.mcap_records import McapFormatError, read_chunk
 from ride_vibration.bag.metadata import BagMetadata, TopicInfo
 from ride_vibration.bag.qos import parse_qos
 from ride_vibration.bag.storage_file import (ReadReport, StorageFile, bag_files,
@@ -214,13 +214,20 @@ class BagReader:
             if raw is None:
                 continue
             try:
-                records = chunk_messages(raw).select(list(ids))
+                # Through the message indexes (as read_arrays_many): a chunk of a few clouds
+                # among an hour's IMU samples is not parsed record by record.
+                records = chunk_records(f, ref, raw, {'': sorted(ids)}, self.strict).get('')
             except McapFormatError as err:
                 self._damaged(f, ref, err)
                 continue
-            sizes = np.broadcast_to(records.size, records.log_time.shape)
-            for cid, t, pos, length in zip(records.channel.tolist(), records.log_time.tolist(),
-                                           records.starts().tolist(), sizes.tolist()):
+            if records is None:
+                continue
+            starts = records.starts()
+            order = np.argsort(starts, kind='stable')  # record order, as the chunk holds them
+            sizes = np.broadcast_to(records.size, records.log_time.shape)[order]
+            for cid, t, pos, length in zip(records.channel[order].tolist(),
+                                           records.log_time[order].tolist(),
+                                           starts[order].tolist(), sizes.tolist()):
                 heapq.heappush(heap, (t, serial, self._channel_topic[(index, cid)],
                                       raw[pos:pos + length]))
                 serial += 1
