@@ -144,8 +144,8 @@ def _bag_complete(out: str, path: pathlib.Path) -> bool:
 
 
 def run_cycle(name: str, pattern: str, env: dict[str, str], where: pathlib.Path, cycle: int,
-              rng: random.Random) -> tuple[str, str]:
-    """Run one cycle; return (outcome, the process's output)."""
+              rng: random.Random) -> tuple[str, str, float]:
+    """Run one cycle; return (outcome, the process's output, s from the first signal on)."""
     when, signals = PATTERNS[pattern]
     log = where / f'{name}-{pattern}-{cycle}.log'
     proc = start_process(_command(name, where, f'{pattern}{cycle}'), env, log=log)
@@ -174,22 +174,30 @@ def run_cycle(name: str, pattern: str, env: dict[str, str], where: pathlib.Path,
     if code is None:
         code = proc.wait()
     out = log.read_text(errors='replace')
+    outcome = _outcome(name, code, took, out, orphan, where / f'bag{pattern}{cycle}')
+    if outcome == 'clean':
+        log.unlink()
+    return outcome, out, took
+
+
+def _outcome(name: str, code: int | None, took: float, out: str, orphan: bool,
+             bag: pathlib.Path) -> str:
+    """Return how a cycle ended: ``clean`` or the first of the unclean outcomes."""
     if code is None or took >= HANG_S:
-        return 'hang', out
+        return 'hang'
     if code < 0:
-        return 'signal', out
+        return 'signal'
     if code > 0:
-        return 'nonzero', out
+        return 'nonzero'
     if _TRACE.search(out):
-        return 'traceback', out
+        return 'traceback'
     if took > STOP_BUDGET_S:
-        return 'slow', out
+        return 'slow'
     if orphan:
-        return 'orphan', out
-    if name == 'record' and not _bag_complete(out, where / f'bag{pattern}{cycle}'):
-        return 'bag', out
-    log.unlink()
-    return 'clean', out
+        return 'orphan'
+    if name == 'record' and not _bag_complete(out, bag):
+        return 'bag'
+    return 'clean'
 
 
 @contextlib.contextmanager
@@ -224,6 +232,31 @@ def _companions(env: dict[str, str], where: pathlib.Path) -> Iterator[None]:
             sim.wait()
 
 
+class _Tally:
+    """The outcomes and stop times of each (executable, pattern), written into ``figures``."""
+
+    def __init__(self, executables: Sequence[str], patterns: Sequence[str],
+                 figures: dict[str, object]) -> None:
+        self.counts = {(name, pattern): dict.fromkeys(OUTCOMES, 0) for name in executables
+                       for pattern in patterns}
+        self.took: dict[tuple[str, str], list[float]] = {key: [] for key in self.counts}
+        self.figures = figures
+
+    def count(self, name: str, pattern: str, result: tuple[str, str, float]) -> None:
+        self.counts[name, pattern][result[0]] += 1
+        self.took[name, pattern].append(result[2])
+
+    def done(self, name: str, pattern: str) -> None:
+        line = ' '.join(f'{k}={v}' for k, v in self.counts[name, pattern].items()
+                        if v or k == 'clean')
+        self.figures[f'stops_{name}_{pattern}'] = line
+        ms = np.asarray(self.took[name, pattern]) * 1e3
+        for stat, value in (('median', np.median(ms)), ('max', ms.max())):
+            self.figures[f'stops_{name}_{pattern}_stop_ms_{stat}'] = round(float(value))
+        sys.stderr.write(f'{name} {pattern}: {line} (stop median {np.median(ms):.0f} ms, '
+                         f'max {ms.max():.0f} ms)\n')
+
+
 def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
                 patterns: Sequence[str] = tuple(PATTERNS), seed: int = 1,
                 keep: pathlib.Path | None = None, together: bool = False) -> dict[str, object]:
@@ -233,6 +266,7 @@ def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
     ``together``: every executable's cycle of a pattern at once (one wall time for all).
 
     Keys ``stops_<executable>_<pattern>``: ``clean`` of cycles and what the others were;
+    ``..._stop_ms_median`` and ``..._stop_ms_max``: from the first signal to the end;
     ``stops_unclean``: the total of unclean cycles; ``stops_cycle_s``: wall time per cycle
     (shared by those run together).
     The logs of unclean cycles are kept under ``keep`` (default: a temp folder, printed).
@@ -245,14 +279,7 @@ def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
     with ros_domain(requested_domain()) as domain:
         env = ros_environment(domain, where / 'ros_log')
         with _companions(env, where):
-            counts = {(name, pattern): dict.fromkeys(OUTCOMES, 0) for name in executables
-                      for pattern in patterns}
-
-            def done(name: str, pattern: str) -> None:
-                line = ' '.join(f'{k}={v}' for k, v in counts[name, pattern].items()
-                                if v or k == 'clean')
-                figures[f'stops_{name}_{pattern}'] = line
-                sys.stderr.write(f'{name} {pattern}: {line}\n')
+            tally = _Tally(executables, patterns, figures)
             if together:
                 with concurrent.futures.ThreadPoolExecutor(len(executables)) as pool:
                     for pattern in patterns:
@@ -261,16 +288,16 @@ def bench_stops(cycles: int = 3, executables: Sequence[str] = EXECUTABLES,
                                                       cycle, random.Random(rng.random()))
                                     for name in executables}
                             for name, run in runs.items():
-                                counts[name, pattern][run.result()[0]] += 1
+                                tally.count(name, pattern, run.result())
                         for name in executables:
-                            done(name, pattern)
+                            tally.done(name, pattern)
             else:
-                for name, pattern in counts:
+                for name, pattern in tally.counts:
                     for cycle in range(cycles):
-                        counts[name, pattern][run_cycle(name, pattern, env, where, cycle,
-                                                        rng)[0]] += 1
-                    done(name, pattern)
-            unclean = sum(cycles - count['clean'] for count in counts.values())
+                        tally.count(name, pattern,
+                                    run_cycle(name, pattern, env, where, cycle, rng))
+                    tally.done(name, pattern)
+            unclean = sum(cycles - count['clean'] for count in tally.counts.values())
     figures['stops_unclean'] = unclean
     total = cycles * len(executables) * len(patterns)
     figures['stops_cycle_s'] = (time.monotonic() - start) / max(1, total)
