@@ -128,8 +128,7 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
     is named in ``faults`` and ``notes`` and has no signal.
     """
     found = _imu_topics(reader)
-    data = reader.read_arrays_many({name: ['header.stamp', 'linear_acceleration.z']
-                                    for name in found.values()})
+    data = reader.read_arrays_many(imu_requests(reader))
     stamps, accel, rates, notes, gaps_ns, faults = {}, {}, {}, [], {}, {}
     for point, name in found.items():
         # Copies, sorts and interpolations only where they change something (an hour of
@@ -149,6 +148,12 @@ def read_measured(reader: BagReader) -> MeasuredSignals:
     if faults:
         notes.append(f'{", ".join(faults)} left out: {fault_message(faults)}')
     return MeasuredSignals(stamps, accel, rates, notes, gaps_ns, faults)
+
+
+def imu_requests(reader: BagReader) -> dict[str, list[str]]:
+    """Return what ``read_measured`` reads: each ``carbody/imu/*`` topic -> its fields."""
+    return {name: ['header.stamp', 'linear_acceleration.z']
+            for name in _imu_topics(reader).values()}
 
 
 def _imu_topics(reader: BagReader) -> dict[str, str]:

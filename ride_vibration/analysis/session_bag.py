@@ -248,10 +248,21 @@ def read_outputs(reader: BagReader, progress: Callable[[float], None] | None = N
     return RecordedOutputs(stamps, accel, NS / step, notes)
 
 
+#: The fields ``read_speed`` reads.
+SPEED_FIELDS = ('header.stamp', 'twist.linear.x')
+
+
+def speed_request(reader: BagReader) -> dict[str, tuple[str, ...]]:
+    """Return what ``read_speed`` reads (topic -> fields); empty where the bag lacks it."""
+    topics = bag_topics(reader)
+    name = tp.find_topic(topics, tp.SPEED)
+    return {name: SPEED_FIELDS} if name and topics[name] == tp.TWIST_TYPE else {}
+
+
 def read_speed(reader: BagReader) -> tuple[np.ndarray, np.ndarray]:
     """Return the speed messages: header stamps (ns) and twist.linear.x (m/s), by stamp."""
     name = tp.require_topics(bag_topics(reader), {tp.SPEED: tp.TWIST_TYPE}, reader.path)[tp.SPEED]
-    cols = reader.read_arrays(name, ['header.stamp', 'twist.linear.x'])
+    cols = reader.read_arrays(name, SPEED_FIELDS)
     stamps, speed = cols['header.stamp'], cols['twist.linear.x']
     order = np.argsort(stamps, kind='stable')
     stamps, speed = stamps[order], speed[order]

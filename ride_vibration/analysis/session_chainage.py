@@ -38,13 +38,21 @@ def held_speed(speed_ns: np.ndarray, speed_mps: np.ndarray, at_ns: np.ndarray,
     return held if first_held_back else np.where(index >= 0, held, 0.0)
 
 
-def read_chainage(reader: BagReader) -> tuple[np.ndarray, np.ndarray] | None:
-    """Return the recorded chainage (header stamps ns, point.x m) by stamp, or None if absent."""
+def chainage_request(reader: BagReader) -> dict[str, tuple[str, ...]]:
+    """Return what ``read_chainage`` reads (topic -> fields); empty where the bag lacks it."""
     names = {name: info.msgtype for name, info in reader.topics.items()}
     name = tp.find_topic(names, tp.CHAINAGE)
     if name is None or names[name] != tp.POINT_TYPE:
+        return {}
+    return {name: ('header.stamp', 'point.x')}
+
+
+def read_chainage(reader: BagReader) -> tuple[np.ndarray, np.ndarray] | None:
+    """Return the recorded chainage (header stamps ns, point.x m) by stamp, or None if absent."""
+    request = chainage_request(reader)
+    if not request:
         return None
-    cols = reader.read_arrays(name, ['header.stamp', 'point.x'])
+    cols = reader.read_arrays_many(request)[next(iter(request))]
     stamps, x = cols['header.stamp'], cols['point.x']
     good = np.isfinite(x)
     stamps, x = stamps[good], x[good]

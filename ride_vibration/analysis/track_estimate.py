@@ -16,9 +16,10 @@ import pathlib
 
 import numpy as np
 
-from ride_vibration.analysis.measured import read_measured, working_points
-from ride_vibration.analysis.session_bag import covered_stretches, read_speed, simulated_settings
-from ride_vibration.analysis.session_chainage import session_step_chainage
+from ride_vibration.analysis.measured import imu_requests, read_measured, working_points
+from ride_vibration.analysis.session_bag import (covered_stretches, read_speed,
+                                                 simulated_settings, speed_request)
+from ride_vibration.analysis.session_chainage import chainage_request, session_step_chainage
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
 from ride_vibration.model.track_inverse import (BANDS, OUTPUT_BAND_M, SpatialResponse,
@@ -36,6 +37,15 @@ ZETA_C_FACTORS = (0.7, 1.3)
 
 def read_inputs(reader: BagReader) -> TrackInputs:
     """Read the IMUs, speed and chainage of a bag onto the IMU time grid."""
+    # One pass over the chunks for the five topics: each is read, decompressed and decoded
+    # once, not once per reading function.
+    with reader.one_pass({**imu_requests(reader), **speed_request(reader),
+                          **chainage_request(reader)}):
+        return _on_imu_grid(reader)
+
+
+def _on_imu_grid(reader: BagReader) -> TrackInputs:
+    """Return the IMUs, speed and chainage of a bag on the IMU time grid (reading them)."""
     measured = read_measured(reader)
     points = working_points(measured, reader.path, 'estimate the track from')
     ref = max(points, key=lambda p: measured.rate_hz[p])

@@ -20,6 +20,7 @@ folder named ``x.mcap``) are refused without being read. The files are opened in
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import heapq
@@ -57,6 +58,7 @@ class BagReader:
         self.typestore: Typestore = get_typestore(Stores.ROS2_JAZZY)
         self._stores: dict[str, Typestore | None] = {}
         self._channel_topic: dict[tuple[int, int], str] = {}
+        self._held: dict[str, dict[str, np.ndarray]] = {}   # one_pass's columns
         self.topics: dict[str, TopicInfo] = {}
         described = {t.name: t for t in meta.topics} if meta else {}
         for index, f in enumerate(files):
@@ -271,8 +273,17 @@ class BagReader:
         Each chunk is read, decompressed and decoded once for all the topics, a few chunks
         ahead on worker threads (decompression and CRC checks release the GIL).
         ``progress(fraction)`` is called after each chunk (fraction of the chunks to read).
+        Inside ``one_pass`` a request it read is answered from its columns.
         """
         self._wanted(requests)
+        held = self._held
+        if requests and all(topic in held and set(fields) <= held[topic].keys()
+                            for topic, fields in requests.items()):
+            if progress:
+                progress(1.0)
+            return {topic: {'timestamp': held[topic]['timestamp'],
+                            **{name: held[topic][name] for name in fields}}
+                    for topic, fields in requests.items()}
         columns: dict[str, TopicColumns] = {}
         for topic, fields in requests.items():
             if topic in self.report.skipped_topics:
@@ -303,6 +314,24 @@ class BagReader:
             for topic, topic_ids in ids.items():
                 columns[topic].add_loose(f, topic_ids)
         return {topic: parts.result() for topic, parts in columns.items()}
+
+    @contextlib.contextmanager
+    def one_pass(self, requests: Mapping[str, Sequence[str]]) -> Iterator[None]:
+        """
+        Read the topics of ``requests`` (topic -> fields) in one pass; use them in the block.
+
+        Functions that each read their own topics then share one read of the chunks
+        (decompressed and decoded once, not once per function): inside the block,
+        ``read_arrays_many`` answers from these columns. Topics the bag lacks or cannot
+        decode are left to the calls inside, which raise as they would without it.
+        """
+        self._held = self.read_arrays_many(
+            {topic: fields for topic, fields in requests.items()
+             if topic in self.topics and topic not in self.report.skipped_topics})
+        try:
+            yield
+        finally:
+            self._held = {}
 
     def _decode_chunk(self, f: StorageFile, ids: dict[str, list[int]],
                       columns: dict[str, TopicColumns], ref: ChunkIndex
