@@ -113,11 +113,26 @@ def inverted_band(kappa: np.ndarray) -> np.ndarray:
 
 def band_gains(kappa: np.ndarray, spacing_m: float) -> dict[str, np.ndarray]:
     """Return, per band, the power gain of its zero-phase filter at κ (cycle/m): |B|⁴."""
+    return {band: power ** 2 for band, power in _band_powers(kappa, spacing_m).items()}
+
+
+def _band_powers(kappa: np.ndarray, spacing_m: float) -> dict[str, np.ndarray]:
+    """
+    Return, per band, |B|² of :func:`band_filter` at κ (cycle/m), in closed form.
+
+    ``butter`` maps the analog Butterworth band-pass onto the grid by the bilinear transform
+    with its edges prewarped, so at ω = 2πκΔ (rad/sample) |B|² = 1 / (1 + x^(2N)) with
+    x = (Ω² − Ω₀²) / (ΔΩ Ω), Ω = 4 tan(ω/2), Ω₀² and ΔΩ the prewarped edges' product and
+    difference: no polynomial to evaluate per bin (``sosfreqz`` over an hour's bins is
+    most of a second, and rounds to 1e-11 near its narrow bands' poles).
+    """
+    omega = 4.0 * np.tan(math.pi * np.asarray(kappa, dtype=float) * spacing_m)
     out = {}
-    for band in BANDS:
-        _, gain = scipy.signal.sosfreqz(band_filter(band, spacing_m),
-                                        worN=2.0 * math.pi * np.asarray(kappa) * spacing_m)
-        out[band] = np.abs(gain) ** 4
+    for band, (lo, hi) in EN13848_BANDS_M.items():
+        edges = 4.0 * np.tan(math.pi * spacing_m / np.array([hi, lo]))
+        with np.errstate(divide='ignore', over='ignore'):
+            x = (omega ** 2 - edges[0] * edges[1]) / ((edges[1] - edges[0]) * omega)
+            out[band] = 1.0 / (1.0 + x ** (2 * FILTER_ORDER))
     return out
 
 
@@ -256,8 +271,8 @@ def band_pass(eta: np.ndarray, spacing_m: float) -> dict[str, np.ndarray]:
     nfft = scipy.fft.next_fast_len(n + 2 * pad, real=True)
     spectrum = np.fft.rfft(np.r_[np.zeros(pad), eta], nfft)
     kappa = np.fft.rfftfreq(nfft, spacing_m)
-    return {band: np.fft.irfft(spectrum * np.sqrt(gain), nfft)[pad:pad + n]
-            for band, gain in band_gains(kappa, spacing_m).items()}
+    return {band: np.fft.irfft(spectrum * power, nfft)[pad:pad + n]
+            for band, power in _band_powers(kappa, spacing_m).items()}
 
 
 def response_ratio(model: SpatialResponse, true: SpatialResponse, speed_mps: float,
