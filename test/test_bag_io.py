@@ -388,6 +388,33 @@ def test_columns_equal_the_typestore_on_mixed_sizes_and_layouts(tmp_path, compre
     assert every['/t']['flag'].dtype == np.uint8 and every['/t']['tail'].dtype == np.int16
 
 
+def test_one_pass_answers_its_topics_from_one_read_and_reads_the_others(tmp_path, monkeypatch):
+    import ride_vibration.bag.reader as reader
+    write_mixed(tmp_path / 'bag', compression='zstd', chunk_size=8 * 1024)
+    chunks = []
+    read_chunk = reader.read_chunk
+    monkeypatch.setattr(reader, 'read_chunk', lambda *a: chunks.append(1) or read_chunk(*a))
+    with open_bag(tmp_path / 'bag') as bag:
+        expected = expected_columns(bag)
+        with bag.one_pass({'/a': FIELDS['/a'], '/v': FIELDS['/v'], '/absent': ['x']}):
+            held = len(chunks)
+            inside = {'/a': bag.read_arrays('/a', FIELDS['/a'][1:]),
+                      '/v': bag.read_arrays_many({'/v': FIELDS['/v']})['/v']}
+            assert len(chunks) == held   # answered from the one read
+            inside['/t'] = bag.read_arrays('/t', FIELDS['/t'])
+            assert len(chunks) > held    # not held: read
+            with pytest.raises(RideVibrationError, match='no topic'):
+                bag.read_arrays('/absent', ['x'])
+        after = len(chunks)
+        bag.read_arrays('/a', FIELDS['/a'])
+        assert len(chunks) > after       # the block's columns are gone after it
+    for topic, read in inside.items():
+        fields = FIELDS[topic][1:] if topic == '/a' else FIELDS[topic]
+        assert list(read) == ['timestamp', *fields]
+        for name, column in read.items():
+            assert column.tolist() == expected[topic][name], (topic, name)
+
+
 def test_strided_and_gathered_reads_are_equal():
     from ride_vibration.bag.cdr import decode_columns
     accel = 'geometry_msgs/msg/AccelStamped'

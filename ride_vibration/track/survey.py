@@ -39,6 +39,7 @@ import numpy as np
 
 from ride_vibration.bounded_file import open_bounded_text
 from ride_vibration.errors import LimitError, RideVibrationError
+from ride_vibration.fixed_decimals import fixed_rows
 from ride_vibration.output_file import open_output
 from ride_vibration.limits import INPUT_BYTES, INPUT_LINE_BYTES, too_large, too_long
 
@@ -408,7 +409,8 @@ def write_survey_csv(path: os.PathLike | str, chainage_m: np.ndarray, eta_m: np.
         head += f'# wavelength_band_m: {band_m[0]:g}, {band_m[1]:g}\n'
     with open_output(path, newline='') as f:
         f.write(head + 'chainage_m,eta_mm\n')
-        # One format operation for all rows: savetxt formats and writes row by row (3 s for
-        # the 800 000 rows of an hour at 200 km/h, 0.8 s so), to the same bytes.
-        rows = np.column_stack((chainage_m, 1e3 * np.asarray(eta_m)))
-        f.write('%.3f,%.5f\n' * len(rows) % tuple(rows.ravel().tolist()))
+        # The bytes of '%.3f,%.5f\n' % row, built in numpy: savetxt takes 3 s for the
+        # 800 000 rows of an hour at 200 km/h, one % over all rows 0.8 s, this 0.2 s.
+        for text in fixed_rows((np.asarray(chainage_m, dtype=float),
+                                1e3 * np.asarray(eta_m, dtype=float)), (3, 5)):
+            f.write(text)
