@@ -23,7 +23,7 @@ _EXACT = 2.0 ** 50
 
 
 def fixed_rows(columns: Sequence[np.ndarray], decimals: Sequence[int],
-               block: int = 1 << 16) -> Iterator[str]:
+               block: int = 1 << 14) -> Iterator[str]:
     """
     Yield the rows of ``columns`` as text, ``block`` rows at a time.
 

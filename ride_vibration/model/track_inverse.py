@@ -215,8 +215,8 @@ def invert_stretch(accel: np.ndarray, speed: np.ndarray, spacing_m: float,
     prior = prior_density(kappa)
     gains = band_gains(kappa, spacing_m)
     out = np.zeros(n + 3 * window)
-    sums = {name: {b: np.zeros(n + 3 * window) for b in BANDS}
-            for name in ('noise_var', 'observed', 'noise_sq', 'cross')}
+    names = [(name, b) for name in ('noise_var', 'observed', 'noise_sq', 'cross') for b in BANDS]
+    sums = np.zeros((len(names), n + 3 * window))   # a row per (integral, band)
     excluded = []
     response_at, v_last = response.on(kappa), math.nan
     for start in range(-hop, n, hop):
@@ -234,20 +234,19 @@ def invert_stretch(accel: np.ndarray, speed: np.ndarray, spacing_m: float,
             good, solve, r, values = _solver(response_at(v), v, noise_psd, kappa, prior,
                                              gains, cutoff_hz, dk)
             intervals = _intervals(kappa, ~good)
+            column = np.array([[float(values[b][name])] for name, b in names])
         estimate = np.zeros(kappa_all.size, complex)
         with np.errstate(divide='ignore', invalid='ignore'):
             estimate[use] = np.where(good, keep * np.sum(solve * spectrum, axis=1) / r, 0.0)
         at = start - hop + window                              # out index of padded[0]
         out[at:at + nfft] += np.fft.irfft(estimate, nfft)
-        span = slice(a + window, b + window)
-        for band, per_band in values.items():
-            for name, value in per_band.items():
-                sums[name][band][span] += w * float(value)
+        sums[:, a + window:b + window] += w * column
         excluded.append((v, intervals))
     inner = slice(window, window + n)
-    return StretchInverse(out[inner], **{name: {b: x[inner] for b, x in per_band.items()}
-                                         for name, per_band in sums.items()},
-                          excluded=excluded)
+    integrals: dict[str, dict[str, np.ndarray]] = {}
+    for (name, band), row in zip(names, sums):
+        integrals.setdefault(name, {})[band] = row[inner]
+    return StretchInverse(out[inner], **integrals, excluded=excluded)
 
 
 def band_filter(band: str, spacing_m: float) -> np.ndarray:

@@ -167,8 +167,8 @@ def section_values(stretches: list[Stretch], opt: EstimateOptions) -> list[dict]
             f'{grid[0] * opt.spacing_m:.0f}-{grid[-1] * opt.spacing_m:.0f} m')
     per_section = opt.section_m / opt.spacing_m
 
-    def sums(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
-        return np.bincount(index[ok], values[ok], minlength=count)
+    def sums(values: np.ndarray, ok: np.ndarray, at: np.ndarray) -> np.ndarray:
+        return np.bincount(at, values[ok], minlength=count)   # at: index[ok], taken once
 
     def column(name: str, band: str | None = None) -> np.ndarray:
         parts = [getattr(st, name)[band] if band else getattr(st, name) for st in stretches]
@@ -182,12 +182,13 @@ def section_values(stretches: list[Stretch], opt: EstimateOptions) -> list[dict]
             'speed_kmh': 3.6 * float(mean_speed[k])} for k in range(count)]
     for band, (_, hi) in EN13848_BANDS_M.items():
         ok = column('band_ok', band)
+        at = index[ok]
         value = column('bands', band)
-        totals = {'n': sums(np.ones(ok.size), ok), 's1': sums(value, ok),
-                  's2': sums(value ** 2, ok), 'noise': sums(column('noise_var', band), ok),
-                  'share': sums(column('observed', band), ok),
-                  'noise_sq': sums(column('noise_sq', band), ok),
-                  'cross': sums(column('cross', band), ok)}
+        totals = {'n': np.bincount(at, minlength=count), 's1': sums(value, ok, at),
+                  's2': sums(value ** 2, ok, at), 'noise': sums(column('noise_var', band), ok, at),
+                  'share': sums(column('observed', band), ok, at),
+                  'noise_sq': sums(column('noise_sq', band), ok, at),
+                  'cross': sums(column('cross', band), ok, at)}
         key = band.lower()
         for k, sec in enumerate(out):
             std, uncertainty, reason = _band_level(
