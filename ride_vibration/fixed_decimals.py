@@ -1,5 +1,5 @@
 """
-Rows of floats as fixed-point text, the bytes of ``'%.Nf,%.Mf\\n' % row``, built in numpy.
+Rows of floats as fixed-point text: the bytes of Python's ``'%.Nf' % value``, built in numpy.
 
 Python's float formatting costs half a microsecond a value (most of a second for the
 800 000 rows of an hour's track estimate); here the digits come from integer arithmetic on
