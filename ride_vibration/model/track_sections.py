@@ -89,12 +89,21 @@ def noise_density(accel: np.ndarray, rate_hz: float) -> np.ndarray:
 
     Welch segments keep their mean: far from 0 Hz it leaks nothing through the periodic Hann
     window (its transform is zero beyond the first bin), and removing it costs a third.
+    Welch's estimate (``scipy.signal.welch``'s defaults: half-overlapping periodic Hann
+    segments, their mean, one-sided density) in one transform of all the segments: scipy
+    transforms one at a time, three times slower on an hour at 500 Hz.
     """
     n = min(accel.shape[0], 1 << 20)
     nper = min(1024, n)
-    f, psd = scipy.signal.welch(accel[:n], fs=rate_hz, nperseg=nper, axis=0, detrend=False)
+    window = scipy.signal.get_window('hann', nper)
+    columns = np.ascontiguousarray(accel[:n].T)      # a segment of a column is contiguous
+    segments = np.lib.stride_tricks.sliding_window_view(columns, nper, axis=1)
+    spectra = np.fft.rfft(segments[:, ::nper - nper // 2] * window, axis=-1)
+    psd = np.mean(spectra.real ** 2 + spectra.imag ** 2, axis=1) / (rate_hz * window @ window)
+    psd[:, 1:(nper + 1) // 2] *= 2.0      # one-sided: all but 0 Hz and the Nyquist bin
+    f = np.fft.rfftfreq(nper, 1.0 / rate_hz)
     band = (f >= NOISE_BAND[0] * rate_hz / 2) & (f <= NOISE_BAND[1] * rate_hz / 2)
-    return np.maximum(np.median(psd[band], axis=0), 1e-14)
+    return np.maximum(np.median(psd[:, band], axis=1), 1e-14)
 
 
 @dataclasses.dataclass
@@ -167,8 +176,8 @@ def section_values(stretches: list[Stretch], opt: EstimateOptions) -> list[dict]
             f'{grid[0] * opt.spacing_m:.0f}-{grid[-1] * opt.spacing_m:.0f} m')
     per_section = opt.section_m / opt.spacing_m
 
-    def sums(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
-        return np.bincount(index[ok], values[ok], minlength=count)
+    def sums(values: np.ndarray, ok: np.ndarray, at: np.ndarray) -> np.ndarray:
+        return np.bincount(at, values[ok], minlength=count)   # at: index[ok], taken once
 
     def column(name: str, band: str | None = None) -> np.ndarray:
         parts = [getattr(st, name)[band] if band else getattr(st, name) for st in stretches]
@@ -182,12 +191,13 @@ def section_values(stretches: list[Stretch], opt: EstimateOptions) -> list[dict]
             'speed_kmh': 3.6 * float(mean_speed[k])} for k in range(count)]
     for band, (_, hi) in EN13848_BANDS_M.items():
         ok = column('band_ok', band)
+        at = index[ok]
         value = column('bands', band)
-        totals = {'n': sums(np.ones(ok.size), ok), 's1': sums(value, ok),
-                  's2': sums(value ** 2, ok), 'noise': sums(column('noise_var', band), ok),
-                  'share': sums(column('observed', band), ok),
-                  'noise_sq': sums(column('noise_sq', band), ok),
-                  'cross': sums(column('cross', band), ok)}
+        totals = {'n': np.bincount(at, minlength=count), 's1': sums(value, ok, at),
+                  's2': sums(value ** 2, ok, at), 'noise': sums(column('noise_var', band), ok, at),
+                  'share': sums(column('observed', band), ok, at),
+                  'noise_sq': sums(column('noise_sq', band), ok, at),
+                  'cross': sums(column('cross', band), ok, at)}
         key = band.lower()
         for k, sec in enumerate(out):
             std, uncertainty, reason = _band_level(
