@@ -12,12 +12,25 @@ processes on a 2-core machine the comfort filter designs took 2.7 s instead of 0
 5.3-5.5 s of CPU on one thread against 6.8 s on two. It also made the node's start several
 times slower, seconds in which a stop waits for the start to end. A library user's process
 (``import ride_vibration``) is left as it is.
+
+A ROS executable whose ``main`` has returned ends without the interpreter's teardown
+(:func:`ends_process`): its node is destroyed, its context shut down (rcl's logging closed),
+its bag closed, its threads joined and its atexit handlers run by then, and what is left
+(freeing every module, then the C++ static destructors of rclpy and Fast DDS) took 0.4-0.5 s
+of each stop on a quiet machine (the node: 15 ms from the signal to main's return, 420-520
+ms to the exit; 40 ms without that teardown), seconds on a loaded one, and is where C++
+threads end with ``terminate called without an active exception``.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
+import ctypes
+import functools
 import os
 import sys
+from typing import Callable
 
 from ride_vibration.stopping import STOP
 
@@ -31,6 +44,8 @@ EXECUTABLE_MODULES = {
 }
 #: The offline command's name (``python -m ride_vibration`` runs it too).
 COMMAND = 'ride-vibration'
+#: The exit code an executable's ``main`` returned (set by :func:`ends_process`).
+_RETURNED: list[int] = []
 
 
 def executable_name() -> str | None:
@@ -56,6 +71,38 @@ def prepare_executable() -> None:
     name = executable_name()
     if name is None:
         return
+    atexit.register(_exit_without_teardown)  # first registered: the last handler to run
     if name != COMMAND or sys.argv[1:2] == ['demo']:
         STOP.install()
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+
+def ends_process(name: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
+    """
+    Decorate the ``main`` of executable ``name``: in its own process, its return ends it.
+
+    The exit comes after the threads' joins and the atexit handlers, without the teardown
+    that follows (module docstring). Called anywhere else (a test, another executable),
+    ``main`` only returns.
+    """
+    def decorate(main: Callable[..., int]) -> Callable[..., int]:
+        @functools.wraps(main)
+        def run(*args, **kwargs) -> int:
+            code = main(*args, **kwargs)
+            if executable_name() == name:
+                _RETURNED.append(int(code))
+            return code
+        return run
+    return decorate
+
+
+def _exit_without_teardown() -> None:
+    """The last atexit handler: once ``main`` has returned, flush the output and exit."""
+    if not _RETURNED:
+        return  # an exception, or main never returned: the interpreter ends it as usual
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)  # C stdio buffers (what a C++ library printed)
+    os._exit(_RETURNED[-1])

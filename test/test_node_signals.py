@@ -80,3 +80,33 @@ def test_executables_run_one_blas_thread_unless_told(tmp_path, script, module, u
                             text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert result.stdout.split() == [expected]
+
+
+@pytest.mark.parametrize('script, ends', [('ride_vibration_node', True), ('my_tool', False)])
+def test_an_executable_ends_once_main_returns(tmp_path, script, ends):
+    """
+    In its own process a returned main ends it: exit code, output and atexit handlers kept.
+
+    Without the interpreter's teardown: an object freed only by it says nothing. Anywhere
+    else (here a script of the user's) the decorated main only returns.
+    """
+    path = tmp_path / script
+    path.write_text(
+        'import atexit, sys\n'
+        'import ride_vibration.ros\n'
+        'from ride_vibration.executable import ends_process\n'
+        'class Freed:\n'
+        '    def __del__(self):\n'
+        '        sys.stdout.write("torn down ")\n'
+        'kept = Freed()\n'
+        'atexit.register(lambda: sys.stdout.write("atexit ran "))\n'
+        '@ends_process("ride_vibration_node")\n'
+        'def main():\n'
+        '    sys.stdout.write("unflushed ")\n'
+        '    return 3\n'
+        'sys.exit(main())\n')
+    result = subprocess.run([sys.executable, str(path)], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 3, result.stderr
+    assert result.stdout.split() == (['unflushed', 'atexit', 'ran'] if ends else
+                                     ['unflushed', 'atexit', 'ran', 'torn', 'down'])

@@ -35,6 +35,7 @@ from sensor_msgs.msg import Imu, PointCloud2
 
 from ride_vibration import topics
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.executable import ends_process
 from ride_vibration.events import Event, RateLimitedLog
 from ride_vibration.live.estimation_worker import stop_resource_tracker_at_exit
 from ride_vibration.live.imu_stage import MeasuredConfig, MeasuredInputs
@@ -443,6 +444,7 @@ class RideVibrationNode(Node):
             self._health_pub.publish(alone)
 
 
+@ends_process('ride_vibration_node')
 def main(args: Sequence[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; return 0 on a clean stop, 2 on a bad setup."""
     return run_node(lambda: RideVibrationNode(user_type_description_setting(args)),

@@ -33,6 +33,7 @@ from ride_vibration.bag import open_bag
 from ride_vibration.bag.reader import BagReader
 from ride_vibration.argtypes import OneLineParser, non_negative_float, positive_float
 from ride_vibration.errors import LimitError, RideVibrationError
+from ride_vibration.executable import ends_process
 from ride_vibration.limits import CLOCK_RATE, require
 from ride_vibration.ros import init_rclpy, without_ros_args
 from ride_vibration.ros.bag_support import message_class, rclpy_qos
@@ -185,6 +186,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     return options
 
 
+@ends_process('replay')
 def main(args: Sequence[str] | None = None) -> int:
     """Replay a bag; return the exit code (0 at its end or on SIGINT/SIGTERM)."""
     argv = list(sys.argv if args is None else ['replay', *args])

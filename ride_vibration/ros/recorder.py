@@ -40,6 +40,7 @@ from ride_vibration import topics as contract
 from ride_vibration.bag import BagWriteError, BagWriter, default_bag_name
 from ride_vibration.argtypes import positive_float
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.executable import ends_process
 from ride_vibration.ros import init_rclpy, without_ros_args
 from ride_vibration.ros.bag_support import bag_qos, message_class
 from ride_vibration.stopping import STOP, StopRequest
@@ -212,6 +213,7 @@ def _status(line: str, final: bool = False) -> None:
     sys.stderr.flush()
 
 
+@ends_process('record')
 def main(args: Sequence[str] | None = None) -> int:
     """Record until SIGINT or SIGTERM; return the exit code (0 on a clean stop)."""
     argv = list(sys.argv if args is None else ['record', *args])

@@ -27,6 +27,7 @@ from sensor_msgs.msg import PointCloud2
 
 from ride_vibration import topics
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.executable import ends_process
 from ride_vibration.live.imu_sensor import IMU_BIAS, IMU_NOISE, ImuOptions
 from ride_vibration.live.simulated_imu import LiveImu, true_vehicle
 from ride_vibration.params import load_params
@@ -378,6 +379,7 @@ class TelemetrySim(Node):
                                       f'{end:.1f} m: the node now sees no profile')
 
 
+@ends_process('telemetry_sim')
 def main(args: Sequence[str] | None = None) -> int:
     """Run the simulator until SIGINT or SIGTERM; print what it sent as one JSON line."""
     return run_node(TelemetrySim, NODE_NAME, args,

@@ -24,6 +24,7 @@ from sensor_msgs.msg import PointCloud2
 
 from ride_vibration import topics
 from ride_vibration.errors import RideVibrationError
+from ride_vibration.executable import ends_process
 from ride_vibration.params import load_params
 from ride_vibration.ros import conversions as conv
 from ride_vibration.ros import print_json_line, run_node
@@ -161,6 +162,7 @@ class TrackServer(Node):
         self.diag_pub.publish(msg)
 
 
+@ends_process('track_server')
 def main(args: Sequence[str] | None = None) -> int:
     """Run the server until SIGINT or SIGTERM; print what it sent as one JSON line."""
     return run_node(TrackServer, NODE_NAME, args,
