@@ -25,6 +25,8 @@
   <!-- ride-vibration fleet: Dask's distributed scheduler -->
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
+  <!-- its dashboard (rosdistro's rosdep key for bokeh is the pip one) -->
+  <exec_depend>python-bokeh-pip</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
