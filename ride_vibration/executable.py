@@ -97,7 +97,7 @@ def ends_process(name: str) -> Callable[[Callable[..., int]], Callable[..., int]
 
 
 def _exit_without_teardown() -> None:
-    """The last atexit handler: once ``main`` has returned, flush the output and exit."""
+    """Flush the output and exit once ``main`` has returned (the last atexit handler)."""
     if not _RETURNED:
         return  # an exception, or main never returned: the interpreter ends it as usual
     for stream in (sys.stdout, sys.stderr):
