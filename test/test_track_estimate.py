@@ -276,3 +276,4 @@ def test_unusable_bags_are_one_line_and_exit_2(case, short_session, tmp_path, ca
     assert err.startswith('ride-vibration track-estimate: error: ') and err.count('\n') == 1
     assert {'no_imus': 'no measured accelerations', 'five_seconds': 'long enough',
             'all_nan': 'sensor fault: center IMU saturated'}[case] in err
+    assert not (tmp_path / 'out').exists()  # a refused bag leaves no output folder behind

@@ -10,6 +10,7 @@ profile as a survey CSV (``profile.csv``, read by ``track-psd``, ``--track-file`
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import pathlib
@@ -73,11 +74,20 @@ def run(args: argparse.Namespace) -> int:
     plot_path(args.plot)
     params = load_params(args.config)
     options = EstimateOptions(section_m=args.section_m)
-    out = output_dir(args.out or f'{pathlib.Path(args.bag).resolve().name}_track_estimate')
-    with open_bag(args.bag) as reader:
-        result = estimate_track(reader, params, f'vehicle file {args.config}' if args.config
-                                else 'the nominal reference vehicle (no --config)', options,
-                                recorded=bool(args.plot))
+    out = pathlib.Path(args.out or f'{pathlib.Path(args.bag).resolve().name}_track_estimate')
+    existed = out.exists()
+    output_dir(out)  # before the estimate: an output that cannot be made fails at once
+    try:
+        with open_bag(args.bag) as reader:
+            result = estimate_track(reader, params, f'vehicle file {args.config}'
+                                    if args.config else
+                                    'the nominal reference vehicle (no --config)', options,
+                                    recorded=bool(args.plot))
+    except BaseException:
+        if not existed:  # a refused bag leaves no empty output folder behind
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
     profile = out / 'profile.csv'
     write_profile(result, profile, str(args.bag))
     write_output_text(out / 'sections.csv', _sections_csv(result.sections))
