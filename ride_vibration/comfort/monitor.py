@@ -132,6 +132,9 @@ class ComfortMonitor:
         self._window_n = window_n
         self._cc = (math.nan, math.nan)
         self._block_values: list[float] = []
+        #: N_MV,z of the 5-s values of the block so far: a percentile (150 µs) that only a
+        #: new 5-s value changes, kept here rather than taken at every snapshot (1 Hz).
+        self._partial: float | None = None
         self._nmv_last: float | None = None
         self._nmv_blocks = 0
         self._queue: list[np.ndarray] = []
@@ -177,11 +180,14 @@ class ComfortMonitor:
             self._cc = (float(cc_t[-1]), float(cc[-1]))
         _, nmv_sums = self._nmv_windows.push(sums)
         completed = []
-        for value in np.sqrt(nmv_sums / self._nmv_n):
+        values = np.sqrt(nmv_sums / self._nmv_n)
+        for value in values:
             self._block_values.append(float(value))
             if len(self._block_values) == NMV_WINDOWS_PER_BLOCK:
                 completed.append(_n_mv_z(self._block_values))
                 self._block_values = []
+        if len(values):
+            self._partial = _n_mv_z(self._block_values) if self._block_values else None
         if completed:
             self._nmv_last = completed[-1]
             self._nmv_blocks += len(completed)
@@ -192,7 +198,7 @@ class ComfortMonitor:
         if self._queue:
             self._advance(self._flush())
         duration = self._squares.samples / self.fs
-        partial = _n_mv_z(self._block_values) if self._block_values else None
+        partial = self._partial
         if self._nmv_last is not None:
             source, n_value = 'n_mv_z', self._nmv_last
         elif partial is not None:
