@@ -57,8 +57,13 @@ SPEED = 200.0 / 3.6
 TRACK = 'ore-good'
 #: Model output recorded, s of stamps (the brief: at least 60 s).
 SESSION_S = 61.0
-#: Model output of the replay compared with the recording, s.
-REPLAY_S = 30.0
+#: Model output of the replay compared with the recording, s. The property is sample-by-sample
+#: identity (equal stamps after D, r.m.s. difference < 1 %): the node's state forgets its start
+#: within about 1.3 s (the slowest mode, carbody bounce near 1 Hz at zeta_c 0.12: 1/(zeta w)),
+#: so after START_UP_S each of the 1600 settled samples a point compares is an independent
+#: check of the replayed inputs and clock; 20 more seconds repeat that check (the 30 s this
+#: was measured the player, not the property), and cost 20 s of the suite's critical path.
+REPLAY_S = 10.0
 #: Model time skipped at the start of the comparison, s.
 START_UP_S = 2.0
 #: Profile published before the first speed, s (telemetry_sim's profile_preload).
@@ -67,6 +72,8 @@ PRELOAD_S = 4.0
 PROFILE_M = SPEED * (SESSION_S + 2.0) + 50.0
 STEP_NS = 5_000_000  # output_rate 200 Hz
 PARAMS_FILE = str(config_dir() / 'ride_vibration.yaml')
+#: The recorded inputs that the replay publishes.
+INPUTS = ('/speed', '/track/vertical_profile')
 ROS_KEYS = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_LOG_DIR')
 
 
@@ -200,6 +207,11 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
         recorded = read_outputs(reader)
         speed_ns, _ = read_speed(reader)
         assert '/clock' not in reader.topics
+        # The bag starts with the node's own diagnostics, seconds before telemetry_sim's
+        # first profile: the replay starts at the first input (every input is replayed; the
+        # skipped seconds held only outputs and /clock ticks before anything to model).
+        first_input_ns = next(iter(reader.raw_messages(INPUTS)))[1]
+        skip_s = max(0.0, (first_input_ns - reader.start_ns) // 1_000_000 / 1e3 - 0.01)
     # The bag holds the session's start: the first speed came before the model's first step.
     assert speed_ns[0] < recorded.stamps_ns[0], 'the recorder missed the first speeds'
     assert np.all(np.diff(recorded.stamps_ns) == STEP_NS)
@@ -216,7 +228,7 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
         # node's side of the (best-effort) input subscriptions match too.
         player = start_process(python_module(
             'ride_vibration.ros.player', str(session.bag), '--clock',
-            '--topics', '/speed', '/track/vertical_profile',
+            '--topics', *INPUTS, '--start-offset', f'{skip_s:.3f}',
             '--wait-for-subscribers', '30', '--delay', '1'), ros_env)
         probe.spin_until(lambda: all(_received_s(probe.accel[p]) >= REPLAY_S
                                      for p in POINTS), REPLAY_S + 60.0,
@@ -251,4 +263,4 @@ def test_replay_clock_reproduces_recorded_outputs(session, ros_env, ros_context)
         report.append(f'{point} D {offset / 1e6:+.3f} ms, {common.size} samples, '
                       f'rms diff {100 * diff:.2e} % ({100 * whole:.2e} % with start-up)')
         assert diff < 0.01, report[-1]
-    print('replay: ' + '; '.join(report))
+    print(f'replay from {skip_s:.2f} s into the bag: ' + '; '.join(report))
