@@ -147,8 +147,11 @@ def test_a_speed_flood_is_shed_and_counted(ros_env, ros_context):
     session = Session(ros_env, ros_context, steady_speed=False)
     try:
         session.store_profile()
+        # --before: the node runs (400 outputs, 2 s, and 1 s more) before the flood starts;
+        # --after: steady speed after the burst, so that a loss at its end is a gap the node
+        # sees (50 messages do that: 3 s only waited longer).
         flooder = start_process([sys.executable, str(REPO / 'test' / 'flood_publisher.py'),
-                                 'speed', str(FLOOD), '--before', '4', '--after', '3'],
+                                 'speed', str(FLOOD), '--before', '4', '--after', '1'],
                                 session.env)
         session.running()
         session.probe.spin_until(lambda: flooder.poll() is not None, 120.0, 'the flood')
