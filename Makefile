@@ -23,14 +23,16 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: venv
 	$(PY) -m ride_vibration demo --out demo_output
 
-# Two workers: the process tier in one lane on a worker of its own (its tests one after
-# another; test/conftest.py ROS_LANES: two lanes on three workers were faster but their
-# timing-bound tests failed more often), the in-process tests on the other and on the
-# lane's worker once it is done (scopes go out in collection order). The 25 longest tests
-# are listed at the end. The lint runs inside the suite (test_flake8, test_pep257), as
-# under colcon test.
+# Three workers on two cores: the process tier in two lanes, each on a worker of its own
+# (test/conftest.py ROS_LANES: a lane's tests one after another, mostly waiting on real-time
+# streams, about half a core each), the in-process tests on the third worker and on each
+# lane's worker once its lane is done (scopes go out in collection order). One lane on two
+# workers left the lane the critical path (8:52, the other worker idle for its last 2 min);
+# two lanes on three: 5:21, the workers within 7 s of each other. The 25 longest tests are
+# listed at the end. The lint runs inside the suite (test_flake8, test_pep257), as under
+# colcon test.
 test: venv
-	$(PY) -m pytest -q -n 2 --dist loadgroup --no-loadscope-reorder --durations=25
+	$(PY) -m pytest -q -n 3 --dist loadgroup --no-loadscope-reorder --durations=25
 
 # The development tier: in-process tests only (no ROS processes, no colcon: the `ros` marker,
 # set by test/conftest.py), none marked `slow` and no lint (`make lint`).

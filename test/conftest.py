@@ -20,7 +20,7 @@ from ros_testing import ros_domain, ros_environment  # noqa: E402
 #: Fixtures whose tests start real ROS processes (or colcon); the rule of the ``ros`` tier.
 PROCESS_FIXTURES = frozenset({'ros_env', 'ros_module_env'})
 #: Lanes of the process tier under pytest-xdist: each runs its modules one test after another.
-ROS_LANES = 1
+ROS_LANES = 2
 #: Fixture scopes that a module's tests share (built once per worker that runs them).
 SHARED_SCOPES = frozenset({'module', 'class', 'package'})
 
