@@ -60,7 +60,13 @@ def test_demo_runs_and_leaves_no_orphans(sig, tmp_path, ros_env):
         assert stdout.count('center:') >= 6 and 'rear:' in stdout
         analysis = out / 'analysis'
         report = json.loads((analysis / 'summary.json').read_text())
-        assert report['duration_s'] > 6.0 and report['speed']['mean_kmh'] == pytest.approx(200)
+        # Each printed update is a ride_comfort message published after the model caught up
+        # with its time, the messages at least 1 s apart, the first after the model started:
+        # the bag holds at least (updates - 1) s of output, less one 5-ms sample (the run
+        # goes on --duration s from the first update, but the node's last tick before its
+        # stop can come late on a loaded machine: 1201 samples, 6.000 s, were seen once).
+        assert report['duration_s'] >= summary['comfort_updates'] - 1 - 0.005
+        assert report['speed']['mean_kmh'] == pytest.approx(200)
         for point in ('center', 'front', 'rear'):
             comfort = report['points'][point]['comfort']
             assert comfort['weighted_rms_mps2'] > 0 and comfort['sperling_wz'] > 0
