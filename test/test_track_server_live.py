@@ -72,12 +72,20 @@ def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, 
         probe.spin_until(node_has_profile, 30.0, 'the node to store the served profile')
         # The recorder subscribes to each topic once it has discovered its publisher: wait
         # for it (beside the probe, and the node on speed and the profile) and for a segment
-        # served after that before the train moves, or the bag misses the session's first
-        # chainage, speeds or stretch of line.
+        # served after the server itself matched it, before the train moves, or the bag
+        # misses the session's first chainage, speeds or stretch of line. The graph shows the
+        # recorder's subscription before the server has matched it (its own discovery): a
+        # segment sent in between reached the probe and not the bag, once in 5 runs of the
+        # process tier, and the resimulation then lacked the profile under the rear axles.
         subscribers = {tp.CHAINAGE: 2, tp.SPEED: 2, tp.ACCEL['center']: 2,
                        tp.PROFILE_SEGMENTS: 3}
         probe.spin_until(lambda: all(probe.node.count_subscribers(topic) >= n for topic, n in
                                      subscribers.items()), 30.0, 'the recorder to subscribe')
+
+        def server_matched() -> bool:  # the node, the probe and the recorder
+            status = probe.status('track file')
+            return status is not None and int(status[2]['profile_subscribers']) >= 3
+        probe.spin_until(server_matched, 30.0, 'the track server to match the recorder')
         served = len(segments)
         probe.spin_until(lambda: len(segments) > served, 30.0, 'a segment for the recorder')
 

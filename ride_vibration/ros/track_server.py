@@ -141,7 +141,9 @@ class TrackServer(Node):
                   'band_shortest_m': self.band.shortest_m,
                   'band_longest_m': self.band.longest_m, 'band_source': self.band.how,
                   'chainage_m': centre, 'line_chainage_m': self.line.to_line(centre),
-                  'chainage_age_s': age, 'segments_sent': self.sent['segments']}
+                  'chainage_age_s': age, 'segments_sent': self.sent['segments'],
+                  # Matched on the server's side: the readers its next segment reaches.
+                  'profile_subscribers': self.profile_pub.get_subscription_count()}
         level, parts = topics.OK, [f'serving at line chainage {self.line.to_line(centre):.1f} m']
         if self.followed is None:
             parts = ['waiting for chainage: serving the start']
