@@ -77,10 +77,11 @@ def test_node_on_track_server_matches_simulate_track_file(ros_env, ros_context, 
         # recorder's subscription before the server has matched it (its own discovery): a
         # segment sent in between reached the probe and not the bag, once in 5 runs of the
         # process tier, and the resimulation then lacked the profile under the rear axles.
-        subscribers = {tp.CHAINAGE: 2, tp.SPEED: 2, tp.ACCEL['center']: 2,
-                       tp.PROFILE_SEGMENTS: 3}
-        probe.spin_until(lambda: all(probe.node.count_subscribers(topic) >= n for topic, n in
-                                     subscribers.items()), 30.0, 'the recorder to subscribe')
+        # The speed is the probe's own writer: its match count (the node and the recorder).
+        subscribers = {tp.CHAINAGE: 2, tp.ACCEL['center']: 2, tp.PROFILE_SEGMENTS: 3}
+        probe.spin_until(lambda: speed_pub.get_subscription_count() >= 2 and all(
+            probe.node.count_subscribers(topic) >= n for topic, n in subscribers.items()),
+            30.0, 'the recorder to subscribe')
 
         def server_matched() -> bool:  # the node, the probe and the recorder
             status = probe.status('track file')
