@@ -5,10 +5,11 @@ By default it records the node's inputs and outputs (and /clock when someone pub
 Topics are found in the ROS graph with their types and keep being looked for while recording,
 so a publisher that starts later is recorded from its first message. Subscriptions are raw
 (CDR bytes, no deserialization), with a QoS that connects to every publisher: reliable when
-all publishers offer it, otherwise best effort; transient local when all offer it. Messages
-are written from the subscription callbacks and, after each wake-up of the executor, in one
-pass over what every subscription holds (a recorder behind takes its backlog without a wake-up
-per message); on SIGINT or SIGTERM the recorder keeps taking
+all publishers offer it, otherwise best effort; transient local when all offer it; the queues
+are deep. Every TAKE_PERIOD_S the recorder takes what every subscription holds in one pass,
+without the executor (whose wake-up per message cost more than the writes: see
+``Recorder.take_pending``); the executor runs only at each discovery, for the middleware's
+events (an incompatible QoS is logged). On SIGINT or SIGTERM the recorder keeps taking
 what the middleware already received until the queues are empty, then closes the bag
 (metadata.yaml included) and exits 0. Chunks reach the disk at least once a second, so a
 SIGKILL loses at most about a second; ``ride_vibration.bag.recover_bag`` repairs such a bag.
@@ -55,6 +56,9 @@ QUEUE_DEPTH = 10000
 CHUNK_SIZE = 256 * 1024
 #: Most messages of one topic written per pass over the subscriptions.
 TAKE_MAX = 1000
+#: Seconds between two passes over the subscriptions: 4 messages of a 200 Hz topic, far
+#: within the queues (QUEUE_DEPTH, or keep-all); the pass is the recorder's only wake-up.
+TAKE_PERIOD_S = 0.02
 DISCOVERY_PERIOD_S = 0.25
 STATUS_PERIOD_S = 1.0
 #: On a stop signal, keep taking what the middleware holds that was published before the
@@ -134,9 +138,10 @@ class Recorder(Node):
         """
         Write everything the subscriptions hold now, without the executor.
 
-        The executor runs one callback per wake-up, and a wake-up over every subscription costs
-        more than the write: a recorder that fell behind (many coaches on a busy machine)
-        takes its backlog here in one pass instead.
+        The executor runs one callback per wake-up, and its wake-up (a wait set of every
+        subscription and its events, built in Python) costs more than the write: with one
+        coach's topics it took 84 % of the recorder's time, a third of a core. One pass per
+        TAKE_PERIOD_S takes the same messages at a fraction of that.
         """
         clock = self.get_clock()
         for topic, sub in self._recording.items():
@@ -281,13 +286,14 @@ def _record(bag: BagWriter, node: Recorder, stop: StopRequest) -> None:
             now = time.monotonic()
             if now >= next_discovery:
                 node.discover()
+                executor.spin_once(timeout_sec=0.0)  # the middleware's events (QoS)
                 next_discovery = now + DISCOVERY_PERIOD_S
             if now >= next_status:
                 bag.flush()
                 _status(node.status())
                 next_status = now + STATUS_PERIOD_S
-            executor.spin_once(timeout_sec=0.05)
             node.take_pending()
+            time.sleep(max(0.0, now + TAKE_PERIOD_S - time.monotonic()))
         node.drain(stop.at_ns)
     except BagWriteError:
         pass  # the disk refused a write: close what is on disk, say so below
