@@ -22,6 +22,7 @@ from ride_vibration.comfort import ComfortMonitor
 rclpy = pytest.importorskip('rclpy')
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
 
 from ride_vibration.ros import conversions as conv  # noqa: E402
 from ride_vibration.ros.diagnostics import comfort_status  # noqa: E402
@@ -112,6 +113,32 @@ def test_cdr_shortcuts_match_rclpy_serialization(frame):
     assert (accel.accel.linear.x, accel.accel.linear.z, accel.accel.angular.z) == (0, -0.25, 0)
 
 
+@pytest.mark.parametrize('frame', ['', 'a', 'carbody_rear_imu', 'x' * 33])
+def test_imu_shortcut_reads_what_rclpy_serialized(frame):
+    imu = Imu()
+    imu.header.frame_id = frame
+    imu.header.stamp.sec, imu.header.stamp.nanosec = 1234, 567_890_123
+    imu.orientation.w = 1.0
+    imu.orientation_covariance[8] = imu.angular_velocity_covariance[8] = -1.0
+    imu.angular_velocity.z = 0.5
+    imu.linear_acceleration.x, imu.linear_acceleration.y = 0.25, -0.5
+    imu.linear_acceleration.z = 9.875
+    imu.linear_acceleration_covariance[0] = 4e-4
+    data = serialize_message(imu)
+    assert conv.imu_from_cdr(data) == (1_234_567_890_123, frame, 9.875)
+    with pytest.raises(conv.CDR_ERRORS):  # truncated inside linear_acceleration.z
+        conv.imu_from_cdr(data[:-76])
+
+
+def test_imu_shortcut_keeps_a_frame_that_is_not_utf8_as_a_wrong_frame():
+    imu = Imu()
+    imu.header.frame_id = 'abc'
+    data = bytearray(serialize_message(imu))
+    data[16] = 0xFF
+    stamp, frame, z = conv.imu_from_cdr(bytes(data))
+    assert frame == '\ufffdbc' and z == 0.0
+
+
 def test_replay_offers_what_was_recorded_through_the_one_conversion():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
@@ -131,3 +158,42 @@ def test_replay_offers_what_was_recorded_through_the_one_conversion():
     back = bag_qos(conv.rclpy_qos(best_effort))  # the two directions agree (an unspecified
     assert (back.history, back.depth, back.reliability, back.durability, back.deadline) == (
         'keep_last', 5, 'best_effort', 'volatile', (1, 500))  # lifespan reads back as 0)
+
+
+def test_a_truncated_message_on_a_raw_input_is_counted_not_fatal(ros_context):
+    """The node reads speed, profile samples and IMUs from CDR bytes: a short one is refused."""
+    import time
+
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu
+
+    from geometry_msgs.msg import PointStamped, TwistStamped
+    from ride_vibration.events import Event
+    from ride_vibration.ros.node import RideVibrationNode
+    node = RideVibrationNode(context=ros_context)
+    peer = Node('truncating_peer', context=ros_context)
+    try:
+        pubs = {Event.SPEED_MALFORMED: peer.create_publisher(
+                    TwistStamped, topics.ros_name(topics.SPEED), conv.SPEED_QOS),
+                Event.PROFILE_MALFORMED: peer.create_publisher(
+                    PointStamped, topics.ros_name(topics.PROFILE_SAMPLES), conv.PROFILE_QOS),
+                Event.IMU_MALFORMED: peer.create_publisher(
+                    Imu, topics.ros_name(topics.IMU['rear']), conv.INPUT_QOS)}
+        short = bytes([0, 1, 0, 0]) + bytes(12)  # a stamp and an empty frame_id, no payload
+
+        def counted():
+            sensor = node.measured.sensors.get('rear')
+            return {Event.SPEED_MALFORMED: node.pipeline.counts[Event.SPEED_MALFORMED],
+                    Event.PROFILE_MALFORMED: node.pipeline.counts[Event.PROFILE_MALFORMED],
+                    Event.IMU_MALFORMED: sensor.counts['malformed'] if sensor else 0}
+        deadline = time.monotonic() + 30.0
+        while min(counted().values()) == 0 and time.monotonic() < deadline:
+            for pub in pubs.values():  # best effort: sent until the node has taken one
+                pub.publish(short)
+            time.sleep(0.02)
+            node._take_inputs()
+        assert all(counted().values()), counted()
+        assert node.pipeline.counts['profile_received'] >= 1
+    finally:
+        peer.destroy_node()
+        node.destroy_node()

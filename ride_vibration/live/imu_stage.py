@@ -252,13 +252,20 @@ class MeasuredInputs:
 
     def shed(self, point: str, count: int) -> None:
         """Count IMU samples the middleware overwrote before the node took them."""
+        self._refuse(point, Event.IMU_SHED, count)
+
+    def malformed(self, point: str, count: int) -> None:
+        """Count IMU messages too short to hold their linear acceleration (truncated)."""
+        self._refuse(point, Event.IMU_MALFORMED, count)
+
+    def _refuse(self, point: str, event: Event, count: int) -> None:
         if count > 0:
             sensor = self.sensors.get(point)
             if sensor is None:
                 sensor = self.sensors[point] = _Sensor(point, self._make_comfort)
             sensor.counts['received'] += count
-            sensor.counts['shed'] += count
-            self._note(Event.IMU_SHED, count, point)
+            sensor.counts[event.reason] += count
+            self._note(event, count, point)
 
     def _take(self, sensor: _Sensor, stamps: np.ndarray, value: np.ndarray) -> None:
         """Find the rate from the first samples, then resample onto the grid."""

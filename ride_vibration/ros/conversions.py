@@ -61,6 +61,10 @@ def _after_header(data: bytes | bytearray) -> tuple[bool, int]:
     return little, 4 + ((12 + length + 7) & ~7)
 
 
+#: What reading a truncated or garbled CDR message raises here (struct.error is not a
+#: ValueError).
+CDR_ERRORS = (struct.error, IndexError)
+
 _STAMP = {True: struct.Struct('<iI'), False: struct.Struct('>iI')}
 _FIRST_AND_THIRD = {True: struct.Struct('<d8xd'), False: struct.Struct('>d8xd')}
 _FIRST = {True: struct.Struct('<d'), False: struct.Struct('>d')}
@@ -74,6 +78,28 @@ def point_from_cdr(data: bytes) -> tuple[float, float]:
     """
     little, offset = _after_header(data)
     return _FIRST_AND_THIRD[little].unpack_from(data, offset)
+
+
+#: linear_acceleration.z of a sensor_msgs/Imu: after the header, 27 float64 before it
+#: (orientation 4, orientation_covariance 9, angular_velocity 3,
+#: angular_velocity_covariance 9, linear_acceleration.x and .y).
+_IMU_Z_OFFSET = 27 * 8
+
+
+def imu_from_cdr(data: bytes) -> tuple[int, str, float]:
+    """
+    Return (stamp ns, header.frame_id, linear_acceleration.z m/s²) of a raw sensor_msgs/Imu.
+
+    About 15 times cheaper than taking a deserialized Imu (measured: 31 µs each, three
+    covariance arrays built for one number), and the node takes hundreds a second. A frame
+    that is not UTF-8 comes back with replacement characters (it then fails the frame check).
+    """
+    little, offset = _after_header(data)
+    sec, nanosec = _STAMP[little].unpack_from(data, 4)
+    length = int.from_bytes(data[12:16], 'little' if little else 'big')
+    z, = _FIRST[little].unpack_from(data, offset + _IMU_Z_OFFSET)
+    frame = bytes(data[16:15 + length]).decode('utf-8', 'replace') if length else ''
+    return sec * 1_000_000_000 + nanosec, frame, z
 
 
 def speed_from_cdr(data: bytes) -> tuple[int, float]:

@@ -190,7 +190,7 @@ class RideVibrationNode(Node):
         self._point_in = polled(PointStamped, topics.PROFILE_SAMPLES, raw=True)
         self._cloud_in = polled(PointCloud2, topics.PROFILE_SEGMENTS)
         self._fix_in = polled(PointStamped, topics.POSITION_FIX)
-        self._imu_in = {point: polled(Imu, topics.IMU[point]) for point in POINTS}
+        self._imu_in = {point: polled(Imu, topics.IMU[point], raw=True) for point in POINTS}
 
     def _create_timer(self) -> None:
         """
@@ -281,7 +281,7 @@ class RideVibrationNode(Node):
         for data in msgs:
             try:
                 stamp, speed = conv.speed_from_cdr(data)
-            except (ValueError, IndexError):  # struct.error is a ValueError
+            except conv.CDR_ERRORS:
                 pipeline.note(Event.SPEED_MALFORMED)
                 continue
             pipeline.offer_speed(stamp, speed, now)
@@ -290,7 +290,7 @@ class RideVibrationNode(Node):
         if msgs:
             try:
                 samples = np.array([conv.point_from_cdr(data) for data in msgs])
-            except (ValueError, IndexError):  # struct.error is a ValueError
+            except conv.CDR_ERRORS:
                 pipeline.reject_profile_message(len(msgs), 'truncated PointStamped')
             else:
                 pipeline.offer_profile(samples[:, 0], samples[:, 1], now)
@@ -322,11 +322,16 @@ class RideVibrationNode(Node):
         for point, polled in self._imu_in.items():
             msgs, lost = polled.take()
             self.measured.shed(point, lost)
-            if msgs:
-                stamps = [conv.stamp_to_ns(msg.header.stamp) for msg in msgs]
-                values = [msg.linear_acceleration.z for msg in msgs]
+            samples = []
+            for data in msgs:
+                try:
+                    samples.append(conv.imu_from_cdr(data))
+                except conv.CDR_ERRORS:
+                    self.measured.malformed(point, 1)
+            if samples:
+                stamps, frames, values = zip(*samples)
                 self.measured.offer(point, np.array(stamps, np.int64), np.array(values), now,
-                                    [msg.header.frame_id for msg in msgs])
+                                    frames)
 
     # -- model ------------------------------------------------------------------------------
     def _tick(self) -> None:
