@@ -350,12 +350,19 @@ class MeasuredInputs:
                 ring[:] = np.nan
             self._j_pair = self._j_pred + 1
             return
+        wait = int(PAIR_WAIT_S * self.config.output_rate)
+        first = self._j_pair % self._cap
+        if self._j_pair >= self._j_pred - wait and not all(
+                math.isfinite(self._meas[p][first]) for p in points):
+            # The oldest row may still complete and is not measured yet: nothing pairs now
+            # (the test below, on that row alone; the IMUs come in batches, so most ticks).
+            self._maybe_estimate()
+            return
         span = np.arange(self._j_pair, self._j_pred + 1, dtype=np.int64)
         idx = span % self._cap
         pred = self._pred[idx]
         meas = np.column_stack([self._meas[p][idx] for p in points])
         complete = np.isfinite(meas).all(axis=1)
-        wait = int(PAIR_WAIT_S * self.config.output_rate)
         # Pair up to the first incomplete row that may still complete; older ones are lost.
         stale = span < self._j_pred - wait
         stop = np.flatnonzero(~complete & ~stale)

@@ -58,9 +58,13 @@ WARN_PERIOD_S = 5.0
 #: Most messages taken from each input's queue per tick (the middleware's history keeps the
 #: newest beyond it; what it overwrote is counted from the publisher's sequence numbers).
 MAX_TAKE = {topics.SPEED: 200, topics.PROFILE_SAMPLES: 1000, topics.PROFILE_SEGMENTS: 20,
-            topics.POSITION_FIX: 20, **{topic: 200 for topic in topics.IMU.values()}}
+            topics.POSITION_FIX: 20, **{topic: 500 for topic in topics.IMU.values()}}
 #: Most profile samples (of clouds) taken per tick: one buffer update of this many per tick.
 MAX_CLOUD_SAMPLES = 50000
+#: The IMUs are taken in batches this far apart (steady clock), ns, not at every tick: their
+#: products (measured comfort, health, track quality) are of seconds, and each batch costs
+#: the IMU stage about the same whatever its size (checks, resampler, comfort filters).
+IMU_TAKE_PERIOD_NS = 100_000_000
 #: Rate at which the node serves its parameter services between ticks, Hz.
 SERVICE_RATE_HZ = 10.0
 #: At a stop, the longest the node waits for its reliable subscribers to acknowledge what it
@@ -207,6 +211,7 @@ class RideVibrationNode(Node):
         self._chainage_due = start
         self._comfort_due = start + self._comfort_ns
         self._diag_due = start + self._diag_ns
+        self._imu_due = start
 
     def spin(self) -> None:
         """
@@ -315,7 +320,10 @@ class RideVibrationNode(Node):
                 continue
             budget -= chainage.size
             pipeline.offer_profile(chainage, eta, now)
-        self._take_imus(now)
+        steady = time.monotonic_ns()
+        if steady >= self._imu_due:
+            self._imu_due = max(self._imu_due + IMU_TAKE_PERIOD_NS, steady)
+            self._take_imus(now)
 
     def _take_imus(self, now: int) -> None:
         """Take the measured accelerations (linear_acceleration.z) of each IMU, and frames."""
