@@ -106,7 +106,7 @@ def test_cdr_shortcuts_match_rclpy_serialization(frame):
     assert conv.point_from_cdr(point) == (12.5, -0.003)
     twist = serialize_message(conv.twist_from_speed(7_000_000_001, 33.3, frame))
     assert conv.speed_from_cdr(twist) == (7_000_000_001, 33.3)
-    accel = deserialize_message(conv.AccelCdr(frame).fill(1_234_567_890_123, -0.25),
+    accel = deserialize_message(conv.accel_cdr(frame).fill(1_234_567_890_123, -0.25),
                                 AccelStamped)
     assert accel.header.frame_id == frame
     assert (accel.header.stamp.sec, accel.header.stamp.nanosec) == (1234, 567_890_123)
@@ -128,6 +128,13 @@ def test_imu_shortcut_reads_what_rclpy_serialized(frame):
     assert conv.imu_from_cdr(data) == (1_234_567_890_123, frame, 9.875)
     with pytest.raises(conv.CDR_ERRORS):  # truncated inside linear_acceleration.z
         conv.imu_from_cdr(data[:-76])
+    filled = conv.imu_cdr(frame, 4e-4).fill(1_234_567_890_123, 9.875)
+    assert conv.imu_from_cdr(filled) == (1_234_567_890_123, frame, 9.875)
+    back = deserialize_message(filled, Imu)
+    assert (back.orientation_covariance[0], back.angular_velocity_covariance[0],
+            back.linear_acceleration_covariance[8]) == (-1.0, -1.0, 4e-4)
+    assert (back.linear_acceleration.x, back.linear_acceleration.y, back.orientation.w) == (
+        0.0, 0.0, 1.0)
 
 
 def test_imu_shortcut_keeps_a_frame_that_is_not_utf8_as_a_wrong_frame():

@@ -12,7 +12,7 @@ from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.serialization import serialize_message
-from sensor_msgs.msg import PointCloud2, PointField
+from sensor_msgs.msg import Imu, PointCloud2, PointField
 
 from ride_vibration import topics
 from ride_vibration.qos_profile import INFINITE, QosProfile
@@ -109,26 +109,47 @@ def speed_from_cdr(data: bytes) -> tuple[int, float]:
     return sec * 1_000_000_000 + nanosec, _FIRST[little].unpack_from(data, offset)[0]
 
 
-class AccelCdr:
+class StampedCdr:
     """
-    The CDR bytes of an AccelStamped of one frame, refilled with a stamp and accel.linear.z.
+    The CDR bytes of one stamped message, refilled with a stamp and one float64 field.
 
     Publishing bytes skips rclpy's conversion of a Python message (about 15 µs of the 35 µs
-    a publish costs here), and the node publishes hundreds of samples a second.
+    an AccelStamped publish costs here, more for an Imu and its covariances), and hundreds go
+    out each second.
     """
 
-    def __init__(self, frame_id: str) -> None:
-        """Serialize a template message of ``frame_id`` once."""
-        self._buf = bytearray(serialize_message(accel_from_sample(0, frame_id, 0.0)))
+    def __init__(self, template: object, value_offset: int) -> None:
+        """Serialize ``template`` once; the field is ``value_offset`` bytes after the header."""
+        self._buf = bytearray(serialize_message(template))
         self._little, first = _after_header(self._buf)
-        self._z = first + 16  # linear x, y, z
+        self._value = first + value_offset
 
-    def fill(self, stamp_ns: int, accel_z: float) -> bytes:
-        """Return the bytes of the message stamped ``stamp_ns`` with accel.linear.z (m/s²)."""
+    def fill(self, stamp_ns: int, value: float) -> bytes:
+        """Return the bytes of the message stamped ``stamp_ns`` with the field ``value``."""
         sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
         _STAMP[self._little].pack_into(self._buf, 4, sec, nanosec)
-        _FIRST[self._little].pack_into(self._buf, self._z, accel_z)
+        _FIRST[self._little].pack_into(self._buf, self._value, value)
         return bytes(self._buf)
+
+
+def accel_cdr(frame_id: str) -> StampedCdr:
+    """Return the AccelStamped of ``frame_id`` to fill with accel.linear.z (m/s²)."""
+    return StampedCdr(accel_from_sample(0, frame_id, 0.0), 2 * 8)  # after linear x, y
+
+
+def imu_cdr(frame_id: str, variance: float) -> StampedCdr:
+    """
+    Return the Imu of ``frame_id`` to fill with linear_acceleration.z (m/s²).
+
+    Only z is measured (its variance in m²/s⁴); orientation and angular velocity are unknown
+    (covariance element 0 = −1, sensor_msgs/Imu).
+    """
+    msg = Imu()
+    msg.header.frame_id = frame_id
+    msg.orientation_covariance[0] = -1.0
+    msg.angular_velocity_covariance[0] = -1.0
+    msg.linear_acceleration_covariance[8] = float(variance)
+    return StampedCdr(msg, _IMU_Z_OFFSET)
 
 
 def stamp_to_ns(stamp: Time) -> int:

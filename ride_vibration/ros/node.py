@@ -177,7 +177,7 @@ class RideVibrationNode(Node):
         self._accel_pubs = [publisher(conv.AccelStamped, topics.ACCEL[point])
                             for point in POINTS]
         # One CDR template per publisher, refilled for each sample.
-        self._accel_cdr = [conv.AccelCdr(frame) for frame in self._frames]
+        self._accel_cdr = [conv.accel_cdr(frame) for frame in self._frames]
         self._uncovered_pub = publisher(PointStamped, topics.UNCOVERED)
         self._chainage_pub = publisher(PointStamped, topics.CHAINAGE)
         self._comfort_pub = publisher(DiagnosticArray, topics.RIDE_COMFORT)

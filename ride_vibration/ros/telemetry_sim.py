@@ -266,6 +266,8 @@ class TelemetrySim(Node):
         imu = LiveImu(true, options, self.origin, gravity=bool(get('imu_gravity')))
         self.imu_pubs = {point: self.create_publisher(Imu, topics.ros_name(topics.IMU[point]),
                                                       conv.INPUT_QOS) for point in points}
+        self._imu_cdr = {point: conv.imu_cdr(topics.IMU_FRAMES[point], options.noise_rms ** 2)
+                         for point in points}
         self.sent['imu_samples'] = 0
         (front_b, front_c), (rear_b, rear_c) = true.bogie_zeta(1), true.bogie_zeta(2)
         self.get_logger().info(
@@ -277,18 +279,12 @@ class TelemetrySim(Node):
     def _publish_imu(self, now: int) -> None:
         """Step the true vehicle to now; publish each IMU sample (only z measured)."""
         stamps, accel = self.imu.advance(now - self.t_start, self.motion.distance)
-        variance = self.imu.options.noise_rms ** 2
+        stamps = (self.t_start + stamps).tolist()
         for i, (point, pub) in enumerate(self.imu_pubs.items()):
-            for stamp, value in zip(stamps.tolist(), accel[:, i].tolist()):
-                msg = Imu()
-                msg.header.stamp = conv.ns_to_stamp(self.t_start + stamp)
-                msg.header.frame_id = topics.IMU_FRAMES[point]
-                msg.orientation_covariance[0] = -1.0
-                msg.angular_velocity_covariance[0] = -1.0
-                msg.linear_acceleration_covariance[8] = variance
-                msg.linear_acceleration.z = value
-                pub.publish(msg)
-        self.sent['imu_samples'] += int(stamps.size)
+            cdr = self._imu_cdr[point]
+            for stamp, value in zip(stamps, accel[:, i].tolist()):
+                pub.publish(cdr.fill(stamp, value))
+        self.sent['imu_samples'] += len(stamps)
 
     def _elapsed(self, now: int) -> float | None:
         """Seconds since the train started; None while waiting or preloading the profile."""
