@@ -76,7 +76,7 @@ class Event(enum.StrEnum):
     IMU_DUPLICATE_STAMP = 'imu_rejected_duplicate_stamp', 'IMU samples rejected (duplicate_stamp)'
     IMU_OUT_OF_ORDER = 'imu_rejected_out_of_order', 'IMU samples rejected (stamped back)'
     IMU_RATE = ('imu_rejected_rate', 'IMU samples rejected (rate outside 100-2000 Hz)')
-    IMU_SHED = ('imu_rejected_shed', 'IMU samples shed: more than the node takes per tick')
+    IMU_SHED = ('imu_rejected_shed', 'IMU samples shed: more than the node takes per batch')
     IMU_MALFORMED = 'imu_rejected_malformed', 'IMU message rejected (truncated)'
     IMU_GAP = 'imu_gap', 'IMU gap: resampling restarted after it'
     IMU_RATE_CHANGED = ('imu_rate_changed', 'IMU rate changed after it was found: resampling '
