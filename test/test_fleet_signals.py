@@ -9,7 +9,9 @@ alone (``kill PID``), early (while the cluster starts: a worker process exists) 
 cases run at once (the cluster starts are most of their cost), each watched by one loop.
 Every case: exit 130 (SIGINT) or 143 (SIGTERM), a whole report of fewer bags than asked
 (``interrupted: true``), progress lines then the one stop line on stderr and nothing else
-(no traceback, no Dask log), and no worker process left.
+(no traceback, no Dask log), and no worker process left. Two more tests hold the reasons
+there is no Dask log: the local workers' loggers write nothing below CRITICAL, and a stop
+silences every Dask logger of the command, those with a level of their own too.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import logging
 import os
 import pathlib
 import shutil
@@ -27,6 +30,8 @@ import time
 import psutil
 import pytest
 
+from ride_vibration.analysis import fleet
+from ride_vibration.analysis.fleet_signals import StopSignals
 from ride_vibration.cli import main
 from ride_vibration.processes import python_module
 
@@ -150,9 +155,10 @@ def test_a_stop_signal_leaves_the_report_of_the_bags_done(stopped, name):
     lines = [line for line in err.splitlines() if line]
     signame = signal.Signals(case.sig).name
     assert case.proc.returncode == 128 + case.sig, err
+    # The message is the whole stderr as text: pytest shortens a list's repr.
     assert lines and lines[-1].startswith(f'ride-vibration fleet: {signame}: stopped; the '
-                                          'report of the '), lines
-    assert all(line.startswith('fleet: ') for line in lines[:-1]), lines
+                                          'report of the '), err
+    assert all(line.startswith('fleet: ') for line in lines[:-1]), err
     report = json.loads((case.out / 'fleet.json').read_text())
     done = report['run']['bags_done']
     assert report['run']['interrupted'] is True and report['run']['bags_total'] == BAGS
@@ -167,3 +173,44 @@ def test_a_stop_signal_leaves_the_report_of_the_bags_done(stopped, name):
     while _alive(case.children) and time.monotonic() < end:
         time.sleep(0.1)
     assert not _alive(case.children), _alive(case.children)
+
+
+@pytest.mark.slow  # a local cluster started and stopped: a few seconds
+def test_the_local_workers_write_no_dask_log_to_the_commands_stderr():
+    """
+    The local cluster's workers share the command's stderr: their ERROR records never reach it.
+
+    A worker still closing when its scheduler closes logs the failed heartbeat or comm read at
+    ERROR with a traceback; a stopped fleet printed one once (a comm read) after its progress.
+    """
+    def enabled(level: int) -> dict[str, bool]:  # nested: pickled by value for the worker
+        import logging
+
+        return {name: logging.getLogger(name).isEnabledFor(level) for name in (
+            'distributed', 'distributed.worker', 'distributed.core', 'distributed.comm')}
+
+    with StopSignals() as stop, fleet._connect(None, 1, fleet.CONNECT_TIMEOUT_S, stop) as (
+            client, _):
+        error = client.run(enabled, logging.ERROR)
+        critical = client.run(enabled, logging.CRITICAL)
+    assert len(error) == 1 and not any(any(e.values()) for e in error.values()), error
+    assert all(all(c.values()) for c in critical.values()), critical
+
+
+def test_a_stop_silences_dask_loggers_that_have_a_level_of_their_own():
+    """After a stop no Dask logger writes, not even one Dask gave a level of its own."""
+    loggers = logging.root.manager.loggerDict
+    saved = {name: log.level for name, log in loggers.items() if isinstance(log, logging.Logger)}
+    own = {'distributed.client': logging.WARNING, 'tornado.application': logging.ERROR}
+    try:
+        for name, level in own.items():    # as distributed's logging set-up leaves them
+            logging.getLogger(name).setLevel(level)
+        fleet._quiet()
+        assert not [name for name in ('distributed', 'distributed.worker', 'tornado', 'asyncio',
+                                      *own) if logging.getLogger(name).isEnabledFor(
+                                          logging.CRITICAL)]
+    finally:
+        for name in own:
+            logging.getLogger(name).setLevel(logging.NOTSET)
+        for name, level in saved.items():
+            logging.getLogger(name).setLevel(level)

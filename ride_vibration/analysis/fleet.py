@@ -60,9 +60,17 @@ _RELEASE_BATCH = 256
 #: The environment Dask gives its worker processes, less MALLOC_TRIM_THRESHOLD_: fixing
 #: glibc's trim threshold also fixes its mmap threshold, so every large numpy temporary is
 #: mapped and faulted in afresh (+15 % CPU per bag measured here); a worker's memory is
-#: bounded by one bag anyway. One BLAS/OpenMP thread per process, as Dask sets.
+#: bounded by one bag anyway. One BLAS/OpenMP thread per process, as Dask sets. The workers
+#: log only CRITICAL (read by Dask's logging set-up as they start): they write to this
+#: command's stderr, where their ERROR records come with tracebacks (a heartbeat or a comm
+#: that fails while the cluster closes; a stop once printed one of a comm read), and what a
+#: worker has to say reaches the report anyway: a task's error is its bag's row, a worker's
+#: death its bag's retries.
 _LOCAL_WORKER_ENVIRON = {'distributed.nanny.pre-spawn-environ': {
-    'OMP_NUM_THREADS': 1, 'MKL_NUM_THREADS': 1, 'OPENBLAS_NUM_THREADS': 1}}
+    'OMP_NUM_THREADS': 1, 'MKL_NUM_THREADS': 1, 'OPENBLAS_NUM_THREADS': 1,
+    'DASK_LOGGING__DISTRIBUTED': 'critical'}}
+#: Dask's loggers, and those of the libraries it logs through (tornado, asyncio's task errors).
+_DASK_LOGGERS = ('distributed', 'tornado', 'asyncio', 'bokeh')
 
 
 class RetryCountError(RideVibrationError):
@@ -279,9 +287,15 @@ def _close(client: Client, cluster: LocalCluster | None = None, others: set = fr
 
 
 def _quiet() -> None:
-    """Keep Dask's own logging off stderr once the run stops: closed comms are expected."""
-    for name in ('distributed', 'tornado', 'asyncio'):
-        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    """
+    Keep Dask's own logging off stderr once the run stops: closed comms are expected.
+
+    Each logger under them is set, not the parents alone: Dask gives some their own level
+    (``distributed.client``, ``tornado.application``), which a parent's level does not reach.
+    """
+    for name in (*_DASK_LOGGERS, *logging.root.manager.loggerDict):
+        if name.split('.', 1)[0] in _DASK_LOGGERS:
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def _describe(client: Client, scheduler: str, workers: int) -> dict:
