@@ -183,18 +183,18 @@ def test_the_local_workers_write_no_dask_log_to_the_commands_stderr():
     A worker still closing when its scheduler closes logs the failed heartbeat or comm read at
     ERROR with a traceback; a stopped fleet printed one once (a comm read) after its progress.
     """
-    def enabled(level: int) -> dict[str, bool]:  # nested: pickled by value for the worker
+    def levels() -> dict[str, int]:  # nested: pickled by value for the worker
         import logging
 
-        return {name: logging.getLogger(name).isEnabledFor(level) for name in (
+        return {name: logging.getLogger(name).getEffectiveLevel() for name in (
             'distributed', 'distributed.worker', 'distributed.core', 'distributed.comm')}
 
     with StopSignals() as stop, fleet._connect(None, 1, fleet.CONNECT_TIMEOUT_S, stop) as (
             client, _):
-        error = client.run(enabled, logging.ERROR)
-        critical = client.run(enabled, logging.CRITICAL)
-    assert len(error) == 1 and not any(any(e.values()) for e in error.values()), error
-    assert all(all(c.values()) for c in critical.values()), critical
+        workers = client.run(levels)
+    # Above ERROR (its records are dropped), not above CRITICAL (those still reach stderr).
+    assert len(workers) == 1 and all(logging.ERROR < level <= logging.CRITICAL
+                                     for w in workers.values() for level in w.values()), workers
 
 
 def test_a_stop_silences_dask_loggers_that_have_a_level_of_their_own():
