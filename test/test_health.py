@@ -5,6 +5,10 @@ Sessions from ``simulate --measured`` with a true vehicle the monitor is not tol
 compares the bag's predicted accelerations (nominal vehicle) with the IMUs. It must raise an
 alarm within 120 s of observing a halved secondary damping, name the right bogie, and raise
 none on nominal running (1 h, three seeds: slow), at low speed, or while warming up.
+
+The hour-long sessions are generated in memory and replayed without a bag (``_replay``): the
+same numbers as the bag's (``test_the_replay_in_memory_is_the_replay_of_the_bag``), less the
+bag's writing and reading (13 of 28 s an hour).
 """
 
 from __future__ import annotations
@@ -14,12 +18,17 @@ import json
 import math
 import pathlib
 
+import numpy as np
 import pytest
 
 from ride_vibration import topics as tp
-from ride_vibration.analysis.health import health_timeline
+from ride_vibration.analysis.health import health_timeline, replay_health
+from ride_vibration.analysis.measured import MeasuredSignals, measure
+from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
+from ride_vibration.analysis.session_bag import RecordedOutputs
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
+from ride_vibration.live.imu_sensor import ImuOptions
 from ride_vibration.live.suspension_health import HealthConfig
 from ride_vibration.params import reference_params
 
@@ -34,6 +43,25 @@ def _timeline(bag: pathlib.Path, **config):
     with open_bag(bag) as reader:
         return health_timeline(reader, reference_params(),
                                dataclasses.replace(HealthConfig(), **config))
+
+
+def _replay(speed: int, zeta_c: float, seed: int, duration: int, **config):
+    """Replay the monitor over what ``_session`` would record, all in memory."""
+    nominal = reference_params()
+    session = generate_session(nominal, SessionOptions(
+        duration_s=duration, speed=SpeedProfile.constant(speed / 3.6), seed=seed))
+    true = nominal.with_bogie_damping(1, zeta_c=zeta_c).with_bogie_damping(2, zeta_c=zeta_c)
+    imu = measure(session, true, ImuOptions(seed=seed))
+    points = imu.options.points
+    # As read_measured: each signal less its mean (gravity and bias), on the IMUs' own grid.
+    measured = MeasuredSignals({p: imu.stamps_ns for p in points},
+                               {p: imu.accel_z[:, i] - imu.accel_z[:, i].mean()
+                                for i, p in enumerate(points)},
+                               {p: float(imu.options.rate_hz) for p in points}, [])
+    outputs = RecordedOutputs(session.accel_ns, session.accel,
+                              float(session.options.output_rate), [])
+    return replay_health(measured, outputs, session.speed_ns, session.speed_mps,
+                         session.covered, nominal, dataclasses.replace(HealthConfig(), **config))
 
 
 @pytest.mark.slow  # 20 s in a loaded 2-core run
@@ -63,6 +91,19 @@ def test_nominal_running_raises_nothing_and_ratios_are_one(tmp_path):
             assert values[f'{band}_{point}_ratio'] == pytest.approx(1.0, abs=0.06)
 
 
+def test_the_replay_in_memory_is_the_replay_of_the_bag(tmp_path):
+    # The same numbers by the same code in the same order: equal to the bit.
+    window = {'window_s': 30.0, 'min_observation_s': 30.0}
+    bag = _session(tmp_path / 'worn', 200, '0.06', seed=15, duration=80)
+    recorded = _timeline(bag, **window)
+    replayed = _replay(200, 0.06, seed=15, duration=80, **window)
+    assert recorded.first_alarm_s() is not None  # a replay with something to compare
+    np.testing.assert_array_equal(replayed.t_s, recorded.t_s)
+    np.testing.assert_array_equal(replayed.levels, recorded.levels)
+    assert replayed.messages == recorded.messages
+    assert replayed.final == recorded.final
+
+
 def test_no_alarm_at_low_speed_even_with_a_worn_damper(tmp_path):
     timeline = _timeline(_session(tmp_path / 'slow', 30, '0.06', seed=14, duration=120))
     assert timeline.first_alarm_s() is None
@@ -73,9 +114,8 @@ def test_no_alarm_at_low_speed_even_with_a_worn_damper(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize('seed', [31, 32, 33])
-def test_an_hour_of_nominal_running_raises_no_alarm(tmp_path, seed):
-    bag = _session(tmp_path / 'hour', 160 if seed % 2 else 200, '0.12', seed, duration=3600)
-    timeline = _timeline(bag, estimate_period_s=math.inf)
+def test_an_hour_of_nominal_running_raises_no_alarm(seed):
+    timeline = _replay(160 if seed % 2 else 200, 0.12, seed, 3600, estimate_period_s=math.inf)
     assert timeline.first_alarm_s() is None, timeline.messages[-1]
 
 

@@ -13,8 +13,9 @@ import numpy as np
 
 from ride_vibration import topics as tp
 from ride_vibration.analysis.identify import resample
-from ride_vibration.analysis.measured import read_measured
-from ride_vibration.analysis.session_bag import read_coverage, read_outputs, read_speed
+from ride_vibration.analysis.measured import MeasuredSignals, read_measured
+from ride_vibration.analysis.session_bag import (RecordedOutputs, read_coverage, read_outputs,
+                                                 read_speed)
 from ride_vibration.analysis.session_chainage import held_speed
 from ride_vibration.bag import BagReader
 from ride_vibration.live.imu_sensor import fault_message
@@ -42,15 +43,29 @@ class HealthTimeline:
 def health_timeline(reader: BagReader, params: VehicleParams,
                     config: HealthConfig | None = None) -> HealthTimeline:
     """
-    Replay the monitor over a recorded session, in 1-s blocks.
+    Replay the monitor over a recorded session, in 1-s blocks (:func:`replay_health`).
 
-    The node's predicted ``carbody/accel/*`` against the measured ``carbody/imu/*``
-    (resampled onto the output grid), with the speed and the profile coverage. A sensor that
-    measured nothing over the whole record is a fault of every status; with no other sensor
-    there is nothing to replay and the final status is that fault.
+    The node's predicted ``carbody/accel/*`` against the measured ``carbody/imu/*``, with the
+    speed and the profile coverage, as the bag recorded them.
     """
     measured = read_measured(reader)
     outputs = read_outputs(reader)
+    speed_ns, speed = read_speed(reader)
+    return replay_health(measured, outputs, speed_ns, speed,
+                         read_coverage(reader, outputs).covered, params, config)
+
+
+def replay_health(measured: MeasuredSignals, outputs: RecordedOutputs, speed_ns: np.ndarray,
+                  speed_mps: np.ndarray, covered: np.ndarray, params: VehicleParams,
+                  config: HealthConfig | None = None) -> HealthTimeline:
+    """
+    Replay the monitor over predicted and measured accelerations, in 1-s blocks.
+
+    The measured points are resampled onto the output grid over the span all signals share;
+    ``covered`` flags each output sample. A sensor that measured nothing over the whole
+    record is a fault of every status; with no other sensor there is nothing to replay and
+    the final status is that fault.
+    """
     config = config or HealthConfig(rate_hz=outputs.rate_hz)
     points = tuple(p for p in POINTS if p in measured.accel)
     notes = list(measured.notes) + list(outputs.notes)
@@ -73,9 +88,8 @@ def health_timeline(reader: BagReader, params: VehicleParams,
     n = min(len(predicted), *(len(c) for c in columns))
     meas = np.column_stack([c[:n] for c in columns])
     predicted = predicted[:n]
-    speed_ns, speed = read_speed(reader)
-    speed_at = held_speed(speed_ns, speed, stamps[keep][:n], first_held_back=True)
-    covered = read_coverage(reader, outputs).covered[keep][:n]
+    speed_at = held_speed(speed_ns, speed_mps, stamps[keep][:n], first_held_back=True)
+    covered = np.asarray(covered, dtype=bool)[keep][:n]
     monitor = SuspensionHealth(params, points, config)
     for point, why in measured.faults.items():
         monitor.fault(point, why)
