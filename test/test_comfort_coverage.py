@@ -42,6 +42,17 @@ def test_after_a_gap_the_indices_are_those_of_the_covered_stretch_alone():
     assert got.uncovered_s == pytest.approx(30.0)
 
 
+def test_an_empty_block_changes_nothing():
+    a = _signal(20, 3)
+    fed, plain = CoveredComfortMonitor(FS), CoveredComfortMonitor(FS)
+    for monitor, blocks in ((fed, (a[:1000], a[:0], a[1000:], a[:0])), (plain, (a,))):
+        for block in blocks:
+            monitor.update(block, np.ones(block.size, bool))
+    # Split at a whole 1-s block of the sums (200 samples): the same additions in the same
+    # order, equal to the bit.
+    assert fed.snapshot() == plain.snapshot()
+
+
 def test_levels_during_and_after_a_gap_follow_the_window_coverage():
     monitor = CoveredComfortMonitor(FS, window_s=5.0)
     monitor.update(_signal(20, 3))

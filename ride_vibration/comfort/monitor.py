@@ -274,10 +274,14 @@ class CoveredComfortMonitor:
                  else np.asarray(covered, dtype=bool).reshape(-1))
         if flags.size != a.size:
             raise RideVibrationError(f'{a.size} samples but {flags.size} coverage flags')
-        edges = np.flatnonzero(np.diff(flags)) + 1
-        for start, stop in zip(np.r_[0, edges].tolist(), np.r_[edges, a.size].tolist()):
-            self._note(stop - start, bool(flags[start]))
-            if flags[start]:
+        if flags.all():  # the common case, one run, without splitting (simulate: 1-s blocks)
+            runs = [(0, a.size, True)] if a.size else []
+        else:
+            edges = (np.flatnonzero(np.diff(flags)) + 1).tolist()
+            runs = [(lo, hi, bool(flags[lo])) for lo, hi in zip([0, *edges], [*edges, a.size])]
+        for start, stop, covered_run in runs:
+            self._note(stop - start, covered_run)
+            if covered_run:
                 if self._monitor is None:
                     self._monitor = self._fresh()
                 self._monitor.update(a[start:stop])
