@@ -15,6 +15,7 @@ import sys
 import pytest
 
 from ride_vibration.bench.train import ROW
+from ride_vibration.cli import main
 
 #: Wall-clock bound of the one-coach run: the node's start on a loaded machine is most of it.
 RUN_TIMEOUT_S = 300
@@ -57,13 +58,15 @@ def test_one_coach_figures_are_consistent(ros_env):
     assert figures['train_N1_gap_max_ms'] > 0
 
 
-@pytest.mark.slow  # 51 s in a loaded 2-core run
-def test_bad_coach_count_is_one_line(tmp_path):
+def test_bad_coach_count_is_one_line(capsys, monkeypatch):
     """--coaches 0 (or a word) is refused before anything starts: one line, exit 2."""
+    def no_process(*args, **kwargs):
+        raise AssertionError(f'a process started: {args}')
+    monkeypatch.setattr(subprocess, 'Popen', no_process)
     for value in ('0', 'two', '1,17'):
-        done = subprocess.run([sys.executable, '-m', 'ride_vibration', 'bench', '--only',
-                               'train', '--coaches', value], capture_output=True, text=True,
-                              timeout=60, cwd=tmp_path)
-        assert done.returncode == 2, value
-        assert len(done.stderr.strip().splitlines()) == 1, done.stderr
-        assert '--coaches' in done.stderr
+        with pytest.raises(SystemExit) as refused:
+            main(['bench', '--only', 'train', '--coaches', value])
+        assert refused.value.code == 2, value
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1, err
+        assert '--coaches' in err
