@@ -172,7 +172,6 @@ def test_a_truncated_message_on_a_raw_input_is_counted_not_fatal(ros_context):
     import time
 
     from rclpy.node import Node
-    from sensor_msgs.msg import Imu
 
     from geometry_msgs.msg import PointStamped, TwistStamped
     from ride_vibration.events import Event
