@@ -8,7 +8,7 @@ none on nominal running (1 h, three seeds: slow), at low speed, or while warming
 
 The hour-long sessions are generated in memory and replayed without a bag (``_replay``): the
 same numbers as the bag's (``test_the_replay_in_memory_is_the_replay_of_the_bag``), less the
-bag's writing and reading (13 of 28 s an hour).
+bag's writing and reading (an hour's test alone: 11 s instead of 17 s).
 """
 
 from __future__ import annotations
