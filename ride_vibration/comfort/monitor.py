@@ -274,12 +274,11 @@ class CoveredComfortMonitor:
                  else np.asarray(covered, dtype=bool).reshape(-1))
         if flags.size != a.size:
             raise RideVibrationError(f'{a.size} samples but {flags.size} coverage flags')
-        if flags.all():  # the common case, one run, without splitting (simulate: 1-s blocks)
-            runs = [(0, a.size, True)] if a.size else []
-        else:
-            edges = (np.flatnonzero(np.diff(flags)) + 1).tolist()
-            runs = [(lo, hi, bool(flags[lo])) for lo, hi in zip([0, *edges], [*edges, a.size])]
-        for start, stop, covered_run in runs:
+        if not a.size:
+            return
+        edges = (np.flatnonzero(np.diff(flags)) + 1).tolist()
+        for start, stop in zip([0, *edges], [*edges, a.size]):
+            covered_run = bool(flags[start])
             self._note(stop - start, covered_run)
             if covered_run:
                 if self._monitor is None:
