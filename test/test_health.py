@@ -6,9 +6,10 @@ compares the bag's predicted accelerations (nominal vehicle) with the IMUs. It m
 alarm within 120 s of observing a halved secondary damping, name the right bogie, and raise
 none on nominal running (1 h, three seeds: slow), at low speed, or while warming up.
 
-The hour-long sessions are generated in memory and replayed without a bag (``_replay``): the
-same numbers as the bag's (``test_the_replay_in_memory_is_the_replay_of_the_bag``), less the
-bag's writing and reading (an hour's test alone: 11 s instead of 17 s).
+The hour-long sessions are generated in memory and replayed without a bag (``_replay``,
+``session_testing``): the same numbers as the bag's
+(``test_the_replay_in_memory_is_the_replay_of_the_bag``), less the bag's writing and reading
+(an hour's test alone: 11 s instead of 17 s).
 """
 
 from __future__ import annotations
@@ -23,14 +24,12 @@ import pytest
 
 from ride_vibration import topics as tp
 from ride_vibration.analysis.health import health_timeline, replay_health
-from ride_vibration.analysis.measured import MeasuredSignals, measure
-from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
 from ride_vibration.analysis.session_bag import RecordedOutputs
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
-from ride_vibration.live.imu_sensor import ImuOptions
 from ride_vibration.live.suspension_health import HealthConfig
 from ride_vibration.params import reference_params
+from session_testing import measured_session, measured_signals
 
 
 def _session(path: pathlib.Path, speed: int, zeta_c: str, seed: int, duration: int):
@@ -47,20 +46,10 @@ def _timeline(bag: pathlib.Path, **config):
 
 def _replay(speed: int, zeta_c: float, seed: int, duration: int, **config):
     """Replay the monitor over what ``_session`` would record, all in memory."""
-    nominal = reference_params()
-    session = generate_session(nominal, SessionOptions(
-        duration_s=duration, speed=SpeedProfile.constant(speed / 3.6), seed=seed))
-    true = nominal.with_bogie_damping(1, zeta_c=zeta_c).with_bogie_damping(2, zeta_c=zeta_c)
-    imu = measure(session, true, ImuOptions(seed=seed))
-    points = imu.options.points
-    # As read_measured: each signal less its mean (gravity and bias), on the IMUs' own grid.
-    measured = MeasuredSignals({p: imu.stamps_ns for p in points},
-                               {p: imu.accel_z[:, i] - imu.accel_z[:, i].mean()
-                                for i, p in enumerate(points)},
-                               {p: float(imu.options.rate_hz) for p in points}, [])
+    nominal, session, imu = measured_session(speed, seed, duration, zeta_c=(zeta_c, zeta_c))
     outputs = RecordedOutputs(session.accel_ns, session.accel,
                               float(session.options.output_rate), [])
-    return replay_health(measured, outputs, session.speed_ns, session.speed_mps,
+    return replay_health(measured_signals(imu), outputs, session.speed_ns, session.speed_mps,
                          session.covered, nominal, dataclasses.replace(HealthConfig(), **config))
 
 

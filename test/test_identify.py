@@ -4,21 +4,35 @@
 The sessions are simulated with a *true* vehicle (``simulate --measured --true-zeta-*``) whose
 damping the estimator is not told; it starts from the nominal reference vehicle and never sees
 the track spectrum, only the recorded profile (its level estimated). The true values are the
-simulation's inputs, not the estimator's outputs. The issue's full set (10-min sessions at 160
-and 200 km/h, three ζ_c, two seeds each) is marked slow; the default suite runs a 5-min worn
-rear damper and a case where noisy sensors leave the front/rear split undetermined.
+simulation's inputs, not the estimator's outputs.
+
+The issue's full set (10-min sessions at 160 and 200 km/h, three ζ_c, two seeds each, and two
+halved rear dampers) runs in memory (``session_testing``): the session ``simulate --measured``
+would write, handed to the fit as the bag's readers return it. The bag's round trip changes
+no number of the result (``test_identify_in_memory_is_identify_of_the_bag``), and it cost
+about half of each of those 14 tests (a 10-min bag written and read: 3 s of 7 s alone). The
+command itself, on bags, runs a 5-min worn rear damper (with ``--plot`` and
+``--write-config``), a case where noisy sensors leave the front/rear split undetermined, and
+the bad bags and options.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import pathlib
 
 import pytest
 
+from ride_vibration.analysis.identify import IdentifyOptions, identify, identify_spectra, spectra
+from ride_vibration.analysis.measured import measure
+from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
+from ride_vibration.analysis.session_bag import write_session
 from ride_vibration.bag import open_bag
 from ride_vibration.cli import main
-from ride_vibration.params import load_params
+from ride_vibration.live.imu_sensor import ImuOptions
+from ride_vibration.params import load_params, reference_params
+from session_testing import measured_session, measured_signals, recorded_inputs
 
 
 def _session(path: pathlib.Path, speed: int, zeta_c: str, zeta_b: str, seed: int,
@@ -107,32 +121,42 @@ CASES = [(speed, zeta_c, zeta_b, seed)
          for seed in seeds]
 
 
+def _identify_in_memory(speed: int, zeta_c: tuple[float, float],
+                        zeta_b: tuple[float, float], seed: int, duration: int) -> dict:
+    """Return ``identify --json``'s result for what ``_session`` would record, in memory."""
+    nominal, session, imu = measured_session(speed, seed, duration, zeta_c, zeta_b)
+    sp = spectra(measured_signals(imu), recorded_inputs(session), nominal, IdentifyOptions(),
+                 'in memory')
+    return identify_spectra(sp, nominal).summary()
+
+
+def test_identify_in_memory_is_identify_of_the_bag(tmp_path):
+    """The ten-minute set runs in memory: the bag's round trip changes no number of the fit."""
+    nominal, session, imu = measured_session(200, 7, 120, (0.12, 0.06), (0.22, 0.22))
+    write_session(session, tmp_path / 'bag', measured=imu)
+    with open_bag(tmp_path / 'bag') as reader:
+        assert 'ride_vibration.measured' in reader.metadata.custom_data   # the truth is there
+        recorded = identify(reader, nominal)                             # but not read
+    assert recorded.segments >= 2 and not recorded.notes
+    assert _identify_in_memory(200, (0.12, 0.06), (0.22, 0.22), 7, 120) == recorded.summary()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize('speed, zeta_c, zeta_b, seed', CASES)
-def test_ten_minute_sessions_recover_the_true_damping(tmp_path, capsys, speed, zeta_c,
-                                                      zeta_b, seed):
-    bag = _session(tmp_path / 'bag', speed, str(zeta_c), str(zeta_b), seed, duration=600)
-    _check(_identify(capsys, bag), (zeta_c, zeta_c), (zeta_b, zeta_b))
+def test_ten_minute_sessions_recover_the_true_damping(speed, zeta_c, zeta_b, seed):
+    result = _identify_in_memory(speed, (zeta_c, zeta_c), (zeta_b, zeta_b), seed, 600)
+    _check(result, (zeta_c, zeta_c), (zeta_b, zeta_b))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize('speed, seed', [(160, 21), (200, 22)])
-def test_ten_minute_sessions_attribute_a_halved_rear_damper(tmp_path, capsys, speed, seed):
-    bag = _session(tmp_path / 'bag', speed, '0.12,0.06', '0.22', seed, duration=600)
-    result = _identify(capsys, bag)
-    _check(result, (0.12, 0.06), (0.22, 0.22))
-    with open_bag(bag) as reader:   # the estimator never read the truth; the bag holds it
-        assert 'ride_vibration.measured' in reader.metadata.custom_data
+def test_ten_minute_sessions_attribute_a_halved_rear_damper(speed, seed):
+    _check(_identify_in_memory(speed, (0.12, 0.06), (0.22, 0.22), seed, 600),
+           (0.12, 0.06), (0.22, 0.22))
 
 
 @pytest.mark.slow  # 7 s in a loaded 2-core run
 def test_a_dead_sensor_is_left_out_and_said(tmp_path):
-    from ride_vibration.analysis.identify import identify
-    from ride_vibration.analysis.measured import measure
-    from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
-    from ride_vibration.analysis.session_bag import write_session
-    from ride_vibration.live.imu_sensor import ImuOptions
-    from ride_vibration.params import reference_params
     nominal = reference_params()
     session = generate_session(nominal, SessionOptions(duration_s=100,
                                                        speed=SpeedProfile.constant(45.0)))
@@ -150,14 +174,6 @@ def test_a_dead_sensor_is_left_out_and_said(tmp_path):
 @pytest.mark.slow
 def test_a_chainage_off_by_25_m_changes_nothing_that_matters(tmp_path):
     """Spectral, not sample by sample: the truth ran 25 m further along than recorded."""
-    import dataclasses
-
-    from ride_vibration.analysis.identify import identify
-    from ride_vibration.analysis.measured import measure
-    from ride_vibration.analysis.session import SessionOptions, SpeedProfile, generate_session
-    from ride_vibration.analysis.session_bag import write_session
-    from ride_vibration.live.imu_sensor import ImuOptions
-    from ride_vibration.params import reference_params
     nominal = reference_params()
     session = generate_session(nominal, SessionOptions(
         duration_s=300, speed=SpeedProfile.constant(200 / 3.6), seed=8))

@@ -40,7 +40,7 @@ import scipy.optimize
 import scipy.signal
 import scipy.stats
 
-from ride_vibration.analysis.identify_inputs import axle_input_series
+from ride_vibration.analysis.identify_inputs import RecordedInputs, axle_input_series, read_inputs
 from ride_vibration.analysis.measured import MeasuredSignals, read_measured, working_points
 from ride_vibration.bag import BagReader
 from ride_vibration.errors import RideVibrationError
@@ -176,17 +176,21 @@ def _segment_ffts(x: np.ndarray, n: int, window: np.ndarray) -> np.ndarray:
     return np.fft.rfft(segs * window[None, :, None], axis=1), starts
 
 
-def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
-            measured: MeasuredSignals | None = None) -> Spectra:
-    """Return the per-segment measured and input spectra of a bag in the band."""
-    measured = measured or read_measured(reader)
-    points = working_points(measured, reader.path, 'identify from')
+def spectra(measured: MeasuredSignals, inputs: RecordedInputs, params: VehicleParams,
+            options: IdentifyOptions, source: object) -> Spectra:
+    """
+    Return the per-segment measured and input spectra in the band.
+
+    Of arrays, not a bag (:func:`identify` reads one): ``source`` names the recording in
+    messages.
+    """
+    points = working_points(measured, source, 'identify from')
     notes = list(measured.notes)
-    y, u, cov = _common_series(reader, params, options, measured, points, notes)
+    y, u, cov = _common_series(measured, inputs, params, options, points, notes, source)
     fa, n = options.analysis_rate, len(u)
     nper = int(round(options.segment_s * fa))
     if n < 2 * nper:
-        raise RideVibrationError(f'{reader.path}: {n / fa:.0f} s of measurements; identify '
+        raise RideVibrationError(f'{source}: {n / fa:.0f} s of measurements; identify '
                                  f'needs at least {2 * nper / fa:.0f} s (two segments)')
     window = scipy.signal.get_window('hann', nper)
     scale = 2.0 / (fa * np.sum(window ** 2))              # one-sided density, per Hz
@@ -203,12 +207,12 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
         notes.append(f'{int((~whole).sum())} of {whole.size} segments left out: the recorded '
                      'profile does not reach every axle there')
     if whole.sum() < 2:
-        raise RideVibrationError(f'{reader.path}: fewer than two segments with the recorded '
+        raise RideVibrationError(f'{source}: fewer than two segments with the recorded '
                                  'profile under every axle')
-    Y, points = _sensing_points(Y[whole][:, band], points, reader.path, options, notes)
+    Y, points = _sensing_points(Y[whole][:, band], points, source, options, notes)
     U = U[whole][:, band]
     if not np.all(np.abs(U).sum(axis=(0, 2)) > 0):
-        raise RideVibrationError(f'{reader.path}: the recorded profile under the axles has no '
+        raise RideVibrationError(f'{source}: the recorded profile under the axles has no '
                                  f'content in {options.fmin:g}-{options.fmax:g} Hz: nothing '
                                  'to identify against')
     return Spectra(f[band], scale * np.abs(Y) ** 2,
@@ -216,9 +220,9 @@ def spectra(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
                    nper / fa, float(whole.sum()) * nper / fa / 2 + nper / fa / 2, notes)
 
 
-def _common_series(reader: BagReader, params: VehicleParams, options: IdentifyOptions,
-                   measured: MeasuredSignals, points: tuple[str, ...],
-                   notes: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _common_series(measured: MeasuredSignals, inputs: RecordedInputs, params: VehicleParams,
+                   options: IdentifyOptions, points: tuple[str, ...], notes: list[str],
+                   source: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return the points (n, p), axle inputs (n, 4) and profile coverage (n) where all read."""
     t0 = max(int(measured.stamps_ns[p][0]) for p in points)
     t1 = min(int(measured.stamps_ns[p][-1]) for p in points)
@@ -227,8 +231,8 @@ def _common_series(reader: BagReader, params: VehicleParams, options: IdentifyOp
     for p in points:
         keep = (measured.stamps_ns[p] >= t0) & (measured.stamps_ns[p] <= t1)
         series.append(resample(measured.accel[p][keep], measured.rate_hz[p], fa))
-    eta, covered, more = axle_input_series(reader, params, t0, t1 + NS // options.model_rate,
-                                           options.model_rate)
+    eta, covered, more = axle_input_series(inputs, params, t0, t1 + NS // options.model_rate,
+                                           options.model_rate, source)
     notes += more
     u = resample(eta, options.model_rate, fa)
     step = options.model_rate // fa if options.model_rate % fa == 0 else None
@@ -370,7 +374,8 @@ def _fit_structure(nominal: VehicleParams, sp: Spectra, structure: dict[str, str
 def identify(reader: BagReader, nominal: VehicleParams,
              options: IdentifyOptions = IdentifyOptions()) -> Identification:
     """Identify ζ_c and ζ_b (per bogie where determined) from a bag with IMU topics."""
-    sp = spectra(reader, nominal, options)
+    measured = read_measured(reader)
+    sp = spectra(measured, read_inputs(reader), nominal, options, reader.path)
     return identify_spectra(sp, nominal, options)
 
 
