@@ -161,7 +161,8 @@ def test_the_noisy_run_leaves_out_what_the_noise_hides_and_says_why(runs):
 
 @pytest.mark.slow  # 14 s in a loaded 2-core run
 def test_a_worn_damper_is_read_right_with_the_identified_vehicle(runs, line):
-    assert RUNS['worn_nominal'][3] == pytest.approx(0.7 * load_params().zeta_c, rel=1e-12)
+    # 0.084 against 0.7 × 0.12: three literals and one product, each rounded (2^-53).
+    assert RUNS['worn_nominal'][3] == pytest.approx(0.7 * load_params().zeta_c, rel=1e-15)
     nominal = runs('worn_nominal')
     bag = runs.root / 'worn_nominal'
     vehicle = runs.root / 'worn.yaml'
