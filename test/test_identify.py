@@ -121,10 +121,8 @@ CASES = [(speed, zeta_c, zeta_b, seed)
          for seed in seeds]
 
 
-def _identify_in_memory(speed: int, zeta_c: tuple[float, float],
-                        zeta_b: tuple[float, float], seed: int, duration: int) -> dict:
-    """Return ``identify --json``'s result for what ``_session`` would record, in memory."""
-    nominal, session, imu = measured_session(speed, seed, duration, zeta_c, zeta_b)
+def _identify_in_memory(nominal, session, imu) -> dict:
+    """Return ``identify --json``'s result for a ``measured_session``, in memory."""
     sp = spectra(measured_signals(imu), recorded_inputs(session), nominal, IdentifyOptions(),
                  'in memory')
     return identify_spectra(sp, nominal).summary()
@@ -138,20 +136,21 @@ def test_identify_in_memory_is_identify_of_the_bag(tmp_path):
         assert 'ride_vibration.measured' in reader.metadata.custom_data   # the truth is there
         recorded = identify(reader, nominal)                             # but not read
     assert recorded.segments >= 2 and not recorded.notes
-    assert _identify_in_memory(200, (0.12, 0.06), (0.22, 0.22), 7, 120) == recorded.summary()
+    assert _identify_in_memory(nominal, session, imu) == recorded.summary()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize('speed, zeta_c, zeta_b, seed', CASES)
 def test_ten_minute_sessions_recover_the_true_damping(speed, zeta_c, zeta_b, seed):
-    result = _identify_in_memory(speed, (zeta_c, zeta_c), (zeta_b, zeta_b), seed, 600)
+    result = _identify_in_memory(*measured_session(speed, seed, 600, (zeta_c, zeta_c),
+                                                   (zeta_b, zeta_b)))
     _check(result, (zeta_c, zeta_c), (zeta_b, zeta_b))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize('speed, seed', [(160, 21), (200, 22)])
 def test_ten_minute_sessions_attribute_a_halved_rear_damper(speed, seed):
-    _check(_identify_in_memory(speed, (0.12, 0.06), (0.22, 0.22), seed, 600),
+    _check(_identify_in_memory(*measured_session(speed, seed, 600, (0.12, 0.06), (0.22, 0.22))),
            (0.12, 0.06), (0.22, 0.22))
 
 
